@@ -1,0 +1,23 @@
+"""Exceptions that the CLI turns into one clear line and a non-zero exit."""
+
+
+class GraspBenchError(Exception):
+    """An error caused by the user's input or environment (bad file, unknown name, ...).
+
+    The CLI prints its message on one line without a traceback (unless `--debug`).
+    """
+
+
+class UnknownMethodError(GraspBenchError, KeyError):
+    """A method name that no installed distribution registers."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class DuplicateMethodError(GraspBenchError):
+    """Two distributions register the same method name."""
+
+
+class CheckpointMissingError(GraspBenchError):
+    """A method that needs trained weights was asked to load without a checkpoint."""

@@ -1,0 +1,157 @@
+"""The one interface every grasp sampler implements.
+
+A sampler is loaded once (`load`), encodes an object once (`encode`), then draws any number of
+grasp batches at any budget T from that encoding (`sample`). Poses are 4x4 matrices in the
+ACRONYM Franka-hand frame (origin at the hand base, +z approach, fingers along +-x), expressed in
+the object frame of the input cloud. The number of network evaluations is counted, not declared:
+a sampler routes every network call through its `NFECounter` (see `NFECounter.attach`).
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+__all__ = ["ObjectObservation", "SampleResult", "NFECounter", "GraspSampler"]
+
+
+@dataclass(frozen=True)
+class ObjectObservation:
+    """What a sampler sees of one object.
+
+    Attributes:
+        object_id: stable name of the object (used in results, never by a method's maths).
+        cloud: (N, 3) float32 surface points in the object frame (metres).
+        reference_grasps: (M, 4, 4) successful ground-truth grasps in the same frame, or None.
+            Only reference samplers (`oracle`) may read them; learned methods must not.
+    """
+
+    object_id: str
+    cloud: np.ndarray
+    reference_grasps: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        cloud = np.asarray(self.cloud)
+        if cloud.ndim != 2 or cloud.shape[1] != 3 or len(cloud) == 0:
+            raise ValueError(f"cloud of {self.object_id!r} must be (N, 3) with N > 0, got {cloud.shape}")
+        if not np.isfinite(cloud).all():
+            raise ValueError(f"cloud of {self.object_id!r} has non-finite points")
+        object.__setattr__(self, "cloud", cloud.astype(np.float32, copy=False))
+        if self.reference_grasps is not None:
+            ref = np.asarray(self.reference_grasps, dtype=np.float64)
+            if ref.ndim != 3 or ref.shape[1:] != (4, 4):
+                raise ValueError(f"reference_grasps must be (M, 4, 4), got {ref.shape}")
+            object.__setattr__(self, "reference_grasps", ref)
+
+
+@dataclass(frozen=True)
+class SampleResult:
+    """A batch of grasps and what it cost.
+
+    Attributes:
+        poses: (n, 4, 4) float64 grasp poses in the object frame.
+        nfe: network evaluations actually made for this batch (as counted).
+    """
+
+    poses: np.ndarray
+    nfe: int
+
+
+@dataclass
+class NFECounter:
+    """Counts network evaluations. Attach it to a torch module or wrap a plain callable."""
+
+    count: int = 0
+    _handles: list[Any] = field(default_factory=list, repr=False)
+
+    def increment(self, k: int = 1) -> None:
+        self.count += k
+
+    def reset(self) -> None:
+        self.count = 0
+
+    def attach(self, module: Any) -> Any:
+        """Count every forward call of a torch module (via a forward pre-hook); returns it."""
+        self._handles.append(module.register_forward_pre_hook(lambda *_: self.increment()))
+        return module
+
+    def wrap(self, fn: Any) -> Any:
+        """A callable that counts one evaluation per call of `fn`."""
+
+        def counted(*args: Any, **kwargs: Any) -> Any:
+            self.increment()
+            return fn(*args, **kwargs)
+
+        return counted
+
+
+class GraspSampler(abc.ABC):
+    """Base class of all samplers; subclasses are registered as `grasp_bench.methods` entry points.
+
+    Class attributes a subclass sets:
+        name: registry name (the entry-point name).
+        description: one line for `grasp-bench methods`.
+        native_T: the step budget the method's paper uses.
+        nfe_per_step: network evaluations per step (0 for samplers without a network).
+        needs_checkpoint: whether `load` requires trained weights.
+        checkpoint_file: default file name looked up in the checkpoint directory.
+    """
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+    native_T: ClassVar[int]
+    nfe_per_step: ClassVar[int]
+    needs_checkpoint: ClassVar[bool] = True
+    checkpoint_file: ClassVar[str | None] = None
+
+    def __init__(self) -> None:
+        self.nfe = NFECounter()
+
+    # -- construction -------------------------------------------------------------------------
+    @classmethod
+    @abc.abstractmethod
+    def load(cls, checkpoint: Path | None = None, device: str = "cpu") -> GraspSampler:
+        """Build the sampler from a checkpoint (None for samplers that need no weights).
+
+        Raises:
+            CheckpointMissingError: if `needs_checkpoint` and no checkpoint is given.
+        """
+
+    @classmethod
+    def for_tests(cls) -> GraspSampler:
+        """A small instance for contract tests; learned methods return untrained weights."""
+        return cls.load(None)
+
+    # -- sampling -----------------------------------------------------------------------------
+    @abc.abstractmethod
+    def encode(self, observation: ObjectObservation) -> Any:
+        """Per-object work done once (e.g. the point-cloud encoder); the result is opaque."""
+
+    @abc.abstractmethod
+    def _sample(self, encoding: Any, n: int, T: int, seed: int) -> np.ndarray:
+        """Draw n grasps at budget T from a generator seeded with `seed`; returns (n, 4, 4).
+
+        Every network call must go through `self.nfe` (attached module or wrapped callable).
+        """
+
+    def sample(self, encoding: Any, n: int, T: int | None = None, seed: int = 0) -> SampleResult:
+        """Draw `n` grasps at budget `T` (default: `native_T`), deterministically for `seed`.
+
+        Returns:
+            SampleResult with poses (n, 4, 4) float64 and the counted NFE.
+        """
+        T = self.native_T if T is None else T
+        if n < 1 or T < 1:
+            raise ValueError(f"n and T must be positive, got n={n}, T={T}")
+        self.nfe.reset()
+        poses = self._sample(encoding, n, T, seed)
+        poses = np.asarray(poses, dtype=np.float64)
+        return SampleResult(poses=poses, nfe=self.nfe.count)
+
+    def expected_nfe(self, T: int) -> int:
+        """NFE a batch at budget T should cost; contract tests compare it with the count."""
+        return T * self.nfe_per_step

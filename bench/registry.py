@@ -1,0 +1,93 @@
+"""Method registry: every sampler is a Python entry point in the group `grasp_bench.methods`.
+
+Built-in methods register through the same group (in `pyproject.toml`) as a third-party package
+does, so installing a package is all it takes to add a method. Entries are lazy: the sampler
+class is imported only when a method is first used.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+from grasp_bench.bench.errors import DuplicateMethodError, UnknownMethodError
+from grasp_bench.bench.interface import GraspSampler
+
+GROUP = "grasp_bench.methods"
+
+__all__ = ["GROUP", "MethodEntry", "discover", "names", "get", "load_class", "find_checkpoint"]
+
+
+@dataclass(frozen=True)
+class MethodEntry:
+    """One registered method: its name, the distribution that provides it, and its target."""
+
+    name: str
+    distribution: str
+    target: str  # "module:attribute"
+
+    def load(self) -> type[GraspSampler]:
+        """Import the sampler class and check that it is one."""
+        cls = metadata.EntryPoint(name=self.name, value=self.target, group=GROUP).load()
+        if not (isinstance(cls, type) and issubclass(cls, GraspSampler)):
+            raise TypeError(f"entry point {self.name!r} ({self.target}) is not a GraspSampler subclass")
+        return cls
+
+
+def discover() -> dict[str, MethodEntry]:
+    """All registered methods by name, without importing them.
+
+    Raises:
+        DuplicateMethodError: if two distributions claim the same name.
+    """
+    found: dict[str, MethodEntry] = {}
+    for dist in metadata.distributions():
+        dist_name = dist.metadata["Name"] or "<unknown>"
+        for ep in dist.entry_points:
+            if ep.group != GROUP:
+                continue
+            entry = MethodEntry(ep.name, dist_name, ep.value)
+            previous = found.get(ep.name)
+            if previous is not None and previous != entry:
+                # The same distribution seen twice on sys.path (e.g. an editable install next to
+                # a stale one) with different targets is as ambiguous as two distributions.
+                raise DuplicateMethodError(
+                    f"method {ep.name!r} is registered twice: by {previous.distribution} "
+                    f"({previous.target}) and by {entry.distribution} ({entry.target}); "
+                    "uninstall one of them"
+                )
+            found[ep.name] = entry
+    return dict(sorted(found.items()))
+
+
+def names() -> list[str]:
+    """Sorted names of all registered methods."""
+    return list(discover())
+
+
+def get(name: str) -> MethodEntry:
+    """The entry for `name`, or an error listing the known names and the closest match."""
+    entries = discover()
+    if name in entries:
+        return entries[name]
+    known = ", ".join(entries) or "none"
+    close = difflib.get_close_matches(name, entries, n=1, cutoff=0.5)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    raise UnknownMethodError(f"unknown method {name!r}.{hint} Known methods: {known}")
+
+
+def load_class(name: str) -> type[GraspSampler]:
+    """Import and return the sampler class registered as `name`."""
+    return get(name).load()
+
+
+def find_checkpoint(cls: type[GraspSampler], directory: Path | None = None) -> Path | None:
+    """The checkpoint file of a method in `directory` (default: the shipped checkpoints), if any."""
+    if not cls.needs_checkpoint or cls.checkpoint_file is None:
+        return None
+    from grasp_bench.bench.paths import checkpoint_dir
+
+    path = (directory or checkpoint_dir()) / cls.checkpoint_file
+    return path if path.is_file() else None

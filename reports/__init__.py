@@ -1,0 +1,1 @@
+"""Tables, plots and rerun recordings built from a sweep's results store."""

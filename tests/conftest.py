@@ -1,0 +1,87 @@
+"""Shared fixtures: a throwaway third-party method package made on disk."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+FAKE_METHOD = '''
+"""A third-party method: Euler steps of a tiny fixed "network" towards the cloud centroid."""
+import numpy as np
+from scipy.spatial.transform import Rotation
+from grasp_bench.bench.interface import GraspSampler
+
+
+class TowardsCentroid(GraspSampler):
+    name = "{name}"
+    description = "test plugin: drifts prior grasps towards the centroid"
+    native_T = 4
+    nfe_per_step = 1
+    needs_checkpoint = False
+
+    @classmethod
+    def load(cls, checkpoint=None, device="cpu"):
+        return cls()
+
+    def encode(self, observation):
+        return observation.cloud.mean(axis=0).astype(np.float64)
+
+    def _velocity(self, p, centroid):
+        return centroid - p
+
+    def _sample(self, centroid, n, T, seed):
+        rng = np.random.default_rng(seed)
+        velocity = self.nfe.wrap(self._velocity)
+        p = centroid + rng.standard_normal((n, 3))
+        for _ in range(T):
+            p = p + velocity(p, centroid) / T
+        poses = np.tile(np.eye(4), (n, 1, 1))
+        poses[:, :3, :3] = Rotation.random(n, random_state=rng).as_matrix()
+        poses[:, :3, 3] = p
+        return poses
+'''
+
+
+def make_plugin(root: Path, dist: str, module: str, method: str) -> Path:
+    """Write an installed-looking distribution (module + .dist-info) registering `method`."""
+    root.mkdir(parents=True, exist_ok=True)
+    (root / f"{module}.py").write_text(FAKE_METHOD.format(name=method))
+    info = root / f"{dist}-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(
+        textwrap.dedent(
+            f"""\
+            [grasp_bench.methods]
+            {method} = {module}:TowardsCentroid
+            """
+        )
+    )
+    return root
+
+
+@pytest.fixture
+def plugin_factory(monkeypatch):
+    """`make(root, dist, module, method)`: write a plugin distribution and put it on sys.path."""
+
+    def make(root: Path, dist: str, module: str, method: str) -> Path:
+        make_plugin(root, dist, module, method)
+        monkeypatch.syspath_prepend(str(root))
+        importlib.invalidate_caches()
+        return root
+
+    return make
+
+
+@pytest.fixture
+def plugin_path(tmp_path, monkeypatch):
+    """A directory on sys.path holding the distribution `gb-fake` with method `towards-centroid`."""
+    root = make_plugin(tmp_path / "site", "gb_fake", "gb_fake_method", "towards-centroid")
+    monkeypatch.syspath_prepend(str(root))
+    importlib.invalidate_caches()
+    yield root
+    sys.modules.pop("gb_fake_method", None)

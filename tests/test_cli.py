@@ -1,0 +1,49 @@
+"""The `grasp-bench` command line: help, the methods table, one-line errors."""
+
+import pytest
+
+from grasp_bench.bench import cli
+from grasp_bench.bench.cli import methods_cmd
+from grasp_bench.bench.errors import GraspBenchError
+
+
+def test_help_lists_methods_subcommand(capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["--help"])
+    assert info.value.code == 0
+    assert "methods" in capsys.readouterr().out
+
+
+def test_no_subcommand_prints_help_and_fails(capsys):
+    assert cli.main([]) == 2
+    assert "usage: grasp-bench" in capsys.readouterr().out
+
+
+def test_methods_table(capsys):
+    assert cli.main(["methods"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split()[:3] == ["name", "distribution", "native"]
+    oracle = next(line for line in lines if line.startswith("oracle"))
+    assert "grasp-bench" in oracle and "not needed" in oracle
+
+
+def test_user_errors_are_one_line_without_traceback(monkeypatch, capsys):
+    def boom(args):
+        raise GraspBenchError("the file x.h5 has no key 'grasps/transforms'")
+
+    monkeypatch.setattr(methods_cmd, "run", boom)
+    assert cli.main(["methods"]) == 2
+    err = capsys.readouterr().err
+    assert err == "grasp-bench: error: the file x.h5 has no key 'grasps/transforms'\n"
+
+
+def test_unexpected_errors_are_one_line_unless_debug(monkeypatch, capsys):
+    def boom(args):
+        raise RuntimeError("kaput")
+
+    monkeypatch.setattr(methods_cmd, "run", boom)
+    assert cli.main(["methods"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "RuntimeError: kaput" in err and "--debug" in err
+    with pytest.raises(RuntimeError):
+        cli.main(["--debug", "methods"])
