@@ -1,0 +1,136 @@
+"""Benchmark metrics: success rate across objects, EMD to ground truth, latency.
+
+Conventions follow the GraspMF paper: success rate (SR) per object over its sampled grasps, then
+mean ± std across objects; EMD between the sampled set and as many ground-truth positives, solved
+exactly (POT) on d((R, p), (R', p')) = |log(R^T R')| + lam |p - p'| with lam = 0.1.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import ot
+import torch
+
+from grasp_bench.bench.lie import pose_distance
+
+__all__ = [
+    "SuccessSummary",
+    "summarize_success",
+    "grasp_cost_matrix",
+    "emd",
+    "gt_emd_floor",
+    "LatencyStats",
+    "measure_latency",
+]
+
+# Rotation by pi about the approach (z) axis: the parallel-jaw gripper looks the same after it.
+_FLIP_Z = np.diag([-1.0, -1.0, 1.0, 1.0])
+
+
+@dataclass(frozen=True)
+class SuccessSummary:
+    """Success rate across objects: mean, std (ddof 0, as in the paper) and a bootstrap 95% CI."""
+
+    mean: float
+    std: float
+    ci_low: float
+    ci_high: float
+    n_objects: int
+
+
+def summarize_success(per_object_sr: Sequence[float], n_boot: int = 2000, seed: int = 0) -> SuccessSummary:
+    """Mean ± std of per-object success rates and a percentile bootstrap interval over objects.
+
+    Args:
+        per_object_sr: (K,) success rate of each object, in [0, 1].
+    """
+    sr = np.asarray(per_object_sr, dtype=np.float64)
+    if sr.size == 0:
+        nan = float("nan")
+        return SuccessSummary(nan, nan, nan, nan, 0)
+    rng = np.random.default_rng(seed)
+    boot = sr[rng.integers(0, sr.size, size=(n_boot, sr.size))].mean(axis=1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    return SuccessSummary(float(sr.mean()), float(sr.std()), float(low), float(high), int(sr.size))
+
+
+def grasp_cost_matrix(
+    a: np.ndarray, b: np.ndarray, lam: float = 0.1, symmetric: bool = False
+) -> np.ndarray:
+    """Pairwise grasp distances d(a_i, b_j), float64.
+
+    Args:
+        a: (n, 4, 4) poses; b: (m, 4, 4) poses.
+        lam: weight of the translation term (metres).
+        symmetric: also compare with b_j rotated by pi about its approach axis and keep the
+            smaller cost (the gripper's 180-degree symmetry).
+    Returns:
+        (n, m) cost matrix.
+    """
+    A = torch.from_numpy(np.asarray(a, dtype=np.float64))
+    candidates = [np.asarray(b, dtype=np.float64)]
+    if symmetric:
+        candidates.append(candidates[0] @ _FLIP_Z)
+    costs = []
+    for B_np in candidates:
+        B = torch.from_numpy(B_np)
+        costs.append(
+            pose_distance(
+                A[:, None, :3, :3], A[:, None, :3, 3], B[None, :, :3, :3], B[None, :, :3, 3], lam=lam
+            ).numpy()
+        )
+    return np.minimum.reduce(costs)
+
+
+def emd(a: np.ndarray, b: np.ndarray, lam: float = 0.1, symmetric: bool = False) -> float:
+    """Exact earth mover's distance between two grasp sets with uniform weights (`ot.emd2`).
+
+    Args:
+        a: (n, 4, 4); b: (m, 4, 4). Sizes may differ (the transport plan then splits mass).
+    """
+    if len(a) == 0 or len(b) == 0:
+        raise ValueError("EMD needs two non-empty grasp sets")
+    M = grasp_cost_matrix(a, b, lam=lam, symmetric=symmetric)
+    wa = np.full(len(a), 1.0 / len(a))
+    wb = np.full(len(b), 1.0 / len(b))
+    return float(ot.emd2(wa, wb, M))
+
+
+def gt_emd_floor(
+    positives: np.ndarray, n: int, seed: int = 0, lam: float = 0.1, symmetric: bool = False
+) -> float:
+    """EMD between two independent size-n draws (with replacement) of the ground-truth positives.
+
+    The value a perfect sampler would reach with n grasps: the floor to read an EMD against.
+    """
+    rng = np.random.default_rng(seed)
+    first = positives[rng.integers(0, len(positives), size=n)]
+    second = positives[rng.integers(0, len(positives), size=n)]
+    return emd(first, second, lam=lam, symmetric=symmetric)
+
+
+@dataclass(frozen=True)
+class LatencyStats:
+    """Wall-clock latency of one call, over repeats after warm-up (milliseconds)."""
+
+    median_ms: float
+    iqr_ms: float
+    repeats: int
+    torch_threads: int
+
+
+def measure_latency(fn: Callable[[], object], warmup: int = 10, repeats: int = 20) -> LatencyStats:
+    """Median and inter-quartile range of `fn()`'s wall-clock time after `warmup` calls."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - start) * 1e3)
+    q1, median, q3 = np.percentile(times, [25, 50, 75])
+    return LatencyStats(float(median), float(q3 - q1), repeats, torch.get_num_threads())
