@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-__all__ = ["ObjectObservation", "SampleResult", "NFECounter", "GraspSampler"]
+__all__ = ["ObjectObservation", "SampleResult", "NFECounter", "TrainOptions", "GraspSampler"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,27 @@ class NFECounter:
         return counted
 
 
+@dataclass(frozen=True)
+class TrainOptions:
+    """What `grasp-bench train METHOD` passes to a method's trainer.
+
+    Attributes:
+        out: checkpoint file to write (the trainer keeps its resumable state beside it).
+        data: dataset folder (None: the embedded default).
+        steps: optimisation steps (None: the method's shipped configuration).
+        seed: seed of every random draw of training.
+        resume: continue from the saved state when one matches, instead of starting over.
+        progress: show a progress bar with the losses.
+    """
+
+    out: Path
+    data: Path | None = None
+    steps: int | None = None
+    seed: int = 0
+    resume: bool = True
+    progress: bool = True
+
+
 class GraspSampler(abc.ABC):
     """Base class of all samplers; subclasses are registered as `grasp_bench.methods` entry points.
 
@@ -125,6 +146,19 @@ class GraspSampler(abc.ABC):
     def for_tests(cls) -> GraspSampler:
         """A small instance for contract tests; learned methods return untrained weights."""
         return cls.load(None)
+
+    @classmethod
+    def train(cls, options: TrainOptions) -> Path:
+        """Train weights for this method and write its checkpoint; returns the checkpoint path.
+
+        Methods without training (reference samplers) keep this default.
+        """
+        raise NotImplementedError(f"method {cls.name!r} has no trainer")
+
+    @classmethod
+    def is_trainable(cls) -> bool:
+        """Whether the class overrides `train`."""
+        return cls.train.__func__ is not GraspSampler.train.__func__
 
     # -- sampling -----------------------------------------------------------------------------
     @abc.abstractmethod

@@ -101,7 +101,7 @@ def emd(a: np.ndarray, b: np.ndarray, lam: float = 0.1, symmetric: bool = False)
 
 
 def gt_emd_floor(
-    positives: np.ndarray, n: int, seed: int = 0, lam: float = 0.1, symmetric: bool = False
+    positives: np.ndarray, n: int, seed: int | Sequence[int] = 0, lam: float = 0.1, symmetric: bool = False
 ) -> float:
     """EMD between two independent size-n draws (with replacement) of the ground-truth positives.
 

@@ -33,6 +33,12 @@ CREATE TABLE IF NOT EXISTS runs (
     checkpoints TEXT NOT NULL,     -- method -> checkpoint sha256
     sim_config TEXT NOT NULL
 );
+CREATE TABLE IF NOT EXISTS planned (
+    job_key TEXT PRIMARY KEY,
+    run_id INTEGER NOT NULL,
+    method TEXT NOT NULL, T INTEGER NOT NULL, split TEXT NOT NULL,
+    object TEXT NOT NULL, seed INTEGER NOT NULL
+);
 CREATE TABLE IF NOT EXISTS jobs (
     job_key TEXT PRIMARY KEY,
     run_id INTEGER NOT NULL,
@@ -132,6 +138,14 @@ class ResultsStore:
         )
         return int(cur.lastrowid)
 
+    def record_plan(self, run_id: int, jobs: Sequence[JobSpec]) -> None:
+        """Remember what a sweep set out to do, so a report on a partial store can say what's missing."""
+        with self._transaction():
+            self._db.executemany(
+                "INSERT OR REPLACE INTO planned VALUES (?, ?, ?, ?, ?, ?, ?)",
+                [(j.key, run_id, j.method, j.T, j.split, j.object, j.seed) for j in jobs],
+            )
+
     def finished_keys(self) -> set[str]:
         """Keys of jobs that completed; failed jobs are retried by the next sweep."""
         return {row[0] for row in self._db.execute("SELECT job_key FROM jobs WHERE status='done'")}
@@ -188,7 +202,7 @@ class ResultsStore:
     # -- reading ------------------------------------------------------------------------------
     def frame(self, table: str) -> pd.DataFrame:
         """A whole table as a DataFrame (`trials` poses decoded to (4, 4) arrays)."""
-        if table not in {"runs", "jobs", "trials", "samples"}:
+        if table not in {"runs", "planned", "jobs", "trials", "samples"}:
             raise ValueError(f"unknown table {table!r}")
         df = pd.read_sql_query(f"SELECT * FROM {table}", self._db)
         if table == "trials" and len(df):

@@ -1,2 +1,27 @@
 """PyBullet grasp evaluator (ACRONYM protocol). Knows nothing about methods: input is an
-object and a batch of 4x4 grasp poses, output is one verdict per grasp."""
+object and a batch of 4x4 grasp poses, output is one verdict per grasp.
+
+    from grasp_bench.sim import SimObject, SimConfig, evaluate_grasps
+    obj = SimObject.from_mesh("mug.obj", scale=0.00027, mass=0.013)
+    verdicts = evaluate_grasps(obj, grasps)          # grasps: (n, 4, 4) in the mesh frame
+    [v.success for v in verdicts], [v.reason.value for v in verdicts]
+
+Scripts that call `evaluate_grasps` with several workers need the usual
+`if __name__ == "__main__":` guard (workers are spawned, not forked).
+"""
+
+from grasp_bench.sim.config import SimConfig
+from grasp_bench.sim.errors import InvalidGraspsError, InvalidMeshError
+from grasp_bench.sim.evaluate import evaluate_grasps
+from grasp_bench.sim.objects import SimObject
+from grasp_bench.sim.verdict import Reason, Verdict
+
+__all__ = [
+    "SimConfig",
+    "SimObject",
+    "Verdict",
+    "Reason",
+    "evaluate_grasps",
+    "InvalidMeshError",
+    "InvalidGraspsError",
+]

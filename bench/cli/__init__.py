@@ -18,6 +18,13 @@ from grasp_bench.bench.errors import GraspBenchError
 # Subcommand modules, in the order `--help` lists them. Each arrives with its issue.
 COMMANDS: tuple[str, ...] = (
     "grasp_bench.bench.cli.methods_cmd",
+    "grasp_bench.bench.cli.evaluate_cmd",
+    "grasp_bench.bench.cli.bench_cmd",
+    "grasp_bench.bench.cli.data_cmd",
+    "grasp_bench.bench.cli.toy_cmd",
+    "grasp_bench.bench.cli.train_cmd",
+    "grasp_bench.bench.cli.sweep_cmd",
+    "grasp_bench.bench.cli.report_cmd",
 )
 
 

@@ -1,0 +1,93 @@
+"""`grasp-bench bench TARGET`: throughput benchmarks; each target is one entry in TARGETS."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from grasp_bench.bench.errors import GraspBenchError
+
+_DATA = Path(__file__).resolve().parents[2] / "tests" / "data" / "acronym"
+_MUG_H5 = _DATA / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
+
+
+@dataclass(frozen=True)
+class BenchTarget:
+    """One `bench` sub-subcommand: `configure(parser)` adds options, `run(args)` returns 0."""
+
+    help: str
+    configure: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+def _configure_sim(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--n", type=int, default=40, help="grasps per measurement (default 40)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="the 'all workers' count (default: os.cpu_count())")
+    parser.add_argument("--h5", type=Path, default=_MUG_H5, help="ACRONYM file (default: Mug)")
+    parser.add_argument("--mesh-root", type=Path, default=_DATA)
+
+
+def _time(obj, grasps, config, workers) -> float:  # noqa: ANN001
+    from grasp_bench.sim import evaluate_grasps
+
+    start = time.perf_counter()
+    evaluate_grasps(obj, grasps, config, workers=workers)
+    return len(grasps) / (time.perf_counter() - start)
+
+
+def _run_sim(args: argparse.Namespace) -> int:
+    """Full-protocol trials per second (pool start-up included), in one run for fair ratios."""
+    from grasp_bench.bench.cli.evaluate_cmd import read_h5_input
+    from grasp_bench.sim import SimConfig, SimObject
+    from grasp_bench.sim.procedural import cylinder_with_grasps
+
+    if args.n < 1:
+        raise GraspBenchError("--n must be >= 1")
+    workers = args.workers or os.cpu_count() or 1
+    mug, mug_grasps, _ = read_h5_input(args.h5, args.mesh_root)
+    mesh, cyl_grasps = cylinder_with_grasps(args.n)
+    # Half of the cylinder grasps are shifted 15 cm sideways: the pre-check rejects those
+    # without simulating, which is what the with/without pre-check ratio measures.
+    cyl_grasps[1::2, :3, 3] += cyl_grasps[1::2, :3, 1] * 0.15
+    objects = [(mug.name, mug, mug_grasps[: args.n]),
+               ("cylinder", SimObject.from_mesh(mesh, name="cylinder"), cyl_grasps)]
+    with_check, without = SimConfig(), SimConfig().replace(precheck=False)
+    print(f"trials/s, {args.n} grasps per cell, {workers} workers = all, pool start included")
+    print(f"{'object':<40} {'1 worker':>9} {'all':>9} {'all/1':>6} "
+          f"{'no check':>9} {'check/no':>8}")
+    for name, obj, grasps in objects:
+        one = _time(obj, grasps, with_check, 1)
+        many = _time(obj, grasps, with_check, workers)
+        unchecked = _time(obj, grasps, without, workers)
+        print(f"{name:<40} {one:9.1f} {many:9.1f} {many / one:6.2f} "
+              f"{unchecked:9.1f} {many / unchecked:8.2f}")
+    return 0
+
+
+TARGETS: dict[str, BenchTarget] = {
+    "sim": BenchTarget("simulator trials per second (Mug and a procedural cylinder)",
+                       _configure_sim, _run_sim),
+}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("bench", help="throughput benchmarks",
+                                   description="Measure the throughput of one part of the harness.")
+    targets = parser.add_subparsers(dest="target", metavar="TARGET")
+    for name, target in TARGETS.items():
+        sub = targets.add_parser(name, help=target.help, description=target.help)
+        target.configure(sub)
+        sub.set_defaults(func=target.run)
+    parser.set_defaults(func=lambda args: _missing_target(parser))
+
+
+def _missing_target(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 2

@@ -1,0 +1,102 @@
+"""`grasp-bench data {build,info,show}`: make, summarise and look at grasp datasets."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from grasp_bench.bench.errors import GraspBenchError
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("data", help="build, summarise or show grasp datasets")
+    sub = parser.add_subparsers(dest="data_command", metavar="ACTION")
+
+    b = sub.add_parser("build", help="build (or resume) the embedded dataset")
+    b.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: the packaged embedded dataset folder)")  # fmt: skip
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--candidates", type=int, default=1000, help="grasp candidates per object")
+    b.add_argument("--workers", type=int, default=None,
+                   help="simulator worker processes (default: CPU count)")  # fmt: skip
+    b.add_argument("--objects-per-category", type=int, default=5, metavar="K",
+                   help="instances per ID category (OOD: min(K, 2); real: min(2K, 10))")  # fmt: skip
+
+    i = sub.add_parser("info", help="print the splits of a dataset")
+    i.add_argument("--data", type=Path, default=None, help="dataset folder (default: embedded)")
+    i.add_argument("--acronym", action="store_true",
+                   help="DIR is a raw ACRONYM download without manifest: split it by category")  # fmt: skip
+
+    s = sub.add_parser("show", help="write a rerun recording and a PNG of one object")
+    s.add_argument("object", help="object id (h5 file stem), e.g. Mug_00_1.0")
+    s.add_argument("--data", type=Path, default=None, help="dataset folder (default: embedded)")
+    s.add_argument("--acronym", action="store_true", help="as for `info`")
+    s.add_argument("--out", type=Path, default=Path("."), help="folder for OBJECT.rrd/.png")
+    parser.set_defaults(func=run, _parser=parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    action = getattr(args, "data_command", None)
+    if action is None:
+        args._parser.print_help()
+        return 2
+    return {"build": _build, "info": _info, "show": _show}[action](args)
+
+
+def _build(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.data.build import BuildConfig, build_dataset
+    from grasp_bench.bench.data.manifest import default_data_dir
+
+    if args.candidates < 1 or args.objects_per_category < 1 or (args.workers or 1) < 1:
+        raise GraspBenchError("--candidates, --objects-per-category and --workers must be >= 1")
+    out = args.out if args.out is not None else default_data_dir()
+    config = BuildConfig(seed=args.seed, candidates=args.candidates,
+                         objects_per_category=args.objects_per_category)  # fmt: skip
+    manifest = build_dataset(out, config, workers=args.workers)
+    print(f"wrote {out} (manifest {manifest.hash[:16]})")
+    return 0
+
+
+def _manifest(args: argparse.Namespace):  # noqa: ANN202
+    from grasp_bench.bench.data.manifest import build_acronym_manifest, load_manifest
+
+    if getattr(args, "acronym", False):
+        if args.data is None:
+            raise GraspBenchError("--acronym needs --data DIR")
+        return build_acronym_manifest(args.data)
+    return load_manifest(args.data)
+
+
+def _info(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.data.acronym import read_grasp_file
+
+    m = _manifest(args)
+    print(f"dataset {m.name} at {m.root}  manifest sha256 {m.hash}")
+    summaries = m.data.get("objects", {})
+    for split in m.split_names():
+        files = m.data["splits"][split]
+        cats = sorted({Path(f).name.split("_")[0] for f in files})
+        print(f"\n[{split}] {len(files)} objects, {len(cats)} categories: {', '.join(cats)}")
+        for rel in files:
+            s = summaries.get(rel)
+            if s is None:  # raw ACRONYM: read the labels
+                g = read_grasp_file(m.root / rel, m.mesh_root, load_extras=False)
+                s = {"n_positive": int(g.success.sum()), "n_grasps": len(g.success)}
+            print(f"  {Path(rel).stem:48s} {s['n_positive']:5d} / {s['n_grasps']:5d} positive")
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.data.acronym import read_grasp_file
+    from grasp_bench.bench.data.show import write_png, write_rerun
+
+    m = _manifest(args)
+    _, path = m.find(args.object)
+    g = read_grasp_file(path, m.mesh_root)
+    args.out.mkdir(parents=True, exist_ok=True)
+    rrd = write_rerun(g, args.out / f"{g.object_id}.rrd")
+    png = write_png(g, args.out / f"{g.object_id}.png")
+    print(f"wrote {rrd} and {png}")
+    return 0

@@ -1,0 +1,117 @@
+"""`grasp-bench evaluate`: simulate grasps and, when labels are known, report agreement."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from grasp_bench.bench.errors import GraspBenchError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "evaluate",
+        help="simulate grasps on an object and report the success rate",
+        description=(
+            "Simulate grasps with the PyBullet protocol (sim/). Either an ACRONYM grasp file "
+            "(--h5 with --mesh-root; its FleX labels, if any, are compared with the simulated "
+            "outcomes) or any mesh with an (n, 4, 4) .npy array of hand poses in the mesh frame "
+            "(--mesh with --grasps). The last line reports agreement with the labels when known: "
+            "'agreement: accuracy=... balanced=...'."
+        ),
+    )
+    source = parser.add_argument_group("input (either --h5 or --mesh)")
+    source.add_argument("--h5", type=Path, help="ACRONYM grasp file")
+    source.add_argument("--mesh-root", type=Path, help="folder that the h5's object/file is under")
+    source.add_argument("--mesh", type=Path, help="mesh file (any format trimesh reads)")
+    source.add_argument("--scale", type=float, default=1.0, help="mesh scale to metres")
+    source.add_argument("--grasps", type=Path, help=".npy file with (n, 4, 4) grasp poses")
+    parser.add_argument("--limit", type=int, default=None, help="simulate the first N grasps")
+    parser.add_argument("--out", type=Path, default=None, help="CSV: index,success,reason[,label]")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
+    parser.add_argument("--progress", action="store_true", help="show a progress bar")
+    parser.set_defaults(func=run)
+
+
+def read_h5_input(h5: Path, mesh_root: Path):  # noqa: ANN201 - (SimObject, grasps, labels)
+    """ACRONYM file -> (SimObject, (n, 4, 4) grasps, (n,) bool labels or None).
+
+    The one place that reads grasp files; swap it for the dataset loader when it exists.
+    """
+    from grasp_bench.sim.acronym_h5 import read_acronym_h5
+
+    data = read_acronym_h5(h5, mesh_root)
+    return data.obj, data.grasps, data.labels
+
+
+def _read_npy_input(mesh: Path, scale: float, grasps_path: Path):  # noqa: ANN202
+    from grasp_bench.sim import SimObject
+
+    if not grasps_path.is_file():
+        raise GraspBenchError(f"{grasps_path}: grasp file not found")
+    try:
+        grasps = np.load(grasps_path, allow_pickle=False)
+    except ValueError as exc:
+        raise GraspBenchError(f"{grasps_path}: not a numpy .npy array ({exc})") from exc
+    return SimObject.from_mesh(mesh, scale=scale), grasps, None
+
+
+def run(args: argparse.Namespace) -> int:
+    from grasp_bench.sim import SimConfig, evaluate_grasps
+    from grasp_bench.sim.agreement import Agreement
+
+    if args.h5 is not None:
+        if args.mesh is not None or args.grasps is not None:
+            raise GraspBenchError("give either --h5/--mesh-root or --mesh/--grasps, not both")
+        if args.mesh_root is None:
+            raise GraspBenchError("--h5 needs --mesh-root (the folder object/file is relative to)")
+        obj, grasps, labels = read_h5_input(args.h5, args.mesh_root)
+    elif args.mesh is not None and args.grasps is not None:
+        obj, grasps, labels = _read_npy_input(args.mesh, args.scale, args.grasps)
+    else:
+        raise GraspBenchError("give --h5 FILE --mesh-root DIR, or --mesh FILE --grasps FILE.npy")
+    if args.limit is not None:
+        if args.limit < 1:
+            raise GraspBenchError("--limit must be >= 1")
+        grasps = grasps[: args.limit]
+        labels = None if labels is None else labels[: args.limit]
+    if args.workers is not None and args.workers < 1:
+        raise GraspBenchError("--workers must be >= 1")
+
+    config = SimConfig()
+    verdicts = evaluate_grasps(obj, grasps, config, workers=args.workers, progress=args.progress)
+    success = np.array([v.success for v in verdicts], dtype=bool)
+    if args.out is not None:
+        _write_csv(args.out, verdicts, labels)
+    print(f"object: {obj.name}  grasps: {len(verdicts)}  config: {config.fingerprint()[:12]}")
+    reasons: dict[str, int] = {}
+    for verdict in verdicts:
+        reasons[verdict.reason.value] = reasons.get(verdict.reason.value, 0) + 1
+    print("reasons: " + ", ".join(f"{k}={n}" for k, n in sorted(reasons.items())))
+    rate = float(success.mean()) if len(success) else float("nan")
+    print(f"success rate: {rate:.3f} ({int(success.sum())}/{len(success)})")
+    if labels is not None and len(labels):
+        agreement = Agreement.of(success, labels)
+        print(agreement.table())
+        print(f"agreement: accuracy={agreement.accuracy:.2f} "
+              f"balanced={agreement.balanced_accuracy:.2f}")
+    sys.stdout.flush()
+    return 0
+
+
+def _write_csv(path: Path, verdicts, labels) -> None:  # noqa: ANN001
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w", newline="") as f:
+            writer = csv.writer(f)
+            header = ["index", "success", "reason"] + (["label"] if labels is not None else [])
+            writer.writerow(header)
+            for v in verdicts:
+                row = [v.index, int(v.success), v.reason.value]
+                writer.writerow(row + ([int(labels[v.index])] if labels is not None else []))
+    except OSError as exc:
+        raise GraspBenchError(f"{path}: cannot write CSV ({exc})") from exc

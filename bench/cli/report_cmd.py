@@ -1,0 +1,33 @@
+"""`grasp-bench report`: tables, plots and a rerun recording from a sweep's results store."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from grasp_bench.bench.errors import GraspBenchError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "report",
+        help="write the tables, plots and recording of a run",
+        description="Read RUN/results.sqlite and write RUN/report/: main_table.{md,csv,tex}, "
+        "latency_table.{md,csv}, budget_table.csv, per_object.csv, failures.csv, the budget and "
+        "Pareto plots, grasps.rrd and report.md. Works on a partial store and says what is missing.",
+    )
+    parser.add_argument("--run", type=Path, default=Path("runs/default"), help="run folder (default: runs/default)")
+    parser.add_argument("--no-recording", action="store_true", help="skip grasps.rrd")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from grasp_bench.reports.report import write_report
+
+    if not (args.run / "results.sqlite").is_file():
+        raise GraspBenchError(f"{args.run}: no results.sqlite (run `grasp-bench sweep --out {args.run}` first)")
+    result = write_report(args.run, recording=not args.no_recording)
+    for note in result.notes:
+        print(note)
+    print(f"wrote {len(result.files)} files to {result.folder}")
+    return 0

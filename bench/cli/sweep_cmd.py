@@ -1,0 +1,78 @@
+"""`grasp-bench sweep`: methods x budgets x objects x seeds into a resumable results store."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from grasp_bench.bench.errors import GraspBenchError
+
+
+def _ints(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+    if not values:
+        raise argparse.ArgumentTypeError("expected at least one integer")
+    return values
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "sweep",
+        help="run methods x budgets x objects x seeds (resumable)",
+        description="Sample grasps with each method at each budget T on each object and seed, "
+        "simulate every grasp, and store every trial in OUT/results.sqlite. Rerunning the same "
+        "command skips finished jobs, so an interrupted sweep resumes where it stopped. Each "
+        "method also runs once at its native budget.",
+    )
+    parser.add_argument("--methods", type=_names, default=None,
+                        help="comma-separated method names (default: every method with a checkpoint)")
+    parser.add_argument("--T", dest="budgets", type=_ints, default=(1, 2, 5, 10),
+                        help="comma-separated step budgets (default: 1,2,5,10)")
+    parser.add_argument("--split", dest="splits", type=_names, default=("id", "ood"),
+                        help="comma-separated dataset splits (default: id,ood)")
+    parser.add_argument("--objects", type=int, default=None, help="first K objects of each split (default: all)")
+    parser.add_argument("--grasps", type=int, default=100, help="grasps sampled per job (default: 100)")
+    parser.add_argument("--seeds", type=_ints, default=(0,), help="comma-separated seeds (default: 0)")
+    parser.add_argument("--workers", type=int, default=None, help="simulation workers (default: CPU count)")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="where simulation runs (default: local processes)")
+    parser.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    parser.add_argument("--data", type=Path, default=None, help="dataset folder (default: the embedded dataset)")
+    parser.add_argument("--checkpoints", type=Path, default=None, help="checkpoint folder (default: shipped)")
+    parser.add_argument("--out", type=Path, default=Path("runs/default"), help="run folder (default: runs/default)")
+    parser.add_argument("--latency-repeats", type=int, default=5,
+                        help="timed sampler calls per job after 10 warm-up calls (default: 5)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.sweep import SweepConfig, iter_failures, run_sweep
+    from grasp_bench.reports.summary import summary_table
+
+    if args.grasps < 1 or (args.objects is not None and args.objects < 1):
+        raise GraspBenchError("--grasps and --objects must be positive")
+    if min(args.budgets) < 1:
+        raise GraspBenchError("--T budgets must be positive")
+    config = SweepConfig(
+        out=args.out, methods=args.methods, budgets=args.budgets, splits=args.splits,
+        objects=args.objects, grasps=args.grasps, seeds=args.seeds, workers=args.workers,
+        backend=args.backend, address=args.address, data=args.data, checkpoints=args.checkpoints,
+        latency_repeats=args.latency_repeats,
+    )  # fmt: skip
+    result = run_sweep(config, progress=not args.no_progress)
+    print(f"jobs: {result.planned} planned, {result.skipped} already done, "
+          f"{result.done} run now, {len(result.failed)} failed  ->  {result.store}")
+    print(summary_table(result.store))
+    if result.failed:
+        print(f"\n{len(result.failed)} job(s) failed:")
+        for line in iter_failures(result):
+            print(f"  {line}")
+    return 0

@@ -1,0 +1,206 @@
+"""Reader for ACRONYM-format grasp files (the real dataset and the embedded default alike).
+
+An ACRONYM h5 holds one object: `object/file` (mesh path relative to a mesh root), `object/scale`
+(raw mesh units -> metres), physical properties, and `grasps/transforms` (n, 4, 4): Panda-hand
+poses (origin at the hand base, +z approach, fingers along +-x) in the *scaled* mesh frame.
+The success label lives under `grasps/qualities/<source>/object_in_gripper` where source is
+`flex` (the original ACRONYM labels) or `pybullet` (labels made by this project's simulator).
+
+Extra per-object arrays written by `grasp-bench data build` (`cloud/points`, `sdf/*`,
+`views/*`) are read when present; real ACRONYM files simply lack them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+import trimesh
+
+from grasp_bench.bench.errors import GraspBenchError
+
+__all__ = [
+    "DataFileError",
+    "LABEL_SOURCES",
+    "GraspFile",
+    "read_grasp_file",
+    "load_mesh",
+]
+
+LABEL_SOURCES: tuple[str, ...] = ("flex", "pybullet")
+"""Label sources in the order they are looked up."""
+
+
+class DataFileError(GraspBenchError):
+    """A grasp file, its mesh or a manifest is missing, truncated or lacks a key."""
+
+
+@dataclass
+class GraspFile:
+    """One object of an ACRONYM-format dataset, fully in memory.
+
+    Attributes:
+        path: the h5 file.
+        mesh_file: absolute path of the (unscaled) mesh.
+        scale: raw mesh units -> metres.
+        transforms: (n, 4, 4) float64 grasp poses in the scaled mesh frame.
+        success: (n,) bool simulator verdicts.
+        label_source: "flex" or "pybullet": which `grasps/qualities/<source>` held the label.
+        mass, friction: object properties (kg, Coulomb coefficient); None when absent.
+        category: from the file (`object/category`) or else the file-name prefix.
+        extras: the arrays of `cloud/`, `sdf/`, `views/` groups when present, by h5 key.
+    """
+
+    path: Path
+    mesh_file: Path
+    scale: float
+    transforms: np.ndarray
+    success: np.ndarray
+    label_source: str
+    mass: float | None
+    friction: float | None
+    category: str
+    extras: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def object_id(self) -> str:
+        """The file stem, e.g. `Mug_10f6..._0.00026`."""
+        return self.path.stem
+
+    @property
+    def positives(self) -> np.ndarray:
+        """(p, 4, 4) successful grasps."""
+        return self.transforms[self.success]
+
+    @property
+    def negatives(self) -> np.ndarray:
+        """(q, 4, 4) failed grasps."""
+        return self.transforms[~self.success]
+
+    def mesh(self) -> trimesh.Trimesh:
+        """The object mesh in metres, in the frame of `transforms`."""
+        return load_mesh(self.mesh_file, self.scale, h5_path=self.path)
+
+
+_EXTRA_GROUPS = ("cloud", "sdf", "views")
+
+
+def _get(f: h5py.File, key: str, path: Path) -> np.ndarray:
+    if key not in f:
+        raise DataFileError(f"{path}: missing key '{key}'")
+    try:
+        return f[key][()]
+    except (OSError, KeyError, ValueError) as exc:  # truncated or corrupt dataset
+        raise DataFileError(f"{path}: cannot read key '{key}': {exc}") from exc
+
+
+def _optional_float(f: h5py.File, key: str, path: Path) -> float | None:
+    return float(_get(f, key, path)) if key in f else None
+
+
+def _text(value: object) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def read_grasp_file(
+    path: str | Path, mesh_root: str | Path | None = None, *, load_extras: bool = True
+) -> GraspFile:
+    """Read one ACRONYM-format h5 file and resolve its mesh.
+
+    Args:
+        path: the h5 file.
+        mesh_root: folder that `object/file` is relative to; default: the parent of the h5's
+            folder (ACRONYM layout `<root>/grasps/X.h5` + `<root>/meshes/...`).
+        load_extras: also read `cloud/`, `sdf/`, `views/` arrays when present.
+    Raises:
+        DataFileError: the file is missing, unreadable or truncated, a required key is absent,
+            the transforms are not (n, 4, 4), or the mesh file does not exist.
+    """
+    path = Path(path)
+    root = Path(mesh_root) if mesh_root is not None else path.parent.parent
+    if not path.is_file():
+        raise DataFileError(f"{path}: grasp file not found")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise DataFileError(f"{path}: not a readable HDF5 file ({exc})") from exc
+    with f:
+        transforms = np.asarray(_get(f, "grasps/transforms", path), dtype=np.float64)
+        if transforms.ndim != 3 or transforms.shape[1:] != (4, 4):
+            raise DataFileError(
+                f"{path}: key 'grasps/transforms' has shape {transforms.shape}, want (n, 4, 4)"
+            )
+        for source in LABEL_SOURCES:
+            key = f"grasps/qualities/{source}/object_in_gripper"
+            if key in f:
+                success = np.asarray(_get(f, key, path)).astype(bool).reshape(-1)
+                break
+        else:
+            raise DataFileError(
+                f"{path}: missing key 'grasps/qualities/{{flex,pybullet}}/object_in_gripper'"
+            )
+        if success.shape[0] != transforms.shape[0]:
+            raise DataFileError(
+                f"{path}: key '{key}' has {success.shape[0]} labels for "
+                f"{transforms.shape[0]} transforms"
+            )
+        mesh_rel = _text(_get(f, "object/file", path))
+        scale = float(_get(f, "object/scale", path))
+        mass = _optional_float(f, "object/mass", path)
+        friction = _optional_float(f, "object/friction", path)
+        category = (
+            _text(_get(f, "object/category", path))
+            if "object/category" in f
+            else path.stem.split("_")[0]
+        )
+        extras: dict[str, np.ndarray] = {}
+        if load_extras:
+            for group in _EXTRA_GROUPS:
+                if group in f:
+                    for name in f[group]:
+                        extras[f"{group}/{name}"] = _get(f, f"{group}/{name}", path)
+    mesh_file = root / mesh_rel
+    if not mesh_file.is_file():
+        raise DataFileError(
+            f"{path}: mesh named by key 'object/file' not found: {mesh_file} (mesh root {root})"
+        )
+    return GraspFile(
+        path=path,
+        mesh_file=mesh_file,
+        scale=scale,
+        transforms=transforms,
+        success=success,
+        label_source=source,
+        mass=mass,
+        friction=friction,
+        category=category,
+        extras=extras,
+    )
+
+
+def load_mesh(
+    mesh_file: str | Path, scale: float = 1.0, *, h5_path: Path | None = None
+) -> trimesh.Trimesh:
+    """Load a mesh as one Trimesh and scale it to metres.
+
+    Raises:
+        DataFileError: the file is missing, unreadable or holds no triangles.
+    """
+    mesh_file = Path(mesh_file)
+    where = f"{h5_path}: mesh {mesh_file}" if h5_path else f"{mesh_file}"
+    if not mesh_file.is_file():
+        raise DataFileError(f"{where}: not found")
+    try:
+        # process=False keeps the file's topology: merging near-coincident vertices can break
+        # a boolean result's watertightness; files with split seams are merged below instead.
+        mesh = trimesh.load(mesh_file, force="mesh", process=False)
+        if isinstance(mesh, trimesh.Trimesh) and not mesh.is_watertight:
+            mesh.merge_vertices()
+    except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
+        raise DataFileError(f"{where}: cannot be read ({exc})") from exc
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise DataFileError(f"{where}: holds no triangles")
+    mesh.apply_scale(scale)
+    return mesh

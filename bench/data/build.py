@@ -1,0 +1,213 @@
+"""`grasp-bench data build`: make the embedded dataset (procedural + pybullet_data objects).
+
+Per object (deterministic for (seed, object), independent of the others, so a build resumes
+by skipping objects whose h5 already exists):
+mesh -> written as OBJ and read back (everything below uses the read-back mesh, i.e. exactly
+what a loader sees) -> antipodal candidates + open-hand collision filter -> simulator labels
+(positives and negatives) -> surface cloud, SDF samples, partial views -> one h5, written to a
+temporary name and renamed.
+"""
+
+from __future__ import annotations
+
+import os
+import zlib
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+import trimesh
+from tqdm import tqdm
+
+from grasp_bench.bench.data.acronym import DataFileError, load_mesh, read_grasp_file
+from grasp_bench.bench.data.antipodal import antipodal_candidates
+from grasp_bench.bench.data.label import label_grasps, simulator_fingerprint
+from grasp_bench.bench.data.manifest import (
+    ID_CATEGORIES,
+    MANIFEST_FORMAT,
+    OOD_CATEGORIES,
+    Manifest,
+    write_manifest,
+)
+from grasp_bench.bench.data.real import REAL_OBJECTS, load_real_mesh
+from grasp_bench.bench.data.shapes import make_object
+from grasp_bench.bench.data.views import (
+    fibonacci_sphere,
+    observed_grasps,
+    render_view,
+    sdf_samples,
+    surface_cloud,
+)
+
+__all__ = ["BuildConfig", "ObjectSpec", "plan_objects", "build_object", "build_dataset"]
+
+DENSITY = 150.0  # kg/m^3, ACRONYM's
+FRICTION = 1.0
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    """What `data build` makes.
+
+    `objects_per_category` instances of each ID category (the last one of each goes to the
+    `id` split when there are at least two), min(it, 2) of each OOD category, and
+    min(2 * it, 10) pybullet_data objects.
+    """
+
+    seed: int = 0
+    candidates: int = 1000
+    objects_per_category: int = 5
+    cloud_points: int = 1024
+    sdf_points: int = 2048
+    views: int = 4
+    view_points: int = 512
+    orientations: int = 6
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    category: str
+    index: int
+    split: str  # train / id / ood / real
+
+    @property
+    def stem(self) -> str:
+        return f"{self.category}_{self.index:02d}_1.0"
+
+
+def plan_objects(config: BuildConfig) -> list[ObjectSpec]:
+    """Every object of a build, in build order."""
+    k = config.objects_per_category
+    specs = []
+    for cat in ID_CATEGORIES:
+        for i in range(k):
+            specs.append(ObjectSpec(cat, i, "id" if k >= 2 and i == k - 1 else "train"))
+    for cat in OOD_CATEGORIES:
+        specs += [ObjectSpec(cat, i, "ood") for i in range(min(k, 2))]
+    specs += [ObjectSpec(o.name, 0, "real") for o in REAL_OBJECTS[: min(2 * k, 10)]]
+    return specs
+
+
+def _rng(config: BuildConfig, spec: ObjectSpec) -> np.random.Generator:
+    return np.random.default_rng([config.seed, zlib.crc32(spec.category.encode()), spec.index])
+
+
+def _source_mesh(spec: ObjectSpec, rng: np.random.Generator) -> tuple[trimesh.Trimesh, str]:
+    if spec.split == "real":
+        obj = next(o for o in REAL_OBJECTS if o.name == spec.category)
+        return load_real_mesh(obj), f"pybullet_data:{obj.file}"
+    return make_object(spec.category, rng), f"procedural:{spec.category}"
+
+
+def _write_atomic_mesh(mesh: trimesh.Trimesh, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(mesh.export(file_type="obj", include_normals=False, digits=7))
+    os.replace(tmp, path)
+
+
+def _views(mesh, grasps, config, rng):  # noqa: ANN001, ANN202 - internal
+    dirs = fibonacci_sphere(config.views)
+    points = np.zeros((config.views, config.view_points, 3), dtype=np.float32)
+    observed = np.zeros((config.views, len(grasps)), dtype=bool)
+    for v, d in enumerate(dirs):
+        hits = render_view(mesh, d)
+        observed[v] = observed_grasps(grasps, hits)
+        if len(hits):
+            pick = rng.choice(len(hits), config.view_points, replace=len(hits) < config.view_points)
+            points[v] = hits[np.sort(pick)]
+    return dirs.astype(np.float32), points, observed
+
+
+def build_object(
+    spec: ObjectSpec, out: Path, config: BuildConfig, workers: int | None = 1
+) -> dict[str, object]:
+    """Make, label and write one object; returns its manifest summary."""
+    rng = _rng(config, spec)
+    mesh0, source = _source_mesh(spec, rng)
+    mesh_rel = f"meshes/{spec.category}/{spec.stem}.obj"
+    _write_atomic_mesh(mesh0, out / mesh_rel)
+    mesh = load_mesh(out / mesh_rel)
+    if not mesh.is_watertight:
+        raise DataFileError(f"{out / mesh_rel}: written mesh is not watertight")
+    mass = DENSITY * float(mesh.volume)
+    grasps = antipodal_candidates(mesh, config.candidates, rng, config.orientations)
+    grasps = grasps.astype(np.float32).astype(np.float64)  # label exactly what is stored
+    success, reasons = label_grasps(
+        mesh, grasps, name=spec.stem, mass=mass, friction=FRICTION, workers=workers
+    )
+    cloud = surface_cloud(mesh, config.cloud_points, rng)
+    sdf_p, sdf_v = sdf_samples(mesh, config.sdf_points, rng)
+    view_dirs, view_pts, observed = _views(mesh, grasps, config, rng)
+
+    path = out / "grasps" / f"{spec.stem}.h5"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    z = {"compression": "gzip", "shuffle": True}
+    with h5py.File(tmp, "w") as f:
+        # float32 keeps R orthonormal to ~1e-7, far inside the simulator's 1e-4 tolerance.
+        f.create_dataset("grasps/transforms", data=grasps.astype(np.float32), **z)
+        q = "grasps/qualities/pybullet/"
+        f.create_dataset(q + "object_in_gripper", data=success.astype(np.int8), **z)
+        f.create_dataset(q + "reason", data=np.array(reasons, dtype="S24"), **z)
+        f["gripper/type"] = "panda"
+        f["gripper/configuration"] = np.array([0.04])
+        f["object/file"] = mesh_rel
+        f["object/scale"] = 1.0
+        f["object/mass"] = mass
+        f["object/density"] = DENSITY
+        f["object/friction"] = FRICTION
+        f["object/volume"] = float(mesh.volume)
+        f["object/com"] = np.asarray(mesh.center_mass)
+        f["object/category"] = spec.category
+        f["object/source"] = source
+        f.create_dataset("cloud/points", data=cloud, **z)
+        f.create_dataset("sdf/points", data=sdf_p, **z)
+        f.create_dataset("sdf/values", data=sdf_v, **z)
+        f.create_dataset("views/directions", data=view_dirs, **z)
+        f.create_dataset("views/points", data=view_pts, **z)
+        f.create_dataset("views/observed", data=observed, **z)
+    os.replace(tmp, path)
+    return _summary(spec, len(grasps), int(success.sum()))
+
+
+def _summary(spec: ObjectSpec, n: int, n_pos: int) -> dict[str, object]:
+    return {"category": spec.category, "n_grasps": n, "n_positive": n_pos}
+
+
+def build_dataset(
+    out: str | Path, config: BuildConfig = BuildConfig(), workers: int | None = 1,
+    progress: bool = True, specs: list[ObjectSpec] | None = None,
+) -> Manifest:
+    """Build (or resume) the dataset in `out` and write its manifest.
+
+    Objects whose h5 exists and reads cleanly are kept; the rest are (re)made.
+
+    Args:
+        specs: build only these objects (default `plan_objects(config)`).
+    """
+    out = Path(out)
+    specs = plan_objects(config) if specs is None else specs
+    objects: dict[str, dict[str, object]] = {}
+    bar = tqdm(specs, desc="data build", unit="obj", disable=not progress)
+    for spec in bar:
+        bar.set_postfix_str(spec.stem)
+        rel = f"grasps/{spec.stem}.h5"
+        try:
+            g = read_grasp_file(out / rel, out, load_extras=False)
+            objects[rel] = _summary(spec, len(g.success), int(g.success.sum()))
+        except DataFileError:
+            objects[rel] = build_object(spec, out, config, workers)
+    splits = {s: sorted(f"grasps/{p.stem}.h5" for p in specs if p.split == s)
+              for s in ("train", "id", "ood", "real")}  # fmt: skip
+    data = {
+        "format": MANIFEST_FORMAT,
+        "name": "embedded",
+        "seed": config.seed,
+        "mesh_root": ".",
+        "splits": splits,
+        "objects": objects,
+        "build": {**asdict(config), "simulator": simulator_fingerprint()},
+    }
+    return write_manifest(out, data)

@@ -1,0 +1,208 @@
+"""Dataset manifests: which grasp files form the `train`, `id`, `ood` (and `real`) splits.
+
+A dataset is a folder with `manifest.json` and ACRONYM-format h5 files. The manifest is plain
+JSON::
+
+    {"format": "grasp-bench/manifest-v1", "name": ..., "seed": ..., "mesh_root": ".",
+     "splits": {"train": ["grasps/Mug_x.h5", ...], "id": [...], "ood": [...], "real": [...]},
+     "objects": {"grasps/Mug_x.h5": {"category": "Mug", "n_grasps": 812, "n_positive": 301}},
+     "build": {...}}
+
+Paths are relative to the manifest's folder; `objects` and `build` are optional. Checkpoints
+record `manifest_hash`, the sha256 of the canonical JSON (sorted keys, no whitespace).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from grasp_bench.bench.data.acronym import DataFileError, GraspFile, read_grasp_file
+
+__all__ = [
+    "MANIFEST_NAME",
+    "MANIFEST_FORMAT",
+    "SPLITS",
+    "ID_CATEGORIES",
+    "OOD_CATEGORIES",
+    "Manifest",
+    "default_data_dir",
+    "manifest_hash",
+    "load_manifest",
+    "write_manifest",
+    "build_acronym_manifest",
+]
+
+MANIFEST_NAME = "manifest.json"
+MANIFEST_FORMAT = "grasp-bench/manifest-v1"
+SPLITS: tuple[str, ...] = ("train", "id", "ood", "real")
+
+ID_CATEGORIES: tuple[str, ...] = (
+    "Book", "Bottle", "Bowl", "Cap", "CellPhone", "Cup", "Hammer", "Mug", "Scissors", "Shampoo",
+)  # fmt: skip
+OOD_CATEGORIES: tuple[str, ...] = ("Car", "Donut", "Laptop", "Pencil", "RubiksCube", "Spoon")
+
+
+def default_data_dir() -> Path:
+    """The embedded dataset shipped inside the package (used wherever `--data` is not given)."""
+    return Path(__file__).resolve().parent / "embedded"
+
+
+def _canonical(data: dict) -> bytes:
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode()
+
+
+def manifest_hash(data: dict) -> str:
+    """sha256 hex digest of the manifest's canonical JSON."""
+    return hashlib.sha256(_canonical(data)).hexdigest()
+
+
+@dataclass
+class Manifest:
+    """A parsed manifest bound to its folder."""
+
+    root: Path
+    data: dict
+
+    @property
+    def hash(self) -> str:
+        return manifest_hash(self.data)
+
+    @property
+    def name(self) -> str:
+        return str(self.data.get("name", self.root.name))
+
+    @property
+    def mesh_root(self) -> Path:
+        return self.root / self.data.get("mesh_root", ".")
+
+    def split_names(self) -> list[str]:
+        return [s for s in self.data["splits"] if self.data["splits"][s]]
+
+    def files(self, split: str) -> list[Path]:
+        """Absolute h5 paths of one split.
+
+        Raises:
+            DataFileError: the manifest has no such split.
+        """
+        splits = self.data["splits"]
+        if split not in splits:
+            raise DataFileError(
+                f"{self.root / MANIFEST_NAME}: no split '{split}' (has {', '.join(splits)})"
+            )
+        return [self.root / p for p in splits[split]]
+
+    def open(self, split: str, *, load_extras: bool = True) -> list[GraspFile]:
+        """Read every object of a split."""
+        return [
+            read_grasp_file(p, self.mesh_root, load_extras=load_extras) for p in self.files(split)
+        ]
+
+    def find(self, object_id: str) -> tuple[str, Path]:
+        """(split, h5 path) of an object given its id (file stem).
+
+        Raises:
+            DataFileError: no object of that id.
+        """
+        for split, paths in self.data["splits"].items():
+            for p in paths:
+                if Path(p).stem == object_id:
+                    return split, self.root / p
+        raise DataFileError(f"{self.root / MANIFEST_NAME}: no object '{object_id}'")
+
+
+def load_manifest(data_dir: str | Path | None = None) -> Manifest:
+    """Read `<data_dir>/manifest.json` (default: the embedded dataset).
+
+    Raises:
+        DataFileError: the folder or manifest is missing, not JSON, or lacks `splits`.
+    """
+    root = Path(data_dir) if data_dir is not None else default_data_dir()
+    path = root / MANIFEST_NAME
+    if not path.is_file():
+        hint = " (build it with `grasp-bench data build`)" if data_dir is None else ""
+        raise DataFileError(f"{path}: manifest not found{hint}")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DataFileError(f"{path}: not valid JSON ({exc})") from exc
+    if not isinstance(data, dict) or not isinstance(data.get("splits"), dict):
+        raise DataFileError(f"{path}: missing key 'splits'")
+    return Manifest(root=root, data=data)
+
+
+def write_manifest(data_dir: str | Path, data: dict) -> Manifest:
+    """Write `manifest.json` atomically (temp file + rename); returns the bound manifest."""
+    root = Path(data_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = root / (MANIFEST_NAME + ".tmp")
+    tmp.write_text(json.dumps(data, sort_keys=True, indent=1) + "\n")
+    os.replace(tmp, root / MANIFEST_NAME)
+    return Manifest(root=root, data=data)
+
+
+def build_acronym_manifest(
+    data_dir: str | Path,
+    id_categories: Sequence[str] = ID_CATEGORIES,
+    ood_categories: Sequence[str] = OOD_CATEGORIES,
+    *,
+    held_out_fraction: float = 0.1,
+    seed: int = 0,
+    grasp_dir: str = "grasps",
+    mesh_root: str = ".",
+    write: bool = False,
+) -> Manifest:
+    """Split a real ACRONYM download into train / id / ood by category and instance.
+
+    Files are `<data_dir>/<grasp_dir>/<Category>_<id>_<scale>.h5` (category = name prefix).
+    Inside each ID category the instances are shuffled with `seed` and
+    `round(held_out_fraction * n)` of them (at least one when n >= 2) go to `id`, the rest to
+    `train`; every file of an OOD category goes to `ood`. Files are not opened.
+
+    Raises:
+        DataFileError: the grasp folder is missing, a category is in both lists, or no file
+            matches any listed category.
+    """
+    root = Path(data_dir)
+    gdir = root / grasp_dir
+    if not gdir.is_dir():
+        raise DataFileError(f"{gdir}: grasp folder not found")
+    overlap = set(id_categories) & set(ood_categories)
+    if overlap:
+        raise DataFileError(f"categories both ID and OOD: {', '.join(sorted(overlap))}")
+    by_cat: dict[str, list[str]] = defaultdict(list)
+    for p in sorted(gdir.glob("*.h5")):
+        by_cat[p.name.split("_")[0]].append(f"{grasp_dir}/{p.name}")
+    rng = np.random.default_rng(seed)
+    splits: dict[str, list[str]] = {s: [] for s in ("train", "id", "ood")}
+    for cat in sorted(id_categories):  # sorted: the draw must not depend on the list order
+        files = by_cat.get(cat, [])
+        order = rng.permutation(len(files))
+        n_held = max(1, round(held_out_fraction * len(files))) if len(files) >= 2 else 0
+        splits["id"] += [files[i] for i in order[:n_held]]
+        splits["train"] += [files[i] for i in order[n_held:]]
+    for cat in sorted(ood_categories):
+        splits["ood"] += by_cat.get(cat, [])
+    for s in splits:
+        splits[s].sort()
+    if not any(splits.values()):
+        raise DataFileError(f"{gdir}: no grasp file of the listed categories")
+    data = {
+        "format": MANIFEST_FORMAT,
+        "name": f"acronym:{root.resolve().name}",
+        "seed": seed,
+        "mesh_root": mesh_root,
+        "splits": splits,
+        "categories": {"id": sorted(id_categories), "ood": sorted(ood_categories)},
+        "held_out_fraction": held_out_fraction,
+    }
+    if write:
+        return write_manifest(root, data)
+    return Manifest(root=root, data=data)

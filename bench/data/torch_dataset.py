@@ -1,0 +1,120 @@
+"""Training access: one item per object, re-centred and randomly rotated.
+
+Item `i` of epoch `e` is a function of (seed, e, i) only, whatever the worker layout:
+its generator is seeded with `[seed, e, i]`. With R = one `random_so3` draw and c the centroid
+of the cloud (object frame), every quantity is mapped by x -> R (x - c):
+
+* cloud (N, 3): the stored surface cloud (or, with `partial=True`, one random partial view),
+* grasps (G, 4, 4): G successful grasps drawn with replacement (partial: among those observed
+  in that view, falling back to all positives when the view observes none),
+* sdf_points (S, 3), sdf_values (S,) (distances are rotation invariant),
+* centroid (3,): c, in the object frame, so that a grasp maps back as T_obj = [R^T | c] T.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from grasp_bench.bench.data.acronym import DataFileError, GraspFile
+from grasp_bench.bench.data.manifest import load_manifest
+from grasp_bench.bench.lie import random_so3
+
+__all__ = ["GraspDataset", "make_loader"]
+
+
+class GraspDataset(Dataset):
+    """Objects of one split that have at least one successful grasp.
+
+    Args:
+        data_dir: dataset folder (default: the embedded dataset).
+        split: train / id / ood / real.
+        n_grasps: G, successful grasps per item.
+        n_points: N, cloud points per item (sampled without replacement when possible).
+        n_sdf: S, SDF samples per item.
+        rotate: apply a random SO(3) rotation (else R = I).
+        partial: use a random single-view partial cloud instead of the full surface cloud.
+        seed: base seed.
+    Raises:
+        DataFileError: a file lacks the `cloud/` or `sdf/` arrays (e.g. raw ACRONYM files).
+    """
+
+    def __init__(
+        self,
+        data_dir: str | Path | None = None,
+        split: str = "train",
+        n_grasps: int = 32,
+        n_points: int = 1024,
+        n_sdf: int = 1024,
+        rotate: bool = True,
+        partial: bool = False,
+        seed: int = 0,
+    ) -> None:
+        manifest = load_manifest(data_dir)
+        self.manifest_hash = manifest.hash
+        files: list[GraspFile] = [g for g in manifest.open(split) if g.success.any()]
+        need = ["cloud/points", "sdf/points", "sdf/values"]
+        if partial:
+            need += ["views/points", "views/observed"]
+        for g in files:
+            for key in need:
+                if key not in g.extras:
+                    raise DataFileError(f"{g.path}: missing key '{key}' (needed for training)")
+        self.files = files
+        self.n_grasps, self.n_points, self.n_sdf = n_grasps, n_points, n_sdf
+        self.rotate, self.partial, self.seed = rotate, partial, seed
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        """Draw different rotations / samples in each epoch (call before iterating)."""
+        self.epoch = epoch
+
+    def __len__(self) -> int:
+        return len(self.files)
+
+    def __getitem__(self, i: int) -> dict[str, object]:
+        g = self.files[i]
+        rng = np.random.default_rng([self.seed, self.epoch, i])
+        pos = g.success
+        if self.partial:
+            views = g.extras["views/points"]
+            v = int(rng.integers(len(views)))
+            cloud = views[v]
+            seen = pos & g.extras["views/observed"][v]
+            pos = seen if seen.any() else pos
+        else:
+            cloud = g.extras["cloud/points"]
+        cloud = cloud[rng.choice(len(cloud), self.n_points, replace=len(cloud) < self.n_points)]
+        grasps = g.transforms[rng.choice(np.flatnonzero(pos), self.n_grasps, replace=True)]
+        sdf_i = rng.choice(len(g.extras["sdf/values"]), self.n_sdf,
+                           replace=len(g.extras["sdf/values"]) < self.n_sdf)  # fmt: skip
+        c = cloud.astype(np.float64).mean(axis=0)
+        if self.rotate:
+            gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
+            R = random_so3(1, generator=gen, dtype=torch.float64)[0].numpy()
+        else:
+            R = np.eye(3)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, -R @ c
+        f32 = torch.float32
+        return {
+            "cloud": torch.as_tensor((cloud - c) @ R.T, dtype=f32),
+            "grasps": torch.as_tensor(T @ grasps, dtype=f32),
+            "sdf_points": torch.as_tensor((g.extras["sdf/points"][sdf_i] - c) @ R.T, dtype=f32),
+            "sdf_values": torch.as_tensor(g.extras["sdf/values"][sdf_i], dtype=f32),
+            "centroid": torch.as_tensor(c, dtype=f32),
+            "rotation": torch.as_tensor(R, dtype=f32),
+            "object_id": g.object_id,
+        }
+
+
+def make_loader(dataset: GraspDataset, batch_size: int = 8, shuffle: bool = True,
+                num_workers: int = 0) -> DataLoader:  # fmt: skip
+    """A DataLoader with batch dims first (object_id becomes a list); the shuffle order is
+    seeded from the dataset's seed and epoch, so call `dataset.set_epoch(e)` first."""
+    gen = torch.Generator().manual_seed(dataset.seed * 1_000_003 + dataset.epoch)
+    return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, generator=gen,
+                      num_workers=num_workers)  # fmt: skip

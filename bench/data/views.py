@@ -1,0 +1,112 @@
+"""Per-object observations: surface clouds, SDF samples, single-view partial clouds.
+
+Partial views: cameras sit on a Fibonacci sphere around the mesh centroid and cast a square
+grid of parallel rays (an orthographic depth camera) over the object's bounding sphere; the
+first hits are the observed points. A reference grasp counts as *observed* in a view when at
+least `MIN_OBSERVED_POINTS` observed points fall inside its *centre region*: the slice of the
+closing region (the box swept by the finger pads, `grasp_bench.sim.gripper.closing_region`)
+within `CENTRE_HALF_DEPTH` of the grasp centre along the approach axis, i.e. the box of
+extents (0.08, 0.021, 0.02) m about (0, 0, 0.10) in the grasp frame. So the surface the
+fingers would squeeze, around where they would squeeze it, was seen by the camera.
+
+SDF sign convention: negative inside the solid, positive outside (trimesh's is the opposite).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+from grasp_bench.sim.gripper import GRASP_CENTER, closing_region
+
+__all__ = [
+    "MIN_OBSERVED_POINTS",
+    "CENTRE_HALF_DEPTH",
+    "surface_cloud",
+    "sdf_samples",
+    "fibonacci_sphere",
+    "render_view",
+    "observed_grasps",
+]
+
+MIN_OBSERVED_POINTS = 5
+CENTRE_HALF_DEPTH = 0.01
+
+
+def surface_cloud(mesh: trimesh.Trimesh, n: int, rng: np.random.Generator) -> np.ndarray:
+    """(n, 3) float32 area-uniform surface samples."""
+    pts, _ = trimesh.sample.sample_surface(mesh, n, seed=int(rng.integers(2**31)))
+    return pts.astype(np.float32)
+
+
+def sdf_samples(
+    mesh: trimesh.Trimesh, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Points near and around the surface with their signed distances.
+
+    Half are surface samples jittered by N(0, 5 mm), a quarter by N(0, 2 cm), a quarter uniform
+    in the bounding box padded by 2 cm.
+
+    Returns:
+        (points (n, 3) float32, values (n,) float32), negative inside.
+    """
+    n_near, n_mid = n // 2, n // 4
+    n_box = n - n_near - n_mid
+    surf, _ = trimesh.sample.sample_surface(mesh, n_near + n_mid, seed=int(rng.integers(2**31)))
+    sigma = np.r_[np.full(n_near, 0.005), np.full(n_mid, 0.02)][:, None]
+    near = surf + rng.normal(size=surf.shape) * sigma
+    lo, hi = mesh.bounds[0] - 0.02, mesh.bounds[1] + 0.02
+    box = rng.uniform(lo, hi, size=(n_box, 3))
+    pts = np.vstack([near, box])
+    values = -trimesh.proximity.signed_distance(mesh, pts)
+    return pts.astype(np.float32), values.astype(np.float32)
+
+
+def fibonacci_sphere(n: int) -> np.ndarray:
+    """(n, 3) unit vectors spread evenly over the sphere (golden-angle spiral)."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    r = np.sqrt(1.0 - z * z)
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * i
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def render_view(mesh: trimesh.Trimesh, direction: np.ndarray, resolution: int = 64) -> np.ndarray:
+    """Observed points of an orthographic camera looking at the centroid from `direction`.
+
+    Args:
+        direction: (3,) unit vector from the centroid towards the camera.
+        resolution: rays per side of the square ray grid.
+    Returns:
+        (k, 3) float64 first-hit points.
+    """
+    centre = mesh.bounding_sphere.primitive.center
+    radius = mesh.bounding_sphere.primitive.radius
+    d = -np.asarray(direction, dtype=float)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(d, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    s = np.linspace(-radius, radius, resolution)
+    gu, gv = np.meshgrid(s, s, indexing="ij")
+    origins = centre - 2.0 * radius * d + gu.reshape(-1, 1) * u + gv.reshape(-1, 1) * v
+    locs, ray_idx, _ = mesh.ray.intersects_location(
+        origins, np.broadcast_to(d, origins.shape), multiple_hits=False
+    )
+    order = np.argsort(ray_idx, kind="stable")  # the ray engine's hit order is not fixed
+    return locs[order]
+
+
+def observed_grasps(
+    grasps: np.ndarray, points: np.ndarray, min_points: int = MIN_OBSERVED_POINTS
+) -> np.ndarray:
+    """(n,) bool: at least `min_points` of `points` (k, 3) lie in each grasp's centre region."""
+    if len(grasps) == 0:
+        return np.zeros(0, dtype=bool)
+    extents, _ = closing_region()
+    extents = np.array([extents[0], extents[1], 2 * CENTRE_HALF_DEPTH])
+    centre = GRASP_CENTER
+    R, t = grasps[:, :3, :3], grasps[:, :3, 3]
+    local = np.einsum("nji,nkj->nki", R, points[None] - t[:, None])  # R^T (p - t)
+    inside = (np.abs(local - centre) <= extents / 2).all(axis=-1)
+    return inside.sum(axis=1) >= min_points

@@ -1,0 +1,72 @@
+"""A benchmark object: what the sampler sees, what the simulator needs, and the ground truth."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from grasp_bench.bench.data.acronym import GraspFile
+from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.sim.objects import SimObject
+
+__all__ = ["BenchObject", "load_bench_object", "file_sha256"]
+
+CLOUD_POINTS = 1024
+
+
+def file_sha256(path: Path) -> str:
+    """Content hash of a file (keys results to the exact data they came from)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True, eq=False)
+class BenchObject:
+    """One evaluation object.
+
+    Attributes:
+        object_id: the grasp file's stem.
+        split: the manifest split it came from.
+        category: object category.
+        observation: the (1024, 3) cloud in the mesh frame and the positives (oracle only).
+        sim_object: mesh and mass properties for the simulator.
+        positives: (p, 4, 4) ground-truth successful grasps, mesh frame.
+        sha256: content hash of the grasp file.
+    """
+
+    object_id: str
+    split: str
+    category: str
+    observation: ObjectObservation
+    sim_object: SimObject
+    positives: np.ndarray
+    sha256: str
+
+
+def load_bench_object(grasp_file: GraspFile, split: str, seed: int = 0) -> BenchObject:
+    """Bundle a grasp file for the sweep; the cloud is the shipped one or sampled with `seed`."""
+    mesh = grasp_file.mesh()
+    cloud = grasp_file.extras.get("cloud/points")
+    if cloud is None:
+        cloud, _ = trimesh.sample.sample_surface(mesh, CLOUD_POINTS, seed=seed)
+    positives = grasp_file.positives
+    observation = ObjectObservation(grasp_file.object_id, np.asarray(cloud, np.float32), positives)
+    sim_object = SimObject.from_mesh(
+        mesh, mass=grasp_file.mass, friction=grasp_file.friction, name=grasp_file.path.name
+    )
+    return BenchObject(
+        object_id=grasp_file.object_id,
+        split=split,
+        category=grasp_file.category,
+        observation=observation,
+        sim_object=sim_object,
+        positives=positives,
+        sha256=file_sha256(grasp_file.path),
+    )

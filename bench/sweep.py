@@ -1,0 +1,329 @@
+"""The sweep: methods x budgets x objects x seeds, every trial stored, resumable at any moment.
+
+Sampling runs in this process (each object encoded once per method), simulation in worker
+processes (or Ray tasks), overlapping: while the workers simulate one job's grasps, the next job
+is sampled. A job is written to the store in one transaction when all its chunks are back.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future
+from dataclasses import asdict, dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from grasp_bench import __version__
+from grasp_bench.bench import metrics, registry
+from grasp_bench.bench.data.acronym import read_grasp_file
+from grasp_bench.bench.data.manifest import Manifest, load_manifest
+from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.executors import Executor, make_executor
+from grasp_bench.bench.interface import GraspSampler
+from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
+from grasp_bench.bench.paths import PACKAGE_ROOT
+from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
+from grasp_bench.sim.config import SimConfig
+from grasp_bench.sim.evaluate import evaluate_grasps
+from grasp_bench.sim.objects import SimObject
+
+__all__ = ["SweepConfig", "SweepResult", "run_sweep", "plan_jobs", "simulate_chunk"]
+
+_EMD_STREAM, _EMD_FLOOR_STREAM = 0x454D44, 0x464C52  # seed-sequence keys of the EMD draws
+_VERSIONED = ("numpy", "torch", "pybullet", "trimesh", "python-fcl", "pot", "scipy")
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """Arguments of `grasp-bench sweep` (defaults are the CLI's)."""
+
+    out: Path = Path("runs/default")
+    methods: tuple[str, ...] | None = None  # None: every method with a checkpoint (or none needed)
+    budgets: tuple[int, ...] = (1, 2, 5, 10)
+    splits: tuple[str, ...] = ("id", "ood")
+    objects: int | None = None  # first K objects of each split; None: all
+    grasps: int = 100
+    seeds: tuple[int, ...] = (0,)
+    workers: int | None = None
+    backend: str = "local"
+    address: str | None = None
+    data: Path | None = None
+    checkpoints: Path | None = None
+    latency_warmup: int = 10
+    latency_repeats: int = 5
+    chunk: int = 25  # grasps per simulation task
+    sim: SimConfig = field(default_factory=SimConfig)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready arguments for the `runs` table."""
+        out = asdict(self)
+        out["sim"] = self.sim.to_dict()
+        return {k: (str(v) if isinstance(v, Path) else v) for k, v in out.items()}
+
+
+@dataclass
+class SweepResult:
+    """What a sweep did: jobs planned, skipped as already done, written, failed."""
+
+    store: Path
+    planned: int = 0
+    skipped: int = 0
+    done: int = 0
+    failed: list[tuple[JobSpec, str]] = field(default_factory=list)
+
+
+def simulate_chunk(payload: dict[str, Any], sim_config: dict[str, Any], grasps: np.ndarray) -> list[str]:
+    """Worker task: verdict reasons for (k, 4, 4) grasps on one object (pre-check included)."""
+    obj = SimObject.from_payload(payload)
+    verdicts = evaluate_grasps(obj, grasps, SimConfig.from_dict(sim_config), workers=1)
+    return [v.reason.value for v in verdicts]
+
+
+def _git_revision() -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(PACKAGE_ROOT), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+def _versions() -> dict[str, str]:
+    found = {"grasp-bench": __version__}
+    for name in _VERSIONED:
+        try:
+            found[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            found[name] = "absent"
+    return found
+
+
+@dataclass
+class _Method:
+    name: str
+    cls: type[GraspSampler]
+    entry: registry.MethodEntry
+    checkpoint: Path | None
+    checkpoint_sha256: str | None
+
+
+def _resolve_methods(config: SweepConfig) -> list[_Method]:
+    names = config.methods or tuple(registry.names())
+    resolved = []
+    for name in names:
+        entry = registry.get(name)
+        cls = entry.load()
+        ckpt = registry.find_checkpoint(cls, config.checkpoints)
+        if cls.needs_checkpoint and ckpt is None:
+            if config.methods:  # asked for by name: say why it cannot run
+                raise GraspBenchError(f"method {name!r} has no checkpoint ({cls.checkpoint_file})")
+            continue
+        resolved.append(_Method(name, cls, entry, ckpt, file_sha256(ckpt) if ckpt else None))
+    if not resolved:
+        raise GraspBenchError("no method to run: none has a checkpoint")
+    return resolved
+
+
+def _split_files(manifest: Manifest, split: str, limit: int | None) -> list[Path]:
+    files = manifest.files(split)
+    return files[:limit] if limit is not None else files
+
+
+def plan_jobs(
+    config: SweepConfig, methods: list[_Method], objects: dict[str, list[tuple[str, str]]]
+) -> list[JobSpec]:
+    """Every (method, T, split, object, seed), T over the budgets plus the method's native T.
+
+    Args:
+        objects: split -> [(object_id, grasp-file sha256)].
+    """
+    jobs = []
+    sim_fingerprint = config.sim.fingerprint()
+    for m in methods:
+        for T in sorted(set(config.budgets) | {m.cls.native_T}):
+            for split, members in objects.items():
+                for object_id, sha in members:
+                    for seed in config.seeds:
+                        identity = {
+                            "method": m.name, "target": m.entry.target, "checkpoint": m.checkpoint_sha256,
+                            "T": T, "split": split, "object": object_id, "object_sha256": sha,
+                            "seed": seed, "grasps": config.grasps, "sim": sim_fingerprint,
+                        }  # fmt: skip
+                        jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity)))
+    return jobs
+
+
+class _Pending:
+    """A sampled job whose simulation chunks are in flight."""
+
+    def __init__(self, job: JobSpec, poses: np.ndarray, sample: dict[str, Any], futures: list[Future]):
+        self.job, self.poses, self.sample, self.futures = job, poses, sample, futures
+
+    def ready(self) -> bool:
+        return all(f.done() for f in self.futures)
+
+    def trials(self) -> list[TrialRow]:
+        reasons = [r for f in self.futures for r in f.result()]
+        return [TrialRow(i, r == "success", r, self.poses[i]) for i, r in enumerate(reasons)]
+
+
+def _sample_job(
+    sampler: GraspSampler, encoding: Any, obj: BenchObject, job: JobSpec, config: SweepConfig
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """Sample the job's grasps, time the sampler and score the set against ground truth."""
+    result = sampler.sample(encoding, n=config.grasps, T=job.T, seed=job.seed)
+    poses = result.poses
+    if poses.shape != (config.grasps, 4, 4):
+        raise GraspBenchError(f"returned poses of shape {poses.shape}, expected ({config.grasps}, 4, 4)")
+    latency = metrics.measure_latency(
+        lambda: sampler.sample(encoding, n=config.grasps, T=job.T, seed=job.seed),
+        warmup=config.latency_warmup,
+        repeats=config.latency_repeats,
+    )
+    sample: dict[str, Any] = {
+        "nfe": result.nfe, "latency_ms": latency.median_ms, "latency_iqr_ms": latency.iqr_ms,
+        "torch_threads": latency.torch_threads, "emd": None, "emd_floor": None,
+    }  # fmt: skip
+    finite = np.isfinite(poses).all(axis=(1, 2))
+    if len(obj.positives) and finite.any():
+        # Streams of their own: a sampler seeded with job.seed (the oracle) must not draw the
+        # very reference set it is compared with.
+        rng = np.random.default_rng([job.seed, _EMD_STREAM])
+        reference = obj.positives[rng.integers(0, len(obj.positives), size=config.grasps)]
+        sample["emd"] = metrics.emd(poses[finite], reference)
+        sample["emd_floor"] = metrics.gt_emd_floor(
+            obj.positives, config.grasps, seed=[job.seed, _EMD_FLOOR_STREAM]
+        )
+    return poses, sample
+
+
+def _progress(total: int) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="job", desc="sweep", dynamic_ncols=True)
+
+
+def run_sweep(
+    config: SweepConfig,
+    progress: bool = True,
+    on_job: Callable[[JobSpec], None] | None = None,
+) -> SweepResult:
+    """Run (or resume) a sweep into `config.out/results.sqlite`.
+
+    Args:
+        on_job: called after each job is written (tests use it to interrupt a sweep).
+    """
+    manifest = load_manifest(config.data)
+    methods = _resolve_methods(config)
+    split_files = {s: _split_files(manifest, s, config.objects) for s in config.splits}
+    objects = {s: [(p.stem, file_sha256(p)) for p in files] for s, files in split_files.items()}
+    jobs = plan_jobs(config, methods, objects)
+    store = ResultsStore(Path(config.out) / "results.sqlite")
+    result = SweepResult(store=store.path, planned=len(jobs))
+    try:
+        finished = store.finished_keys()
+        todo = [j for j in jobs if j.key not in finished]
+        result.skipped = len(jobs) - len(todo)
+        if not todo:
+            return result
+        described = {**config.describe(), "native_T": {m.name: m.cls.native_T for m in methods},
+                     "data_dir": str(manifest.root.resolve()), "manifest_hash": manifest.hash}
+        run_id = store.start_run(
+            described, _versions(),
+            {m.name: m.checkpoint_sha256 for m in methods}, config.sim.to_dict(), _git_revision(),
+        )  # fmt: skip
+        store.record_plan(run_id, jobs)
+        executor = make_executor(config.backend, config.workers, config.address)
+        bar = _progress(len(todo)) if progress else None
+        try:
+            _drive(config, manifest, methods, split_files, todo, store, run_id, executor, result, bar, on_job)
+        finally:
+            executor.shutdown()
+            if bar is not None:
+                bar.close()
+    finally:
+        store.close()
+    return result
+
+
+def _drive(config, manifest, methods, split_files, todo, store, run_id, executor: Executor, result, bar, on_job):
+    """The overlapped sample -> simulate -> write loop."""
+    by_name = {m.name: m for m in methods}
+    paths = {(s, p.stem): p for s, files in split_files.items() for p in files}
+    objects: dict[tuple[str, str], BenchObject] = {}
+    payloads: dict[tuple[str, str], dict[str, Any]] = {}
+    sim_cfg = config.sim.to_dict()
+    samplers: dict[str, GraspSampler | Exception] = {}
+    encodings: dict[tuple[str, str, str], Any] = {}
+    pending: deque[_Pending] = deque()
+    max_in_flight = 3 * executor.workers
+    trials_done, started = 0, time.perf_counter()
+
+    def finish(p: _Pending) -> None:
+        nonlocal trials_done
+        try:
+            trials = p.trials()
+        except Exception as exc:  # noqa: BLE001 - a crashed worker fails its job only
+            store.write_failure(run_id, p.job, f"simulation: {type(exc).__name__}: {exc}")
+            result.failed.append((p.job, str(exc)))
+        else:
+            store.write_job(run_id, p.job, trials, p.sample)
+            result.done += 1
+            trials_done += len(trials)
+        if bar is not None:
+            rate = trials_done / max(time.perf_counter() - started, 1e-9)
+            bar.set_postfix_str(f"{rate:.1f} trials/s", refresh=False)
+            bar.update(1)
+        if on_job is not None:
+            on_job(p.job)
+
+    def drain(block_until: int) -> None:
+        while pending and (pending[0].ready() or sum(len(p.futures) for p in pending) > block_until):
+            finish(pending.popleft())  # blocks on the oldest job when too much is in flight
+
+    for job in todo:
+        key = (job.split, job.object)
+        try:
+            if key not in objects:
+                grasp_file = read_grasp_file(paths[key], manifest.mesh_root)
+                objects[key] = load_bench_object(grasp_file, job.split)
+                payloads[key] = objects[key].sim_object.to_payload()
+            sampler = samplers.get(job.method)
+            if sampler is None:
+                m = by_name[job.method]
+                try:
+                    sampler = m.cls.load(m.checkpoint)
+                except Exception as exc:  # noqa: BLE001 - recorded per job, the sweep goes on
+                    sampler = exc
+                samplers[job.method] = sampler
+            if isinstance(sampler, Exception):
+                raise sampler
+            ekey = (job.method, *key)
+            if ekey not in encodings:
+                encodings[ekey] = sampler.encode(objects[key].observation)
+            poses, sample = _sample_job(sampler, encodings[ekey], objects[key], job, config)
+        except Exception as exc:  # noqa: BLE001 - a broken method fails its jobs, not the sweep
+            message = f"{type(exc).__name__}: {exc}"
+            store.write_failure(run_id, job, message)
+            result.failed.append((job, message))
+            if bar is not None:
+                bar.update(1)
+            continue
+        chunks = [poses[i : i + config.chunk] for i in range(0, len(poses), config.chunk)]
+        futures = [executor.submit(simulate_chunk, payloads[key], sim_cfg, c) for c in chunks]
+        pending.append(_Pending(job, poses, sample, futures))
+        drain(block_until=max_in_flight)
+    drain(block_until=-1)
+
+
+def iter_failures(result: SweepResult) -> Iterator[str]:
+    """One line per failed job for the end-of-sweep summary."""
+    for job, message in result.failed:
+        yield f"{job.method} T={job.T} {job.split}/{job.object} seed={job.seed}: {message}"

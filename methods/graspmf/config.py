@@ -1,0 +1,127 @@
+"""Every size and hyper-parameter of GraspMF, as frozen dataclasses that round-trip via dicts."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Literal
+
+from grasp_bench.methods.common.point_encoder import VNEncoderConfig
+
+__all__ = ["ModelConfig", "LossConfig", "GraspMFConfig"]
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Network sizes (small CPU defaults; the paper uses SE3Dif's sizes).
+
+    Attributes:
+        num_points: points fed to the encoder (clouds are resampled to this size).
+        scale: normalised frame = (x - cloud centroid) * scale; SE3Dif and EquiGraspFlow use 8,
+            which makes the N(0, I) translation prior about 12.5 cm wide in metres.
+        encoder: VN point-cloud encoder sizes.
+        embed_dim: size of the keypoint and time embeddings (they are added).
+        fourier_dim: random Fourier features per time argument.
+        fourier_scale: standard deviation of the Fourier frequencies.
+        trunk_dims: hidden sizes of the per-point MLP on [z, embedding, point].
+        feature_dim: per-point intermediate feature (read by the pose and SDF heads).
+        head_dims: hidden sizes of the MLP on the flattened keypoint features.
+        rotation_head: "svd" (9-D, nearest rotation) or "gs" (6-D, Gram-Schmidt).
+    """
+
+    num_points: int = 1024
+    scale: float = 8.0
+    encoder: VNEncoderConfig = field(default_factory=VNEncoderConfig)
+    embed_dim: int = 64
+    fourier_dim: int = 32
+    fourier_scale: float = 30.0
+    trunk_dims: tuple[int, ...] = (128, 128)
+    feature_dim: int = 16
+    head_dims: tuple[int, ...] = (256,)
+    rotation_head: Literal["svd", "gs"] = "svd"
+
+    def __post_init__(self) -> None:
+        if self.rotation_head not in ("svd", "gs"):
+            raise ValueError(f"rotation_head must be 'svd' or 'gs', got {self.rotation_head!r}")
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    """Algorithm 1 and the auxiliary SDF loss (paper defaults).
+
+    Attributes:
+        lambda_cfm: weight of the flow-matching anchor (fixed).
+        semi_schedule: "linear" anneals lambda_semi 0 -> 1 over `semi_warmup_fraction` of
+            training; "constant" keeps it at 1 (the NoSched ablation).
+        semi_warmup_fraction: share of the total steps over which lambda_semi ramps up.
+        min_horizon: clamp (1 - t)_min of the anchor scale and of the tail weight w(r).
+        time_eps: the 1e-2 of the time samplers (lower end of the rescaling, and the guard
+            s, r <- (1 - time_eps) s, r).
+        cfm_beta: Beta(a, b) of the anchor time.
+        cfm_uniform_prob: weight of U[0, 1] in the anchor-time mixture.
+        semi_beta: Beta(a, b) of the semigroup chord length t - s.
+        rotation_weight: weight of the rotational l1 residual.
+        translation_weight: weight of the translational l1 residual.
+        prior_translation_std: standard deviation of the translation prior (normalised units).
+        use_sdf: add the auxiliary SDF regression (off for the NoSDF ablation).
+        sdf_weight: its weight.
+        sdf_clip: (low, high) clip of predicted and true SDF, in normalised units (SE3Dif).
+    """
+
+    lambda_cfm: float = 1.0
+    semi_schedule: Literal["linear", "constant"] = "linear"
+    semi_warmup_fraction: float = 0.1
+    min_horizon: float = 0.1
+    time_eps: float = 1e-2
+    cfm_beta: tuple[float, float] = (1.9, 1.0)
+    cfm_uniform_prob: float = 0.02
+    semi_beta: tuple[float, float] = (1.5, 1.5)
+    rotation_weight: float = 1.0
+    translation_weight: float = 1.0
+    prior_translation_std: float = 1.0
+    use_sdf: bool = True
+    sdf_weight: float = 1.0
+    sdf_clip: tuple[float, float] = (-10.0, 0.6)
+
+    def __post_init__(self) -> None:
+        if self.semi_schedule not in ("linear", "constant"):
+            raise ValueError(
+                f"semi_schedule must be 'linear' or 'constant', got {self.semi_schedule!r}"
+            )
+
+
+@dataclass(frozen=True)
+class GraspMFConfig:
+    """A GraspMF variant: its name, network and training objective.
+
+    Attributes:
+        variant: sampler name the weights belong to ("graspmf", "graspmf-gs", ...).
+        model: network sizes.
+        loss: objective.
+    """
+
+    variant: str = "graspmf"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (what checkpoints store)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> GraspMFConfig:
+        """Inverse of `to_dict` (lists are accepted where tuples are expected)."""
+        model = dict(data["model"])
+        model["encoder"] = VNEncoderConfig(**model["encoder"])
+        for key in ("trunk_dims", "head_dims"):
+            model[key] = tuple(model[key])
+        loss = dict(data["loss"])
+        for key in ("cfm_beta", "semi_beta", "sdf_clip"):
+            loss[key] = tuple(loss[key])
+        return cls(variant=data["variant"], model=ModelConfig(**model), loss=LossConfig(**loss))
+
+    def with_changes(self, **model_or_loss: Any) -> GraspMFConfig:
+        """Copy with fields of `model` and/or `loss` replaced, e.g. with_changes(use_sdf=False)."""
+        model_keys = set(ModelConfig.__dataclass_fields__)
+        m = {k: v for k, v in model_or_loss.items() if k in model_keys}
+        rest = {k: v for k, v in model_or_loss.items() if k not in model_keys}
+        return replace(self, model=replace(self.model, **m), loss=replace(self.loss, **rest))

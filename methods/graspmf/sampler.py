@@ -1,0 +1,182 @@
+"""GraspMF samplers (`graspmf` and its ablations) behind the benchmark's sampler interface."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from grasp_bench.bench.errors import CheckpointMissingError, GraspBenchError
+from grasp_bench.bench.interface import GraspSampler, ObjectObservation, TrainOptions
+from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
+from grasp_bench.methods.common import VNEncoderConfig
+from grasp_bench.methods.graspmf.checkpoint import load_checkpoint
+from grasp_bench.methods.graspmf.config import GraspMFConfig, LossConfig, ModelConfig
+from grasp_bench.methods.graspmf.flow import sample_flow_map, sample_prior
+from grasp_bench.methods.graspmf.frame import from_frame, to_frame
+from grasp_bench.methods.graspmf.model import GraspMFNet
+
+__all__ = [
+    "GraspMFEncoding",
+    "resample_cloud",
+    "GraspMFSampler",
+    "GraspMFGSSampler",
+    "GraspMFNoSDFSampler",
+    "GraspMFNoSchedSampler",
+]
+
+# Sizes of the untrained network that `for_tests` builds (fast on a CPU).
+_TEST_SIZES = dict(
+    num_points=256,
+    encoder=VNEncoderConfig(hidden_channels=8, out_channels=8, k=8, num_blocks=1),
+    embed_dim=16,
+    fourier_dim=8,
+    trunk_dims=(32,),
+    feature_dim=4,
+    head_dims=(64,),
+)
+
+
+@dataclass(frozen=True)
+class GraspMFEncoding:
+    """Per-object result of `encode`, reused by every `sample` call.
+
+    Attributes:
+        object_id: the observation's name.
+        z: (D_z,) point-cloud descriptor (normalised frame).
+        centroid: (3,) cloud centroid in the object frame (metres).
+    """
+
+    object_id: str
+    z: Tensor
+    centroid: Tensor
+
+
+def resample_cloud(cloud: np.ndarray, num_points: int) -> np.ndarray:
+    """Exactly `num_points` points of an (N, 3) cloud, deterministically.
+
+    A fixed-seed subset without replacement when N >= num_points, else all points plus a
+    fixed-seed draw with replacement.
+    """
+    rng = np.random.default_rng(0)
+    n = len(cloud)
+    if n >= num_points:
+        idx = np.sort(rng.choice(n, num_points, replace=False))
+    else:
+        idx = np.concatenate((np.arange(n), rng.choice(n, num_points - n, replace=True)))
+    return cloud[idx]
+
+
+class GraspMFSampler(GraspSampler):
+    """GraspMF: Riemannian MeanFlow on SO(3) x R^3, one network evaluation per step.
+
+    Args:
+        net: the endpoint predictor (its forward calls are counted as NFE).
+        config: the variant's config.
+        device: torch device of the network.
+    """
+
+    name: ClassVar[str] = "graspmf"
+    description: ClassVar[str] = "GraspMF: Riemannian MeanFlow flow map on SO(3)xR3 (SVD head)"
+    native_T: ClassVar[int] = 5
+    nfe_per_step: ClassVar[int] = 1
+    needs_checkpoint: ClassVar[bool] = True
+    checkpoint_file: ClassVar[str | None] = "graspmf.pt"
+    default_config: ClassVar[GraspMFConfig] = GraspMFConfig()
+
+    def __init__(self, net: GraspMFNet, config: GraspMFConfig, device: str = "cpu") -> None:
+        super().__init__()
+        self.config = config
+        self.device = torch.device(device)
+        self.net = self.nfe.attach(net.to(self.device).eval())
+
+    @classmethod
+    def load(cls, checkpoint: Path | None = None, device: str = "cpu") -> GraspMFSampler:
+        if checkpoint is None:
+            raise CheckpointMissingError(
+                f"{cls.name} needs trained weights (a {cls.checkpoint_file} checkpoint)"
+            )
+        net, data = load_checkpoint(checkpoint, device)
+        config: GraspMFConfig = data["config"]
+        if config.variant != cls.name:
+            raise GraspBenchError(
+                f"{checkpoint} holds a {config.variant!r} model, not {cls.name!r}"
+            )
+        return cls(net, config, device)
+
+    @classmethod
+    def train(cls, options: TrainOptions) -> Path:
+        """Algorithm 1 on the dataset's train split with the shipped `TrainConfig`."""
+        from grasp_bench.methods.graspmf.train import TrainConfig, train_graspmf
+
+        train = TrainConfig() if options.steps is None else TrainConfig(steps=options.steps)
+        return train_graspmf(cls.default_config, options.out, options.data, train, options.seed,
+                             options.resume, options.progress)  # fmt: skip
+
+    @classmethod
+    def for_tests(cls) -> GraspMFSampler:
+        """A small untrained network of this variant, with fixed initial weights."""
+        config = cls.default_config.with_changes(**_TEST_SIZES)
+        with torch.random.fork_rng():
+            torch.manual_seed(0)
+            net = GraspMFNet(config.model)
+        return cls(net, config)
+
+    def encode(self, observation: ObjectObservation) -> GraspMFEncoding:
+        """Resamples the cloud to `num_points`, re-centres it and runs the encoder once."""
+        model = self.config.model
+        cloud = resample_cloud(observation.cloud, model.num_points)
+        cloud_t = torch.as_tensor(cloud, dtype=torch.float32, device=self.device)
+        centroid = cloud_t.mean(0)
+        with torch.no_grad():
+            z = self.net.encode(to_frame(cloud_t, centroid, model.scale)[None])[0]
+        return GraspMFEncoding(observation.object_id, z, centroid)
+
+    def _sample(self, encoding: GraspMFEncoding, n: int, T: int, seed: int) -> np.ndarray:
+        """Prior draw (seeded) -> T flow-map steps -> poses in the object frame, (n, 4, 4)."""
+        generator = torch.Generator().manual_seed(seed)
+        std = self.config.loss.prior_translation_std
+        R0, p0 = sample_prior(n, generator=generator, translation_std=std)
+        with torch.no_grad():
+            R, p = sample_flow_map(
+                lambda R, p, s, t: self.net(encoding.z, R, p, s, t),
+                R0.to(self.device),
+                p0.to(self.device),
+                T,
+            )
+        p = from_frame(p, encoding.centroid, self.config.model.scale)
+        R = project_to_so3(R.double())  # clean float64 rotations (the head is float32)
+        return pose_to_matrix(R, p.double()).cpu().numpy()
+
+
+class GraspMFGSSampler(GraspMFSampler):
+    """Ablation: 6-D rotation head with Gram-Schmidt instead of the 9-D SVD projection."""
+
+    name = "graspmf-gs"
+    description = "GraspMF ablation: 6-D Gram-Schmidt rotation head"
+    checkpoint_file = "graspmf-gs.pt"
+    default_config = GraspMFConfig(variant="graspmf-gs", model=ModelConfig(rotation_head="gs"))
+
+
+class GraspMFNoSDFSampler(GraspMFSampler):
+    """Ablation: trained without the auxiliary SDF loss."""
+
+    name = "graspmf-nosdf"
+    description = "GraspMF ablation: no auxiliary SDF loss"
+    checkpoint_file = "graspmf-nosdf.pt"
+    default_config = GraspMFConfig(variant="graspmf-nosdf", loss=LossConfig(use_sdf=False))
+
+
+class GraspMFNoSchedSampler(GraspMFSampler):
+    """Ablation: lambda_semi = 1 from the first step (no annealing)."""
+
+    name = "graspmf-nosched"
+    description = "GraspMF ablation: constant semigroup weight (no annealing)"
+    checkpoint_file = "graspmf-nosched.pt"
+    default_config = GraspMFConfig(
+        variant="graspmf-nosched", loss=LossConfig(semi_schedule="constant")
+    )

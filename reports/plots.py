@@ -1,0 +1,90 @@
+"""Budget-sweep and Pareto plots (matplotlib, Agg): one PNG each."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+__all__ = ["budget_plot", "pareto_front", "pareto_plot"]
+
+_SPLIT_STYLE = {"id": "-", "ood": "--"}
+
+
+def _colors(methods: list[str]) -> dict[str, tuple]:
+    cmap = plt.get_cmap("tab10")
+    return {m: cmap(i % 10) for i, m in enumerate(methods)}
+
+
+def budget_plot(budgets: pd.DataFrame, column: str, ylabel: str, path: Path, log_y: bool = False,
+                scale: float = 1.0, err: str | None = None) -> Path:
+    """`column` against T (log x), one line per method, solid ID and dashed OOD."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    methods = sorted(budgets.method.unique())
+    colors = _colors(methods)
+    for (method, split), rows in budgets.sort_values("T").groupby(["method", "split"]):
+        y = scale * rows[column].to_numpy(dtype=float)
+        ax.plot(rows["T"], y, _SPLIT_STYLE.get(split, ":"), marker="o", color=colors[method],
+                label=f"{method} ({split})")
+        if err is not None:
+            e = scale * rows[err].to_numpy(dtype=float)
+            ax.fill_between(rows["T"], y - e, y + e, color=colors[method], alpha=0.12)
+    ax.set_xscale("log")
+    if log_y:
+        ax.set_yscale("log")
+    Ts = sorted(budgets["T"].unique())
+    ax.set_xticks(Ts, [str(t) for t in Ts])
+    ax.set_xlabel("budget T (steps)")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def pareto_front(latency: np.ndarray, score: np.ndarray) -> np.ndarray:
+    """Indices of the points no other point beats in both lower latency and higher score,
+    sorted by latency."""
+    order = np.lexsort((-score, latency))
+    front, best = [], -np.inf
+    for i in order:
+        if score[i] > best:
+            front.append(i)
+            best = score[i]
+    return np.asarray(front, dtype=int)
+
+
+def pareto_plot(budgets: pd.DataFrame, path: Path) -> Path:
+    """Success rate against latency (log x) for every (method, T), one panel per split, with the
+    Pareto frontier drawn."""
+    splits = sorted(budgets.split.unique())
+    fig, axes = plt.subplots(1, len(splits), figsize=(5.6 * len(splits), 4.2), squeeze=False)
+    colors = _colors(sorted(budgets.method.unique()))
+    for ax, split in zip(axes[0], splits):
+        rows = budgets[(budgets.split == split) & budgets.latency_ms.notna()]
+        for method, m in rows.groupby("method"):
+            ax.scatter(m.latency_ms, 100 * m.sr_mean, color=colors[method], label=method, zorder=3)
+            for _, r in m.iterrows():
+                ax.annotate(f"T={r['T']}", (r.latency_ms, 100 * r.sr_mean), fontsize=6,
+                            xytext=(3, 3), textcoords="offset points")
+        if len(rows):
+            lat, sr = rows.latency_ms.to_numpy(float), 100 * rows.sr_mean.to_numpy(float)
+            front = pareto_front(lat, sr)
+            ax.step(lat[front], sr[front], where="post", color="k", lw=1, alpha=0.6, label="Pareto frontier")
+        ax.set_xscale("log")
+        ax.set_xlabel("latency for 100 grasps (ms)")
+        ax.set_ylabel("success rate (%)")
+        ax.set_title(split.upper())
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

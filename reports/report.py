@@ -1,0 +1,143 @@
+"""`grasp-bench report`: every table, plot and recording of a run folder, in RUN/report/."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from grasp_bench.reports import plots, tables
+from grasp_bench.reports.summary import load_frames, per_budget, per_object
+
+__all__ = ["ReportResult", "write_report"]
+
+
+@dataclass
+class ReportResult:
+    """The files written and what the store was missing."""
+
+    folder: Path
+    files: list[Path] = field(default_factory=list)
+    missing_jobs: int = 0
+    failed_jobs: int = 0
+    notes: list[str] = field(default_factory=list)
+
+
+def _latest_config(runs: pd.DataFrame) -> dict:
+    return json.loads(runs.sort_values("run_id").config.iloc[-1]) if len(runs) else {}
+
+
+def _missing(frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    planned, jobs = frames["planned"], frames["jobs"]
+    done = set(jobs[jobs.status == "done"].job_key)
+    return planned[~planned.job_key.isin(done)]
+
+
+def _record_grasps(path: Path, trials: pd.DataFrame, data_dir: str | None, max_objects: int = 6,
+                   max_grasps: int = 100) -> Path | None:
+    """grasps.rrd: each object's mesh, then per budget T (timeline `budget_T`) every method's
+    sampled grasps coloured by success."""
+    from grasp_bench.bench.data.acronym import read_grasp_file
+    from grasp_bench.bench.data.manifest import load_manifest
+    from grasp_bench.reports.recording import log_grasps, log_mesh, open_recording
+
+    manifest = load_manifest(data_dir) if data_dir else None
+    rec = open_recording(path)
+    objects = list(dict.fromkeys(trials.object))[:max_objects]
+    for obj in objects:
+        if manifest is not None:
+            try:
+                _, h5 = manifest.find(obj)
+                log_mesh(rec, f"objects/{obj}", read_grasp_file(h5, manifest.mesh_root, load_extras=False).mesh())
+            except Exception:  # noqa: BLE001 - a moved dataset still gets its grasps drawn
+                pass
+        rows = trials[(trials.object == obj) & (trials.seed == trials.seed.min())]
+        for (method, T), g in rows.groupby(["method", "T"]):
+            rec.set_time("budget_T", sequence=int(T))
+            g = g.head(max_grasps)
+            log_grasps(rec, f"objects/{obj}/{method}", np.stack(g.pose.to_list()), g.success.to_numpy(bool))
+    rec.flush()
+    return path
+
+
+def write_report(run_dir: Path, recording: bool = True) -> ReportResult:
+    """Write RUN/report/ from RUN/results.sqlite; works on a partial store and says what's missing."""
+    store = Path(run_dir) / "results.sqlite"
+    frames = load_frames(store)
+    folder = Path(run_dir) / "report"
+    folder.mkdir(parents=True, exist_ok=True)
+    result = ReportResult(folder)
+    config = _latest_config(frames["runs"])
+    objects = per_object(frames["trials"], frames["samples"])
+    budgets = per_budget(objects)
+
+    main = tables.main_table(budgets, config.get("native_T", {}))
+    latency = tables.latency_table(budgets)
+    failures = tables.failure_table(frames["trials"])
+    result.files += tables.write_table(main, folder / "main_table")
+    result.files += tables.write_table(latency, folder / "latency_table", ("md", "csv"))
+    result.files += tables.write_table(budgets, folder / "budget_table", ("csv",))
+    result.files += tables.write_table(objects, folder / "per_object", ("csv",))
+    failed = frames["jobs"][frames["jobs"].status == "failed"]
+    failures_out = pd.concat(
+        [failures.assign(kind="reasons"),
+         failed[["method", "T", "split", "object", "seed", "message"]].assign(kind="failed_job")],
+        ignore_index=True,
+    )  # fmt: skip
+    failures_out.to_csv(folder / "failures.csv", index=False)
+    result.files.append(folder / "failures.csv")
+
+    figures = []
+    if not budgets.empty:
+        figures = [
+            plots.budget_plot(budgets, "sr_mean", "success rate (%)", folder / "budget_sr.png", scale=100,
+                              err="sr_std"),
+            plots.budget_plot(budgets, "emd_mean", "EMD to ground truth", folder / "budget_emd.png", err="emd_std"),
+            plots.budget_plot(budgets, "latency_ms", "latency for 100 grasps (ms)", folder / "budget_latency.png",
+                              log_y=True),
+            plots.pareto_plot(budgets, folder / "pareto.png"),
+        ]  # fmt: skip
+        result.files += figures
+    if recording and not frames["trials"].empty:
+        result.files.append(_record_grasps(folder / "grasps.rrd", frames["trials"], config.get("data_dir")))
+
+    missing = _missing(frames)
+    result.missing_jobs, result.failed_jobs = len(missing), len(failed)
+    if len(missing):
+        by = missing.groupby(["method", "T", "split"]).size().reset_index(name="jobs")
+        result.notes.append(f"{len(missing)} planned job(s) have no result yet (sweep running or interrupted):")
+        result.notes += [f"  {r.method} T={r.T} {r.split}: {r.jobs} missing" for r in by.itertuples()]
+    if len(failed):
+        result.notes.append(f"{len(failed)} job(s) failed; see failures.csv")
+    _write_markdown(folder, main, latency, failures, figures, result.notes, config)
+    result.files.append(folder / "report.md")
+    return result
+
+
+def _write_markdown(folder: Path, main, latency, failures, figures, notes, config) -> None:
+    lines = ["# grasp-bench report", ""]
+    if notes:
+        lines += ["**Incomplete:**", "", *[f"- {n.strip()}" for n in notes], ""]
+    lines += [
+        f"Grasps per job: {config.get('grasps', '?')}; seeds: {config.get('seeds', '?')}; "
+        f"data: `{config.get('data_dir', '?')}`.",
+        "",
+        "## Main table (SR over sampled grasps per object, mean ± std across objects)",
+        "",
+        main.to_markdown(index=False),
+        "",
+        "## Latency (100 grasps, median after warm-up)",
+        "",
+        latency.to_markdown(index=False),
+        "",
+        "## Failure reasons (fraction of trials)",
+        "",
+        failures.to_markdown(index=False),
+        "",
+    ]
+    for fig in figures:
+        lines += [f"![{fig.stem}]({fig.name})", ""]
+    (folder / "report.md").write_text("\n".join(lines))

@@ -1,0 +1,84 @@
+"""Aggregation of a results store: per-object rows, then mean ± std across objects.
+
+The paper's convention: success rate (SR) per object over its sampled grasps (averaged over
+seeds), then mean ± std across the objects of a split.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from grasp_bench.bench.store import ResultsStore
+
+__all__ = ["load_frames", "per_object", "per_budget", "summary_table"]
+
+_KEYS = ["method", "T", "split"]
+
+
+def load_frames(store_path: str | Path) -> dict[str, pd.DataFrame]:
+    """The store's tables: `trials`, `samples`, `jobs`, `planned`, `runs`."""
+    with ResultsStore(store_path) as store:
+        return {t: store.frame(t) for t in ("trials", "samples", "jobs", "planned", "runs")}
+
+
+def per_object(trials: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
+    """One row per (method, T, split, object): SR, collision rate, EMD, latency, NFE over seeds."""
+    if trials.empty:
+        return pd.DataFrame(columns=[*_KEYS, "object", "seeds", "grasps", "success_rate",
+                                     "collision_rate", "emd", "emd_floor", "latency_ms", "nfe"])
+    t = trials.assign(collision=trials.reason.eq("collision_at_start"))
+    by_job = t.groupby([*_KEYS, "object", "seed"]).agg(
+        grasps=("success", "size"), success_rate=("success", "mean"), collision_rate=("collision", "mean")
+    )
+    s = samples.set_index([*_KEYS, "object", "seed"])[["emd", "emd_floor", "latency_ms", "nfe"]]
+    joined = by_job.join(s, how="left").reset_index()
+    return (
+        joined.groupby([*_KEYS, "object"])
+        .agg(seeds=("seed", "nunique"), grasps=("grasps", "sum"), success_rate=("success_rate", "mean"),
+             collision_rate=("collision_rate", "mean"), emd=("emd", "mean"), emd_floor=("emd_floor", "mean"),
+             latency_ms=("latency_ms", "median"), nfe=("nfe", "max"))
+        .reset_index()
+    )  # fmt: skip
+
+
+def per_budget(objects: pd.DataFrame) -> pd.DataFrame:
+    """One row per (method, T, split): SR and EMD mean ± std across objects, latency, NFE."""
+    if objects.empty:
+        return pd.DataFrame(columns=[*_KEYS, "objects", "sr_mean", "sr_std", "emd_mean", "emd_std",
+                                     "emd_floor", "latency_ms", "latency_iqr_ms", "nfe", "collision_rate"])
+    grouped = objects.groupby(_KEYS)
+
+    def iqr(x: pd.Series) -> float:
+        return float(np.subtract(*np.nanpercentile(x, [75, 25]))) if x.notna().any() else np.nan
+
+    return grouped.agg(
+        objects=("object", "nunique"),
+        sr_mean=("success_rate", "mean"),
+        sr_std=("success_rate", lambda x: float(np.std(x))),
+        emd_mean=("emd", "mean"),
+        emd_std=("emd", lambda x: float(np.nanstd(x)) if x.notna().any() else np.nan),
+        emd_floor=("emd_floor", "mean"),
+        latency_ms=("latency_ms", "median"),
+        latency_iqr_ms=("latency_ms", iqr),
+        nfe=("nfe", "max"),
+        collision_rate=("collision_rate", "mean"),
+    ).reset_index()
+
+
+def summary_table(store_path: str | Path) -> str:
+    """The one-screen table printed at the end of a sweep."""
+    frames = load_frames(store_path)
+    budgets = per_budget(per_object(frames["trials"], frames["samples"]))
+    if budgets.empty:
+        return "(no finished jobs)"
+    view = pd.DataFrame({
+        "method": budgets.method, "T": budgets["T"], "split": budgets.split, "objects": budgets.objects,
+        "SR %": [f"{100 * m:.1f} ± {100 * s:.1f}" for m, s in zip(budgets.sr_mean, budgets.sr_std)],
+        "EMD": [f"{m:.3f} ± {s:.3f}" if pd.notna(m) else "-" for m, s in zip(budgets.emd_mean, budgets.emd_std)],
+        "latency ms": [f"{v:.1f}" if pd.notna(v) else "-" for v in budgets.latency_ms],
+        "NFE": budgets.nfe.astype("Int64"),
+    })  # fmt: skip
+    return view.to_string(index=False)

@@ -1,0 +1,83 @@
+"""The paper's tables from per-budget rows: main (SR/EMD, ID vs OOD), latency, budget sweep."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["main_table", "latency_table", "write_table", "failure_table"]
+
+# GraspMF is also reported at these budgets in the main table (the paper's T = 1 and T = 5 rows).
+GRASPMF_ROWS = (1, 5)
+BOUND_METHODS = ("oracle", "prior")
+
+
+def _pm(mean: float, std: float, scale: float = 1.0, digits: int = 1) -> str:
+    if pd.isna(mean):
+        return "-"
+    return f"{scale * mean:.{digits}f} ± {scale * std:.{digits}f}"
+
+
+def _main_rows(budgets: pd.DataFrame, native_T: dict[str, int]) -> list[tuple[str, int]]:
+    rows = []
+    for method in sorted(budgets.method.unique(), key=lambda m: (m in BOUND_METHODS, m)):
+        Ts = {native_T.get(method, int(budgets[budgets.method == method]["T"].min()))}
+        if method.startswith("graspmf"):
+            Ts |= set(GRASPMF_ROWS)
+        rows += [(method, T) for T in sorted(Ts) if ((budgets.method == method) & (budgets["T"] == T)).any()]
+    return rows
+
+
+def main_table(budgets: pd.DataFrame, native_T: dict[str, int]) -> pd.DataFrame:
+    """Each method at its native T (GraspMF also at T = 1 and 5): SR % and EMD, ID and OOD.
+
+    `oracle` and `prior` come last, as the bounds the other rows sit between.
+    """
+    records = []
+    for method, T in _main_rows(budgets, native_T):
+        rec: dict[str, object] = {"method": method, "T": T}
+        for split in ("id", "ood"):
+            row = budgets[(budgets.method == method) & (budgets["T"] == T) & (budgets.split == split)]
+            r = row.iloc[0] if len(row) else None
+            rec[f"SR {split.upper()} (%)"] = _pm(r.sr_mean, r.sr_std, 100) if r is not None else "-"
+            rec[f"EMD {split.upper()}"] = _pm(r.emd_mean, r.emd_std, digits=4) if r is not None else "-"
+        records.append(rec)
+    return pd.DataFrame(records)
+
+
+def latency_table(budgets: pd.DataFrame) -> pd.DataFrame:
+    """Per method and T: NFE per step, NFE total, latency median and spread (IQR across objects)."""
+    if budgets.empty:
+        return pd.DataFrame(columns=["method", "T", "NFE/step", "NFE", "latency_ms", "latency_iqr_ms"])
+    grouped = budgets.groupby(["method", "T"], as_index=False).agg(
+        NFE=("nfe", "max"), latency_ms=("latency_ms", "median"), latency_iqr_ms=("latency_iqr_ms", "median")
+    )
+    grouped.insert(2, "NFE/step", grouped.NFE / grouped["T"])
+    return grouped.round({"latency_ms": 2, "latency_iqr_ms": 2, "NFE/step": 2})
+
+
+def failure_table(trials: pd.DataFrame) -> pd.DataFrame:
+    """Histogram of verdict reasons per (method, T, split), as fractions of the trials."""
+    if trials.empty:
+        return pd.DataFrame(columns=["method", "T", "split", "trials"])
+    counts = trials.groupby(["method", "T", "split", "reason"]).size().unstack("reason", fill_value=0)
+    fractions = counts.div(counts.sum(axis=1), axis=0).round(4)
+    fractions.insert(0, "trials", counts.sum(axis=1))
+    return fractions.reset_index()
+
+
+def write_table(df: pd.DataFrame, stem: Path, formats: tuple[str, ...] = ("md", "csv", "tex")) -> list[Path]:
+    """Write `df` as stem.md / stem.csv / stem.tex; returns the paths."""
+    paths = []
+    for fmt in formats:
+        path = stem.with_suffix(f".{fmt}")
+        if fmt == "md":
+            path.write_text(df.to_markdown(index=False) + "\n")
+        elif fmt == "csv":
+            df.to_csv(path, index=False)
+        elif fmt == "tex":
+            path.write_text(df.replace({np.nan: "-"}).to_latex(index=False, escape=True))
+        paths.append(path)
+    return paths

@@ -1,0 +1,140 @@
+"""Every simulator setting in one frozen dataclass, with a stable fingerprint for results."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Parameters of the grasp-trial protocol (SI units: m, s, kg, N, rad).
+
+    Protocol per grasp: python-fcl pre-check -> pre-grasp (backed off along -z) -> approach ->
+    close -> lift (retreat along -approach) -> linear shake along the approach axis ->
+    rotational shake about the finger (closing) axis -> success test. Defaults are the values
+    calibrated against the ACRONYM FleX labels (see sim/CALIBRATION.md).
+    """
+
+    # --- world ---------------------------------------------------------------------------
+    time_step: float = 1.0 / 240.0
+    """Physics step (s)."""
+    solver_iterations: int = 50
+    """Bullet constraint-solver iterations per step."""
+    gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Gravity in the object (mesh) frame, m/s^2. ACRONYM/FleX simulates without gravity."""
+
+    # --- object --------------------------------------------------------------------------
+    default_density: float = 150.0
+    """kg/m^3, used for the mass when the caller gives none (ACRONYM's density)."""
+    default_friction: float = 1.0
+    """Object friction coefficient when the caller gives none (ACRONYM stores 1.0)."""
+    spinning_friction: float = 0.0
+    rolling_friction: float = 0.0
+    restitution: float = 0.0
+
+    collision_margin: float = 0.001
+    """Bullet collision margin of the object and the hand pieces (m). Bullet keeps shapes this
+    far apart. 1 mm (Bullet's default) agreed best with FleX: 0.5 mm and 0.2 mm lowered the
+    balanced accuracy by 0.025 and 0.035 on the tuning subset."""
+
+    # --- hand ----------------------------------------------------------------------------
+    finger_friction: float = 0.3
+    """Finger-pad friction; Bullet multiplies it with the object's, so the effective
+    coefficient of an ACRONYM object (1.0) is this value."""
+    finger_force_per_kg: float = 150.0
+    """Finger force limit per kilogram of object (N/kg). Scaling the grip with mass keeps the
+    friction-to-inertia ratio of the shake independent of the object's mass: the shake is a
+    prescribed motion, so its inertial loads grow with mass and a fixed force would not transfer
+    between objects."""
+    finger_force_min: float = 0.5
+    """Lower clamp of the finger force (N)."""
+    finger_force_max: float = 70.0
+    """Upper clamp of the finger force (N); 70 N is the Franka hand's continuous force."""
+    finger_speed: float = 0.1
+    """Closing speed of each finger (m/s)."""
+    finger_mass: float = 0.02
+    """Mass of each finger link (kg). Heavy fingers push into light objects (bullet3#2814)."""
+    gear_max_force: float = 50.0
+    """Force of the gear constraint that keeps the two fingers symmetric (N)."""
+    arm_force: float = 2000.0
+    """Force/torque limit of the motorised approach and shake joints (N, N m): the hand follows
+    its trajectory whatever the object does."""
+    tracking_gain: float = 40.0
+    """Position feedback (1/s) added to the feed-forward velocity of the hand trajectory."""
+
+    # --- phases --------------------------------------------------------------------------
+    pregrasp_offset: float = 0.0025
+    """Back-off along -approach before the approach (m); FleX used 2.5 mm."""
+    approach_speed: float = 0.05
+    close_time: float = 0.5
+    """Closing phase duration (s); fingers stop when blocked (force limit) or closed."""
+    lift_distance: float = 0.05
+    lift_time: float = 0.25
+    linear_shake_amplitude: float = 0.05
+    linear_shake_frequency: float = 2.0
+    linear_shake_cycles: float = 1.0
+    rotation_shake_amplitude: float = 0.5
+    rotation_shake_frequency: float = 2.0
+    rotation_shake_cycles: float = 1.0
+    rotation_shake_pivot_z: float = 0.0
+    """Height of the rotational-shake axis above the hand base (m); the axis is parallel to the
+    finger axis (grasp-frame x)."""
+    shake_ramp: bool = False
+    """False: sines start and stop abruptly (an impulsive shake, which matched FleX); True:
+    a smooth (Hann-windowed) sine."""
+    hold_time: float = 0.1
+    """Rest after the shakes before the success test (s)."""
+
+    # --- tests ---------------------------------------------------------------------------
+    precheck: bool = True
+    """Run the python-fcl pre-checks (collision at start, nothing between the fingers)."""
+    contact_distance: float = 0.001
+    """A finger touches the object when they are closer than this (m)."""
+    min_opening: float = 0.0005
+    """Fingers closer than this (m) count as fully closed: nothing held."""
+    max_object_speed: float = 20.0
+    """Object speed (m/s) above which the trial is `unstable`."""
+
+    def __post_init__(self) -> None:
+        positive = ("time_step", "finger_speed", "finger_mass", "arm_force", "close_time",
+                    "default_density", "collision_margin")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SimConfig.{name} must be > 0, got {getattr(self, name)}")
+        if self.solver_iterations < 1:
+            raise ValueError("SimConfig.solver_iterations must be >= 1")
+        if self.finger_force_min > self.finger_force_max:
+            raise ValueError("SimConfig.finger_force_min must not exceed finger_force_max")
+        object.__setattr__(self, "gravity", tuple(float(g) for g in self.gravity))
+
+    def finger_force(self, mass: float) -> float:
+        """Finger force limit (N) for an object of `mass` kg."""
+        return min(max(mass * self.finger_force_per_kg, self.finger_force_min),
+                   self.finger_force_max)
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain JSON-able dict of every field."""
+        out = dataclasses.asdict(self)
+        out["gravity"] = list(self.gravity)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, object]) -> SimConfig:
+        """Inverse of `to_dict` (unknown keys are an error)."""
+        data = dict(data)
+        if "gravity" in data:
+            data["gravity"] = tuple(data["gravity"])  # type: ignore[arg-type]
+        return cls(**data)  # type: ignore[arg-type]
+
+    def replace(self, **changes: object) -> SimConfig:
+        """A copy with some fields changed."""
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+
+    def fingerprint(self) -> str:
+        """sha256 hex digest of the canonical JSON of `to_dict()` (sorted keys, no spaces)."""
+        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+

@@ -1,0 +1,216 @@
+"""One pybullet world that runs grasp trials on one object, one trial at a time.
+
+The hand is fixed at the world origin (the grasp frame) and each trial places a fresh object
+body at `inv(grasp)`, so trials do not share contact caches: a trial's outcome does not depend
+on which trials ran before it in the same process.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+from pybullet_utils.bullet_client import BulletClient
+from scipy.spatial.transform import Rotation
+
+from grasp_bench.sim import gripper, hand_urdf
+from grasp_bench.sim.config import SimConfig
+from grasp_bench.sim.objects import SimObject
+from grasp_bench.sim.verdict import Reason
+
+_OPEN = gripper.MAX_OPENING / 2.0
+_CHECK_EVERY = 8  # steps between blow-up checks of the object velocity
+
+
+def _shake(t: np.ndarray, amplitude: float, frequency: float, ramp: bool) -> tuple:
+    """Position and velocity of a (optionally Hann-windowed) sine at times t (s)."""
+    w = 2.0 * math.pi * frequency
+    pos, vel = amplitude * np.sin(w * t), amplitude * w * np.cos(w * t)
+    if ramp and len(t):
+        wr = math.pi / max(float(t[-1]), 1e-9)
+        win, dwin = np.sin(wr * t) ** 2, wr * np.sin(2.0 * wr * t)
+        pos, vel = pos * win, vel * win + pos * dwin
+    return pos, vel
+
+
+def _phase(duration: float, dt: float) -> np.ndarray:
+    return np.arange(max(int(round(duration / dt)), 0)) * dt
+
+
+class TrialWorld:
+    """A DIRECT pybullet client holding the hand and the object's collision shape.
+
+    Args:
+        obj: the object; its exact triangle mesh is used as a moving collision shape.
+        config: protocol parameters.
+    """
+
+    def __init__(self, obj: SimObject, config: SimConfig) -> None:
+        self.obj, self.config = obj, config
+        self.finger_force = config.finger_force(obj.mass)
+        self._client = BulletClient(connection_mode=p.DIRECT)
+        c = self._client
+        c.setPhysicsEngineParameter(
+            fixedTimeStep=config.time_step,
+            numSolverIterations=config.solver_iterations,
+            numSubSteps=0,
+            deterministicOverlappingPairs=1,
+        )
+        with tempfile.TemporaryDirectory() as tmp:
+            path = hand_urdf.write_hand_urdf(Path(tmp), config.rotation_shake_pivot_z,
+                                             config.finger_mass)
+            self.hand = c.loadURDF(str(path), useFixedBase=True)
+        for link in range(-1, c.getNumJoints(self.hand)):
+            c.changeDynamics(self.hand, link, linearDamping=0.0, angularDamping=0.0,
+                             jointDamping=0.0, collisionMargin=config.collision_margin)
+        for link in hand_urdf.FINGER_JOINTS:
+            c.changeDynamics(self.hand, link, lateralFriction=config.finger_friction,
+                             spinningFriction=config.spinning_friction,
+                             rollingFriction=config.rolling_friction, restitution=0.0)
+        # The gear keeps the fingers symmetric when only one of them touches the object.
+        gear = c.createConstraint(self.hand, hand_urdf.LEFT_FINGER_JOINT, self.hand,
+                                  hand_urdf.RIGHT_FINGER_JOINT, p.JOINT_GEAR, [0, 1, 0],
+                                  [0, 0, 0], [0, 0, 0])
+        c.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=config.gear_max_force)
+        # With indices, GEOM_MESH is the exact (concave) triangle mesh; Bullet collides a moving
+        # one correctly against the convex hand pieces (no decomposition needed).
+        self._shape = c.createCollisionShape(
+            p.GEOM_MESH,
+            vertices=obj.vertices.tolist(),
+            indices=obj.faces.reshape(-1).tolist(),
+            flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
+        )
+        moments, axes = obj.principal_inertia()
+        self._inertia_diag = moments.tolist()
+        self._inertial_quat = Rotation.from_matrix(axes).as_quat().tolist()
+        self._body: int | None = None
+
+    def finger_positions(self) -> tuple[float, float]:
+        """Current (left, right) finger joint positions (m; 0.04 = open)."""
+        states = self._client.getJointStates(self.hand, list(hand_urdf.FINGER_JOINTS))
+        return states[0][0], states[1][0]
+
+    def close(self) -> None:
+        """Disconnect the pybullet client."""
+        self._client.disconnect()
+
+    # ----------------------------------------------------------------------------------
+    def _reset(self, grasp: np.ndarray) -> None:
+        c, cfg = self._client, self.config
+        if self._body is not None:
+            c.removeBody(self._body)
+        for joint, q in ((hand_urdf.APPROACH_JOINT, -cfg.pregrasp_offset),
+                         (hand_urdf.SHAKE_JOINT, 0.0),
+                         (hand_urdf.LEFT_FINGER_JOINT, _OPEN),
+                         (hand_urdf.RIGHT_FINGER_JOINT, _OPEN)):
+            c.resetJointState(self.hand, joint, q, 0.0)
+        world_obj = np.linalg.inv(grasp)  # object frame in the (hand-fixed) grasp frame
+        self._body = c.createMultiBody(
+            baseMass=self.obj.mass,
+            baseCollisionShapeIndex=self._shape,
+            basePosition=world_obj[:3, 3].tolist(),
+            baseOrientation=Rotation.from_matrix(world_obj[:3, :3]).as_quat().tolist(),
+            baseInertialFramePosition=self.obj.com.tolist(),
+            baseInertialFrameOrientation=self._inertial_quat,
+        )
+        c.changeDynamics(self._body, -1, localInertiaDiagonal=self._inertia_diag,
+                         lateralFriction=self.obj.friction,
+                         spinningFriction=cfg.spinning_friction,
+                         rollingFriction=cfg.rolling_friction, restitution=cfg.restitution,
+                         linearDamping=0.0, angularDamping=0.0,
+                         collisionMargin=cfg.collision_margin)
+        gravity = world_obj[:3, :3] @ np.asarray(cfg.gravity)
+        c.setGravity(*gravity.tolist())
+
+    def _run(self, slide: np.ndarray, slide_vel: np.ndarray, rot: np.ndarray,
+             rot_vel: np.ndarray, finger_vel: float) -> bool:
+        """Track the joint trajectories step by step; False when the object blew up."""
+        c, cfg = self._client, self.config
+        joints = [hand_urdf.APPROACH_JOINT, hand_urdf.SHAKE_JOINT, *hand_urdf.FINGER_JOINTS]
+        forces = [cfg.arm_force, cfg.arm_force, self.finger_force, self.finger_force]
+        k = cfg.tracking_gain
+        for i in range(len(slide)):
+            (qs, _, _, _), (qr, _, _, _) = c.getJointStates(self.hand, joints[:2])
+            c.setJointMotorControlArray(
+                self.hand, joints, p.VELOCITY_CONTROL,
+                targetVelocities=[slide_vel[i] + k * (slide[i] - qs),
+                                  rot_vel[i] + k * (rot[i] - qr), finger_vel, finger_vel],
+                forces=forces,
+            )
+            c.stepSimulation()
+            if i % _CHECK_EVERY == 0 and not self._stable():
+                return False
+        return self._stable()
+
+    def _stable(self) -> bool:
+        pos, _ = self._client.getBasePositionAndOrientation(self._body)
+        lin, _ = self._client.getBaseVelocity(self._body)
+        return bool(np.isfinite(pos).all() and np.linalg.norm(lin) < self.config.max_object_speed)
+
+    def _held(self) -> bool:
+        """Both fingers within `contact_distance` of the object and not fully closed."""
+        c, d = self._client, self.config.contact_distance
+        opening = sum(s[0] for s in c.getJointStates(self.hand, list(hand_urdf.FINGER_JOINTS)))
+        if opening < self.config.min_opening:
+            return False
+        return all(
+            c.getClosestPoints(self._body, self.hand, d, -1, link)
+            for link in hand_urdf.FINGER_JOINTS
+        )
+
+    def trial(self, grasp: np.ndarray) -> Reason:
+        """Simulate one grasp (4, 4) given in the object frame; returns the outcome.
+
+        The pose must already be valid and pre-checked (see `precheck.PreChecker`).
+        """
+        cfg, dt = self.config, self.config.time_step
+        self._reset(grasp)
+        close_vel, hold_vel = -cfg.finger_speed, -cfg.finger_speed
+
+        t = _phase(cfg.pregrasp_offset / cfg.approach_speed, dt)
+        s0 = -cfg.pregrasp_offset
+        slide = np.minimum(s0 + cfg.approach_speed * (t + dt), 0.0)
+        z = np.zeros_like(t)
+        if not self._run(slide, np.full_like(t, cfg.approach_speed), z, z, cfg.finger_speed):
+            return Reason.UNSTABLE
+
+        t = _phase(cfg.close_time, dt)
+        z = np.zeros_like(t)
+        if not self._run(z, z, z, z, close_vel):
+            return Reason.UNSTABLE
+        if not self._held():
+            return Reason.NOTHING_BETWEEN_FINGERS
+
+        t = _phase(cfg.lift_time, dt)
+        z = np.zeros_like(t)
+        u = (t + dt) / max(cfg.lift_time, dt)
+        lift = -cfg.lift_distance * 0.5 * (1.0 - np.cos(math.pi * u))
+        lift_vel = -cfg.lift_distance * 0.5 * math.pi / max(cfg.lift_time, dt) * np.sin(math.pi * u)
+        if not self._run(lift, lift_vel, z, z, hold_vel):
+            return Reason.UNSTABLE
+        if not self._held():
+            return Reason.DROPPED_DURING_LIFT
+        s_end = -cfg.lift_distance
+
+        t = _phase(cfg.linear_shake_cycles / cfg.linear_shake_frequency, dt)
+        z = np.zeros_like(t)
+        pos, vel = _shake(t + dt, cfg.linear_shake_amplitude, cfg.linear_shake_frequency,
+                          cfg.shake_ramp)
+        if not self._run(s_end + pos, vel, z, z, hold_vel):
+            return Reason.UNSTABLE
+        if not self._held():
+            return Reason.DROPPED_DURING_SHAKE
+
+        t = _phase(cfg.rotation_shake_cycles / cfg.rotation_shake_frequency, dt)
+        hold = _phase(cfg.hold_time, dt)
+        pos, vel = _shake(t + dt, cfg.rotation_shake_amplitude, cfg.rotation_shake_frequency,
+                          cfg.shake_ramp)
+        pos = np.concatenate([pos, np.zeros_like(hold)])
+        vel = np.concatenate([vel, np.zeros_like(hold)])
+        s = np.full_like(pos, s_end)
+        if not self._run(s, np.zeros_like(pos), pos, vel, hold_vel):
+            return Reason.UNSTABLE
+        return Reason.SUCCESS if self._held() else Reason.DROPPED_DURING_SHAKE

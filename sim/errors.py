@@ -1,0 +1,11 @@
+"""Errors raised by the simulator for bad user input."""
+
+from grasp_bench.bench.errors import GraspBenchError
+
+
+class InvalidMeshError(GraspBenchError):
+    """A mesh the simulator cannot use (empty, NaN vertices, zero volume, absurd size)."""
+
+
+class InvalidGraspsError(GraspBenchError):
+    """A grasp array of the wrong shape or type (single bad poses get an `invalid_pose` verdict)."""

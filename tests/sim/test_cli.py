@@ -1,0 +1,64 @@
+"""`grasp-bench evaluate` and `grasp-bench bench sim` end to end (small sizes)."""
+
+import csv
+
+import numpy as np
+import pytest
+import trimesh
+
+from grasp_bench.bench.cli import main
+
+from .conftest import DATA, MUG_H5, centred_grasp
+
+
+def test_evaluate_h5_prints_agreement_last_and_writes_csv(tmp_path, capsys):
+    out = tmp_path / "verdicts.csv"
+    code = main(["evaluate", "--h5", str(MUG_H5), "--mesh-root", str(DATA), "--limit", "3",
+                 "--workers", "1", "--out", str(out)])
+    assert code == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-1].startswith("agreement: accuracy=") and " balanced=" in lines[-1]
+    assert any(line.startswith("success rate:") for line in lines)
+    with open(out) as f:
+        rows = list(csv.DictReader(f))
+    assert [r["index"] for r in rows] == ["0", "1", "2"]
+    assert set(rows[0]) == {"index", "success", "reason", "label"}
+
+
+def test_evaluate_mesh_and_npy(tmp_path, capsys):
+    mesh_path, grasps_path = tmp_path / "box.obj", tmp_path / "grasps.npy"
+    trimesh.creation.box((0.04, 0.04, 0.04)).export(mesh_path)
+    np.save(grasps_path, np.stack([centred_grasp(), centred_grasp((0.15, 0.0, 0.0))]))
+    out = tmp_path / "v.csv"
+    assert main(["evaluate", "--mesh", str(mesh_path), "--grasps", str(grasps_path),
+                 "--workers", "1", "--out", str(out)]) == 0
+    assert "success rate: 0.500 (1/2)" in capsys.readouterr().out
+    with open(out) as f:
+        rows = list(csv.DictReader(f))
+    assert [r["reason"] for r in rows] == ["success", "nothing_between_fingers"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["evaluate"], "give --h5"),
+        (["evaluate", "--h5", "missing.h5", "--mesh-root", "."], "missing.h5"),
+        (["evaluate", "--mesh", "missing.obj", "--grasps", "missing.npy"], "missing.npy"),
+    ],
+)
+def test_evaluate_user_errors_are_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_bench_sim_small(capsys):
+    assert main(["bench", "sim", "--n", "2", "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "cylinder" in out and "check/no" in out
+
+
+@pytest.mark.slow
+def test_bench_sim_all_workers(capsys):
+    assert main(["bench", "sim", "--n", "20"]) == 0
+    assert "all/1" in capsys.readouterr().out

@@ -1,0 +1,37 @@
+"""Agreement with ACRONYM's FleX labels on a fixed stratified subset of the Mug (a test that can
+fail: the threshold sits a little below the measured value, see sim/CALIBRATION.md)."""
+
+import numpy as np
+import pytest
+
+from grasp_bench.sim import SimConfig, evaluate_grasps
+from grasp_bench.sim.agreement import Agreement, stratified_subset
+
+SUBSET_PER_CLASS = 20
+SUBSET_SEED = 1  # calibration tuned on seed 0 (100 per class); this subset measured 0.825
+MIN_BALANCED = 0.75  # naive replays score 0.46-0.64, the calibrated protocol 0.735 on all 2000
+
+
+def _agreement(mug, per_class: int, seed: int) -> Agreement:
+    subset = stratified_subset(mug.labels, per_class, seed)
+    verdicts = evaluate_grasps(mug.obj, mug.grasps[subset], SimConfig(), workers=2)
+    return Agreement.of(np.array([v.success for v in verdicts]), mug.labels[subset])
+
+
+def test_mug_agreement_on_40_grasps(mug):
+    agreement = _agreement(mug, SUBSET_PER_CLASS, SUBSET_SEED)
+    assert agreement.n == 2 * SUBSET_PER_CLASS
+    assert agreement.balanced_accuracy >= MIN_BALANCED, agreement
+
+
+@pytest.mark.slow
+def test_mug_agreement_on_400_grasps(mug):
+    assert _agreement(mug, 200, SUBSET_SEED).balanced_accuracy >= MIN_BALANCED
+
+
+def test_agreement_counts():
+    agreement = Agreement.of(np.array([1, 1, 0, 0, 1], bool), np.array([1, 0, 0, 1, 1], bool))
+    assert (agreement.tp, agreement.fn, agreement.fp, agreement.tn) == (2, 1, 1, 1)
+    assert agreement.balanced_accuracy == pytest.approx((2 / 3 + 1 / 2) / 2)
+    subset = stratified_subset(np.array([1] * 5 + [0] * 5, bool), 3, seed=0)
+    assert len(subset) == 6 and list(subset) == sorted(subset)

@@ -1,0 +1,171 @@
+"""The sweep runner end to end on a two-object dataset (the real ACRONYM Mug and a box)."""
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pandas as pd
+import pytest
+import trimesh
+
+from grasp_bench.bench.store import ResultsStore
+from grasp_bench.bench.sweep import SweepConfig, run_sweep
+from grasp_bench.reports.summary import per_budget, per_object, load_frames
+
+DATA = Path(__file__).parent / "data" / "acronym"
+
+
+def _box_grasps() -> tuple[np.ndarray, np.ndarray]:
+    """Grasps across the 4 cm side of a 6 x 4 x 10 cm box (positives) and far away (negatives)."""
+    poses = np.tile(np.eye(4), (12, 1, 1))
+    R = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    for i, z in enumerate(np.linspace(-0.03, 0.03, 12)):
+        poses[i, :3, :3] = R
+        poses[i, :3, 3] = (0.10 if i < 8 else 0.30, 0.0, z)
+    return poses, np.arange(12) < 8
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("tiny")
+    shutil.copytree(DATA / "grasps", root / "grasps")
+    shutil.copytree(DATA / "meshes", root / "meshes")
+    trimesh.creation.box((0.06, 0.04, 0.10)).export(root / "meshes" / "box.obj")
+    poses, labels = _box_grasps()
+    with h5py.File(root / "grasps" / "Box_test_1.0.h5", "w") as f:
+        f["object/file"] = "meshes/box.obj"
+        f["object/scale"] = 1.0
+        f["object/mass"] = 0.05
+        f["object/friction"] = 1.0
+        f["grasps/transforms"] = poses
+        f["grasps/qualities/pybullet/object_in_gripper"] = labels.astype(np.int64)
+    mug = next(p.name for p in (root / "grasps").glob("Mug_*.h5"))
+    manifest = {"format": "grasp-bench/manifest-v1", "name": "tiny", "mesh_root": ".",
+                "splits": {"train": [], "id": [f"grasps/{mug}"], "ood": ["grasps/Box_test_1.0.h5"]}}
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    return root
+
+
+def _config(tiny_data, out, **kw):
+    base = dict(out=out, methods=("oracle", "prior"), budgets=(1, 2), grasps=6, workers=2,
+                data=tiny_data, latency_warmup=1, latency_repeats=1)
+    base.update(kw)
+    return SweepConfig(**base)
+
+
+def _tables(out: Path) -> pd.DataFrame:
+    frames = load_frames(out / "results.sqlite")
+    table = per_budget(per_object(frames["trials"], frames["samples"]))
+    return table[["method", "T", "split", "objects", "sr_mean", "emd_mean"]].sort_values(["method", "T", "split"])
+
+
+def test_sweep_stores_every_trial_and_resumes(tiny_data, tmp_path):
+    out = tmp_path / "run"
+    first = run_sweep(_config(tiny_data, out), progress=False)
+    assert (first.planned, first.done, first.failed) == (8, 8, [])  # 2 methods x T{1,2} x 2 objects
+    with ResultsStore(out / "results.sqlite") as store:
+        trials, samples = store.frame("trials"), store.frame("samples")
+        runs = store.frame("runs")
+    assert len(trials) == 8 * 6 and len(samples) == 8
+    assert set(trials.reason) <= {"success", "collision_at_start", "nothing_between_fingers",
+                                  "dropped_during_lift", "dropped_during_shake", "unstable", "invalid_pose"}
+    assert (samples.nfe == 0).all() and samples.emd.notna().all()
+    assert json.loads(runs.versions.iloc[0])["pybullet"] != "absent"
+    table = _tables(out)
+    oracle = table[table.method == "oracle"].sr_mean.mean()
+    prior = table[table.method == "prior"].sr_mean.mean()
+    assert oracle > prior
+    again = run_sweep(_config(tiny_data, out), progress=False)
+    assert (again.skipped, again.done) == (8, 0)
+
+
+def test_interrupted_sweep_resumes_to_the_same_tables(tiny_data, tmp_path):
+    full, broken = tmp_path / "full", tmp_path / "broken"
+    run_sweep(_config(tiny_data, full, methods=("oracle",)), progress=False)
+
+    seen = []
+
+    def interrupt(job):
+        seen.append(job)
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(_config(tiny_data, broken, methods=("oracle",)), progress=False, on_job=interrupt)
+    with ResultsStore(broken / "results.sqlite") as store:
+        assert len(store.finished_keys()) == 2
+    resumed = run_sweep(_config(tiny_data, broken, methods=("oracle",)), progress=False)
+    assert (resumed.skipped, resumed.done) == (2, 2)
+    pd.testing.assert_frame_equal(_tables(full).reset_index(drop=True), _tables(broken).reset_index(drop=True))
+
+
+def test_changing_the_simulator_starts_new_jobs(tiny_data, tmp_path):
+    out = tmp_path / "run"
+    cfg = _config(tiny_data, out, methods=("prior",), budgets=(1,), splits=("ood",))
+    assert run_sweep(cfg, progress=False).done == 1
+    changed = SweepConfig(**{**cfg.__dict__, "sim": cfg.sim.replace(finger_friction=0.5)})
+    assert run_sweep(changed, progress=False).done == 1
+
+
+def test_a_broken_method_is_recorded_and_the_sweep_goes_on(tiny_data, tmp_path, plugin_factory):
+    root = plugin_factory(tmp_path / "plug", "gb_nan", "gb_nan_method", "nan-method")
+    module = root / "gb_nan_method.py"
+    module.write_text(module.read_text().replace("        return poses\n", "        poses[0, 0, 0] = float('nan')\n        if T == 2:\n            raise RuntimeError('diverged')\n        return poses\n"))
+    cfg = _config(tiny_data, tmp_path / "run", methods=("nan-method", "prior"), splits=("ood",))
+    result = run_sweep(cfg, progress=False)
+    failed = {(j.method, j.T) for j, _ in result.failed}
+    assert failed == {("nan-method", 2)} and "diverged" in result.failed[0][1]
+    with ResultsStore(cfg.out / "results.sqlite") as store:
+        trials = store.frame("trials")
+        jobs = store.frame("jobs")
+    nan_trials = trials[trials.method == "nan-method"]
+    assert (nan_trials[nan_trials.grasp == 0].reason == "invalid_pose").all()
+    assert set(jobs.status) == {"done", "failed"}
+
+
+def test_report_writes_every_file_and_flags_a_partial_store(tiny_data, tmp_path):
+    from grasp_bench.reports.report import write_report
+
+    out = tmp_path / "run"
+    stop = []
+
+    def interrupt(job):
+        stop.append(job)
+        if len(stop) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(_config(tiny_data, out), progress=False, on_job=interrupt)
+    partial = write_report(out)
+    assert partial.missing_jobs == 5 and any("no result yet" in n for n in partial.notes)
+    run_sweep(_config(tiny_data, out), progress=False)
+    result = write_report(out)
+    assert result.missing_jobs == 0 and result.notes == []
+    names = {p.name for p in result.files}
+    expected = {"main_table.md", "main_table.csv", "main_table.tex", "latency_table.md", "latency_table.csv",
+                "budget_table.csv", "per_object.csv", "failures.csv", "budget_sr.png", "budget_emd.png",
+                "budget_latency.png", "pareto.png", "grasps.rrd", "report.md"}
+    assert expected <= names
+    for name in expected:
+        assert (out / "report" / name).stat().st_size > 0
+    main = pd.read_csv(out / "report" / "main_table.csv")
+    assert main.method.tolist() == ["oracle", "prior"]  # the bounds come last; nothing else ran
+    assert "![pareto](pareto.png)" in (out / "report" / "report.md").read_text()
+
+
+def test_ray_backend_gives_the_same_tables_as_local(tiny_data, tmp_path, monkeypatch):
+    pytest.importorskip("ray")
+    short = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # AF_UNIX socket paths are limited to 107 bytes
+    monkeypatch.setenv("RAY_TMPDIR", short)
+    local, distributed = tmp_path / "local", tmp_path / "ray_run"
+    run_sweep(_config(tiny_data, local, methods=("oracle",), budgets=(1,)), progress=False)
+    run_sweep(_config(tiny_data, distributed, methods=("oracle",), budgets=(1,), backend="ray"), progress=False)
+    pd.testing.assert_frame_equal(_tables(local).reset_index(drop=True), _tables(distributed).reset_index(drop=True))
+    with ResultsStore(local / "results.sqlite") as a, ResultsStore(distributed / "results.sqlite") as b:
+        ta = a.frame("trials").sort_values(["object", "grasp"])
+        tb = b.frame("trials").sort_values(["object", "grasp"])
+    assert ta.reason.tolist() == tb.reason.tolist()
+    shutil.rmtree(short, ignore_errors=True)
