@@ -1,8 +1,9 @@
 """Sampler latency benchmark: median wall clock of one batch of grasps per (method, T).
 
 The paper's protocol: one object, a batch of 100 grasps, 10 warm-up calls, then the median over
-repeats; the object is encoded once, outside the timed call, as a deployed sampler would do.
-Ratios are taken within one run, on one machine, so they compare like with like.
+repeats. A timed call is what a robot would wait for: encode the object once, then T steps, so
+latency(T) / latency(1) <= (encoder + T step) / (encoder + step). Ratios are taken within one
+run, on one machine, so they compare like with like.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from grasp_bench.bench import metrics, registry
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
 
-__all__ = ["LatencyRow", "measure_methods", "latency_frame", "format_ratios"]
+__all__ = ["LatencyRow", "CSV_COLUMNS", "measure_methods", "latency_frame", "format_ratios"]
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,7 @@ class LatencyRow:
     latency_ms_median: float
     latency_ms_iqr: float
     torch_threads: int
+    encoder_ms: float  # median of `encode` alone, for the bound on latency ratios
 
 
 def _load(name: str, checkpoints: Path | None) -> GraspSampler:
@@ -53,27 +55,44 @@ def measure_methods(
         sampler = _load(name, checkpoints)
         with torch.inference_mode():
             encoding = sampler.encode(observation)
+            encoder = metrics.measure_latency(lambda: sampler.encode(observation), warmup=warmup, repeats=repeats)
             for T in sorted(set(budgets) | {sampler.native_T}):
                 nfe = sampler.sample(encoding, n=grasps, T=T, seed=0).nfe
                 stats = metrics.measure_latency(
-                    lambda: sampler.sample(encoding, n=grasps, T=T, seed=0), warmup=warmup, repeats=repeats
+                    lambda: sampler.sample(sampler.encode(observation), n=grasps, T=T, seed=0),
+                    warmup=warmup,
+                    repeats=repeats,
                 )
-                rows.append(LatencyRow(name, T, nfe, stats.median_ms, stats.iqr_ms, stats.torch_threads))
+                rows.append(LatencyRow(name, T, nfe, stats.median_ms, stats.iqr_ms, stats.torch_threads,
+                                       encoder.median_ms))  # fmt: skip
     return rows
 
 
+CSV_COLUMNS = ["method", "T", "nfe", "latency_ms_median", "latency_ms_iqr"]
+
+
 def latency_frame(rows: list[LatencyRow]) -> pd.DataFrame:
-    """Rows as the CSV's columns: method,T,nfe,latency_ms_median,latency_ms_iqr."""
-    return pd.DataFrame([r.__dict__ for r in rows])[["method", "T", "nfe", "latency_ms_median", "latency_ms_iqr"]]
+    """All measured columns (the CSV keeps `CSV_COLUMNS`)."""
+    return pd.DataFrame([r.__dict__ for r in rows])
 
 
 def format_ratios(frame: pd.DataFrame) -> list[str]:
-    """Each method's latency at T relative to its own smallest budget, measured in this run."""
+    """Each method's latency at T relative to its own smallest budget, measured in this run, next
+    to the bound (encoder + T step) / (encoder + step) implied by its encoder time."""
     lines = []
     for method, rows in frame.groupby("method", sort=False):
         rows = rows.sort_values("T")
         base = rows.iloc[0]
+        encoder = float(base.encoder_ms)
+        step = max((base.latency_ms_median - encoder) / int(base["T"]), 0.0)
+        networked = bool((rows.nfe > 0).any())
+        if networked:
+            lines.append(f"{method}: encoder {encoder:.2f} ms, one step ~{step:.2f} ms (from T={base['T']})")
         for r in rows.iloc[1:].itertuples():
             ratio = r.latency_ms_median / base.latency_ms_median if base.latency_ms_median > 0 else float("nan")
-            lines.append(f"{method}: latency(T={r.T}) / latency(T={base['T']}) = {ratio:.2f}")
+            line = f"{method}: latency(T={r.T}) / latency(T={base['T']}) = {ratio:.2f}"
+            if networked:
+                expected = (encoder + r.T * step) / (encoder + base["T"] * step)
+                line += f" (encoder + T step predicts {expected:.2f})"
+            lines.append(line)
     return lines

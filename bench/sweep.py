@@ -182,8 +182,10 @@ def _sample_job(
     poses = result.poses
     if poses.shape != (config.grasps, 4, 4):
         raise GraspBenchError(f"returned poses of shape {poses.shape}, expected ({config.grasps}, 4, 4)")
+    # The paper's latency: one call that turns an object into a batch of grasps, so the
+    # (once-per-object) encoder is inside the timed call; NFE counts the network steps only.
     latency = metrics.measure_latency(
-        lambda: sampler.sample(encoding, n=config.grasps, T=job.T, seed=job.seed),
+        lambda: sampler.sample(sampler.encode(obj.observation), n=config.grasps, T=job.T, seed=job.seed),
         warmup=config.latency_warmup,
         repeats=config.latency_repeats,
     )

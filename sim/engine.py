@@ -12,14 +12,17 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 from scipy.spatial.transform import Rotation
 
 from grasp_bench.sim import gripper, hand_urdf
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.objects import SimObject
+from grasp_bench.sim.quiet import native_output_silenced
 from grasp_bench.sim.verdict import Reason
+
+with native_output_silenced():
+    import pybullet as p
+    from pybullet_utils.bullet_client import BulletClient
 
 _OPEN = gripper.MAX_OPENING / 2.0
 _CHECK_EVERY = 8  # steps between blow-up checks of the object velocity
@@ -51,7 +54,8 @@ class TrialWorld:
     def __init__(self, obj: SimObject, config: SimConfig) -> None:
         self.obj, self.config = obj, config
         self.finger_force = config.finger_force(obj.mass)
-        self._client = BulletClient(connection_mode=p.DIRECT)
+        with native_output_silenced():
+            self._client = BulletClient(connection_mode=p.DIRECT)
         c = self._client
         c.setPhysicsEngineParameter(
             fixedTimeStep=config.time_step,

@@ -71,9 +71,59 @@ def _run_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _configure_latency(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--methods", default=None,
+                        help="comma-separated methods (default: every method with a checkpoint)")
+    parser.add_argument("--T", dest="budgets", default="1,5", help="comma-separated budgets (default 1,5)")
+    parser.add_argument("--grasps", type=int, default=100, help="grasps per call (default 100)")
+    parser.add_argument("--repeats", type=int, default=20, help="timed calls after 10 warm-ups (default 20)")
+    parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded); its first id object")
+    parser.add_argument("--checkpoints", type=Path, default=None, help="checkpoint folder (default: shipped)")
+    parser.add_argument("--out", type=Path, default=None, help="CSV: method,T,nfe,latency_ms_median,latency_ms_iqr")
+
+
+def _run_latency(args: argparse.Namespace) -> int:
+    """Median latency of one batch per (method, T), native T included, with ratios from this run."""
+    import torch
+
+    from grasp_bench.bench import registry
+    from grasp_bench.bench.data import load_manifest, read_grasp_file
+    from grasp_bench.bench.latency import CSV_COLUMNS, format_ratios, latency_frame, measure_methods
+    from grasp_bench.bench.objects import load_bench_object
+
+    try:
+        budgets = tuple(int(t) for t in args.budgets.split(","))
+    except ValueError:
+        raise GraspBenchError(f"--T must be comma-separated integers, got {args.budgets!r}") from None
+    if args.grasps < 1 or args.repeats < 1 or min(budgets) < 1:
+        raise GraspBenchError("--grasps, --repeats and --T must be positive")
+    manifest = load_manifest(args.data)
+    split = "id" if manifest.files("id") else manifest.split_names()[0]
+    obj = load_bench_object(read_grasp_file(manifest.files(split)[0], manifest.mesh_root), split)
+    if args.methods:
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    else:
+        methods = [n for n in registry.names()
+                   if not registry.load_class(n).needs_checkpoint
+                   or registry.find_checkpoint(registry.load_class(n), args.checkpoints)]
+    rows = measure_methods(methods, budgets, obj.observation, args.checkpoints, args.grasps,
+                           warmup=10, repeats=args.repeats)  # fmt: skip
+    frame = latency_frame(rows)
+    print(f"object {obj.object_id}, {args.grasps} grasps per call, torch threads {torch.get_num_threads()}")
+    print(frame[[*CSV_COLUMNS, "encoder_ms"]].to_string(index=False))
+    for line in format_ratios(frame):
+        print(line)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        frame[CSV_COLUMNS].to_csv(args.out, index=False)
+    return 0
+
+
 TARGETS: dict[str, BenchTarget] = {
     "sim": BenchTarget("simulator trials per second (Mug and a procedural cylinder)",
                        _configure_sim, _run_sim),
+    "latency": BenchTarget("sampler latency per method and budget T, with ratios",
+                           _configure_latency, _run_latency),
 }
 
 
