@@ -2,8 +2,8 @@
 
 The paper's protocol: one object, a batch of 100 grasps, 10 warm-up calls, then the median over
 repeats. A timed call is what a robot would wait for: encode the object once, then T steps, so
-latency(T) / latency(1) <= (encoder + T step) / (encoder + step). Ratios are taken within one
-run, on one machine, so they compare like with like.
+latency(T) / latency(1) is about (encoder + T step) / (encoder + step). Ratios are taken within
+one run, on one machine, so they compare like with like.
 """
 
 from __future__ import annotations

@@ -76,6 +76,7 @@ class SweepResult:
     skipped: int = 0
     done: int = 0
     failed: list[tuple[JobSpec, str]] = field(default_factory=list)
+    skipped_methods: list[str] = field(default_factory=list)  # registered, but no checkpoint
 
 
 def simulate_chunk(payload: dict[str, Any], sim_config: dict[str, Any], grasps: np.ndarray) -> list[str]:
@@ -114,7 +115,8 @@ class _Method:
     checkpoint_sha256: str | None
 
 
-def _resolve_methods(config: SweepConfig) -> list[_Method]:
+def _resolve_methods(config: SweepConfig, skipped: list[str]) -> list[_Method]:
+    """The methods to run; without `--methods`, those lacking a checkpoint go to `skipped`."""
     names = config.methods or tuple(registry.names())
     resolved = []
     for name in names:
@@ -124,11 +126,18 @@ def _resolve_methods(config: SweepConfig) -> list[_Method]:
         if cls.needs_checkpoint and ckpt is None:
             if config.methods:  # asked for by name: say why it cannot run
                 raise GraspBenchError(f"method {name!r} has no checkpoint ({cls.checkpoint_file})")
+            skipped.append(name)
             continue
         resolved.append(_Method(name, cls, entry, ckpt, file_sha256(ckpt) if ckpt else None))
     if not resolved:
         raise GraspBenchError("no method to run: none has a checkpoint")
     return resolved
+
+
+def _object_digest(path: Path, manifest: Manifest) -> str:
+    """sha256 over the grasp file and the mesh it names (both change a job's result)."""
+    mesh = read_grasp_file(path, manifest.mesh_root, load_extras=False).mesh_file
+    return job_key({"h5": file_sha256(path), "mesh": file_sha256(mesh)})
 
 
 def _split_files(manifest: Manifest, split: str, limit: int | None) -> list[Path]:
@@ -141,19 +150,23 @@ def plan_jobs(
 ) -> list[JobSpec]:
     """Every (method, T, split, object, seed), T over the budgets plus the method's native T.
 
+    Samplers without a network (`nfe_per_step == 0`: oracle, prior) ignore T, so they run once,
+    at their native budget, instead of simulating the same grasps at every T.
+
     Args:
-        objects: split -> [(object_id, grasp-file sha256)].
+        objects: split -> [(object_id, content digest of its grasp file and mesh)].
     """
     jobs = []
     sim_fingerprint = config.sim.fingerprint()
     for m in methods:
-        for T in sorted(set(config.budgets) | {m.cls.native_T}):
+        budgets = {m.cls.native_T} if m.cls.nfe_per_step == 0 else set(config.budgets) | {m.cls.native_T}
+        for T in sorted(budgets):
             for split, members in objects.items():
                 for object_id, sha in members:
                     for seed in config.seeds:
                         identity = {
                             "method": m.name, "target": m.entry.target, "checkpoint": m.checkpoint_sha256,
-                            "T": T, "split": split, "object": object_id, "object_sha256": sha,
+                            "T": T, "split": split, "object": object_id, "object_digest": sha,
                             "seed": seed, "grasps": config.grasps, "sim": sim_fingerprint,
                         }  # fmt: skip
                         jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity)))
@@ -175,23 +188,19 @@ class _Pending:
 
 
 def _sample_job(
-    sampler: GraspSampler, encoding: Any, obj: BenchObject, job: JobSpec, config: SweepConfig
+    sampler: GraspSampler, encoding: Any, obj: BenchObject, job: JobSpec, config: SweepConfig,
+    latency: metrics.LatencyStats | None,
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    """Sample the job's grasps, time the sampler and score the set against ground truth."""
+    """Sample the job's grasps and score the set against the ground truth."""
     result = sampler.sample(encoding, n=config.grasps, T=job.T, seed=job.seed)
     poses = result.poses
     if poses.shape != (config.grasps, 4, 4):
         raise GraspBenchError(f"returned poses of shape {poses.shape}, expected ({config.grasps}, 4, 4)")
-    # The paper's latency: one call that turns an object into a batch of grasps, so the
-    # (once-per-object) encoder is inside the timed call; NFE counts the network steps only.
-    latency = metrics.measure_latency(
-        lambda: sampler.sample(sampler.encode(obj.observation), n=config.grasps, T=job.T, seed=job.seed),
-        warmup=config.latency_warmup,
-        repeats=config.latency_repeats,
-    )
     sample: dict[str, Any] = {
-        "nfe": result.nfe, "latency_ms": latency.median_ms, "latency_iqr_ms": latency.iqr_ms,
-        "torch_threads": latency.torch_threads, "emd": None, "emd_floor": None,
+        "nfe": result.nfe, "emd": None, "emd_floor": None,
+        "latency_ms": latency.median_ms if latency else None,
+        "latency_iqr_ms": latency.iqr_ms if latency else None,
+        "torch_threads": latency.torch_threads if latency else None,
     }  # fmt: skip
     finite = np.isfinite(poses).all(axis=(1, 2))
     if len(obj.positives) and finite.any():
@@ -204,6 +213,16 @@ def _sample_job(
             obj.positives, config.grasps, seed=[job.seed, _EMD_FLOOR_STREAM]
         )
     return poses, sample
+
+
+def _time_sampler(sampler: GraspSampler, obj: BenchObject, T: int, config: SweepConfig) -> metrics.LatencyStats:
+    """The paper's latency: one call that turns an object into a batch of grasps (the encoder
+    once, then T steps), median after warm-up calls."""
+    return metrics.measure_latency(
+        lambda: sampler.sample(sampler.encode(obj.observation), n=config.grasps, T=T, seed=0),
+        warmup=config.latency_warmup,
+        repeats=config.latency_repeats,
+    )
 
 
 def _progress(total: int) -> Any:
@@ -223,12 +242,13 @@ def run_sweep(
         on_job: called after each job is written (tests use it to interrupt a sweep).
     """
     manifest = load_manifest(config.data)
-    methods = _resolve_methods(config)
+    skipped: list[str] = []
+    methods = _resolve_methods(config, skipped)
     split_files = {s: _split_files(manifest, s, config.objects) for s in config.splits}
-    objects = {s: [(p.stem, file_sha256(p)) for p in files] for s, files in split_files.items()}
+    objects = {s: [(p.stem, _object_digest(p, manifest)) for p in files] for s, files in split_files.items()}
     jobs = plan_jobs(config, methods, objects)
     store = ResultsStore(Path(config.out) / "results.sqlite")
-    result = SweepResult(store=store.path, planned=len(jobs))
+    result = SweepResult(store=store.path, planned=len(jobs), skipped_methods=skipped)
     try:
         finished = store.finished_keys()
         todo = [j for j in jobs if j.key not in finished]
@@ -262,7 +282,7 @@ def _drive(config, manifest, methods, split_files, todo, store, run_id, executor
     objects: dict[tuple[str, str], BenchObject] = {}
     payloads: dict[tuple[str, str], dict[str, Any]] = {}
     sim_cfg = config.sim.to_dict()
-    samplers: dict[str, GraspSampler | Exception] = {}
+    samplers: dict[str, GraspSampler] = {}
     encodings: dict[tuple[str, str, str], Any] = {}
     pending: deque[_Pending] = deque()
     max_in_flight = 3 * executor.workers
@@ -290,29 +310,50 @@ def _drive(config, manifest, methods, split_files, todo, store, run_id, executor
         while pending and (pending[0].ready() or sum(len(p.futures) for p in pending) > block_until):
             finish(pending.popleft())  # blocks on the oldest job when too much is in flight
 
+    load_errors: dict[str, str] = {}
+
+    def bench_object(key: tuple[str, str]) -> BenchObject:
+        if key not in objects:
+            objects[key] = load_bench_object(read_grasp_file(paths[key], manifest.mesh_root), key[0])
+            payloads[key] = objects[key].sim_object.to_payload()
+        return objects[key]
+
+    def sampler_for(name: str) -> GraspSampler:
+        if name in load_errors:  # a fresh error per job, not one instance raised again and again
+            raise GraspBenchError(load_errors[name])
+        if name not in samplers:
+            m = by_name[name]
+            try:
+                samplers[name] = m.cls.load(m.checkpoint)
+            except Exception as exc:  # noqa: BLE001 - recorded per job, the sweep goes on
+                load_errors[name] = f"loading failed: {type(exc).__name__}: {exc}"
+                raise GraspBenchError(load_errors[name]) from exc
+        return samplers[name]
+
+    # Latency is timed once per (method, T) before any simulation starts, so no worker process
+    # competes with the sampler for the cores while it is measured.
+    latencies: dict[tuple[str, int], metrics.LatencyStats] = {}
+    for job in todo:
+        if (job.method, job.T) in latencies:
+            continue
+        try:
+            latencies[(job.method, job.T)] = _time_sampler(
+                sampler_for(job.method), bench_object((job.split, job.object)), job.T, config
+            )
+        except Exception:  # noqa: BLE001 - the job itself records the error below
+            pass
+
     for job in todo:
         key = (job.split, job.object)
         try:
-            if key not in objects:
-                grasp_file = read_grasp_file(paths[key], manifest.mesh_root)
-                objects[key] = load_bench_object(grasp_file, job.split)
-                payloads[key] = objects[key].sim_object.to_payload()
-            sampler = samplers.get(job.method)
-            if sampler is None:
-                m = by_name[job.method]
-                try:
-                    sampler = m.cls.load(m.checkpoint)
-                except Exception as exc:  # noqa: BLE001 - recorded per job, the sweep goes on
-                    sampler = exc
-                samplers[job.method] = sampler
-            if isinstance(sampler, Exception):
-                raise sampler
+            sampler = sampler_for(job.method)
             ekey = (job.method, *key)
             if ekey not in encodings:
-                encodings[ekey] = sampler.encode(objects[key].observation)
-            poses, sample = _sample_job(sampler, encodings[ekey], objects[key], job, config)
+                encodings[ekey] = sampler.encode(bench_object(key).observation)
+            poses, sample = _sample_job(sampler, encodings[ekey], objects[key], job, config,
+                                        latencies.get((job.method, job.T)))  # fmt: skip
         except Exception as exc:  # noqa: BLE001 - a broken method fails its jobs, not the sweep
-            message = f"{type(exc).__name__}: {exc}"
+            message = f"{type(exc).__name__}: {exc}" if not isinstance(exc, GraspBenchError) else str(exc)
             store.write_failure(run_id, job, message)
             result.failed.append((job, message))
             if bar is not None:

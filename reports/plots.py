@@ -27,8 +27,14 @@ def budget_plot(budgets: pd.DataFrame, column: str, ylabel: str, path: Path, log
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     methods = sorted(budgets.method.unique())
     colors = _colors(methods)
+    all_T = sorted(budgets["T"].unique())
     for (method, split), rows in budgets.sort_values("T").groupby(["method", "split"]):
         y = scale * rows[column].to_numpy(dtype=float)
+        if len(rows) == 1 and len(all_T) > 1:
+            # A sampler that ignores T (oracle, prior) ran once: a level across all budgets.
+            ax.hlines(y[0], all_T[0], all_T[-1], colors=[colors[method]], linestyles=_SPLIT_STYLE.get(split, ":"),
+                      alpha=0.7, label=f"{method} ({split}, any T)")
+            continue
         ax.plot(rows["T"], y, _SPLIT_STYLE.get(split, ":"), marker="o", color=colors[method],
                 label=f"{method} ({split})")
         if err is not None:
@@ -37,8 +43,7 @@ def budget_plot(budgets: pd.DataFrame, column: str, ylabel: str, path: Path, log
     ax.set_xscale("log")
     if log_y:
         ax.set_yscale("log")
-    Ts = sorted(budgets["T"].unique())
-    ax.set_xticks(Ts, [str(t) for t in Ts])
+    ax.set_xticks(all_T, [str(t) for t in all_T])
     ax.set_xlabel("budget T (steps)")
     ax.set_ylabel(ylabel)
     ax.grid(True, which="both", alpha=0.3)
@@ -61,7 +66,7 @@ def pareto_front(latency: np.ndarray, score: np.ndarray) -> np.ndarray:
     return np.asarray(front, dtype=int)
 
 
-def pareto_plot(budgets: pd.DataFrame, path: Path) -> Path:
+def pareto_plot(budgets: pd.DataFrame, path: Path, grasps: int | str = 100) -> Path:
     """Success rate against latency (log x) for every (method, T), one panel per split, with the
     Pareto frontier drawn."""
     splits = sorted(budgets.split.unique())
@@ -79,7 +84,7 @@ def pareto_plot(budgets: pd.DataFrame, path: Path) -> Path:
             front = pareto_front(lat, sr)
             ax.step(lat[front], sr[front], where="post", color="k", lw=1, alpha=0.6, label="Pareto frontier")
         ax.set_xscale("log")
-        ax.set_xlabel("latency for 100 grasps (ms)")
+        ax.set_xlabel(f"latency for {grasps} grasps (ms)")
         ax.set_ylabel("success rate (%)")
         ax.set_title(split.upper())
         ax.grid(True, which="both", alpha=0.3)

@@ -31,6 +31,7 @@ def _latest_config(runs: pd.DataFrame) -> dict:
 
 
 def _missing(frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """Current planned jobs without a `done` result."""
     planned, jobs = frames["planned"], frames["jobs"]
     done = set(jobs[jobs.status == "done"].job_key)
     return planned[~planned.job_key.isin(done)]
@@ -91,14 +92,15 @@ def write_report(run_dir: Path, recording: bool = True) -> ReportResult:
     result.files.append(folder / "failures.csv")
 
     figures = []
+    grasps = config.get("grasps", "?")
     if not budgets.empty:
         figures = [
             plots.budget_plot(budgets, "sr_mean", "success rate (%)", folder / "budget_sr.png", scale=100,
                               err="sr_std"),
             plots.budget_plot(budgets, "emd_mean", "EMD to ground truth", folder / "budget_emd.png", err="emd_std"),
-            plots.budget_plot(budgets, "latency_ms", "latency for 100 grasps (ms)", folder / "budget_latency.png",
-                              log_y=True),
-            plots.pareto_plot(budgets, folder / "pareto.png"),
+            plots.budget_plot(budgets, "latency_ms", f"latency for {grasps} grasps (ms)",
+                              folder / "budget_latency.png", log_y=True),
+            plots.pareto_plot(budgets, folder / "pareto.png", grasps),
         ]  # fmt: skip
         result.files += figures
     if recording and not frames["trials"].empty:
@@ -129,7 +131,7 @@ def _write_markdown(folder: Path, main, latency, failures, figures, notes, confi
         "",
         main.to_markdown(index=False),
         "",
-        "## Latency (100 grasps, median after warm-up)",
+        f"## Latency ({config.get('grasps', '?')} grasps per call, median after warm-up)",
         "",
         latency.to_markdown(index=False),
         "",

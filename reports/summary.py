@@ -13,15 +13,36 @@ import pandas as pd
 
 from grasp_bench.bench.store import ResultsStore
 
-__all__ = ["load_frames", "per_object", "per_budget", "summary_table"]
+__all__ = ["load_frames", "current_keys", "per_object", "per_budget", "summary_table"]
 
 _KEYS = ["method", "T", "split"]
 
 
-def load_frames(store_path: str | Path) -> dict[str, pd.DataFrame]:
-    """The store's tables: `trials`, `samples`, `jobs`, `planned`, `runs`."""
+def current_keys(planned: pd.DataFrame) -> set[str]:
+    """The job key each (method, T, split, object, seed) was last planned with.
+
+    A sweep with another checkpoint or simulator setting plans new keys for the same tuples;
+    the older results stay in the store but are superseded, never averaged in.
+    """
+    if planned.empty:
+        return set()
+    latest = planned.sort_values("run_id").groupby([*_KEYS, "object", "seed"]).tail(1)
+    return set(latest.job_key)
+
+
+def load_frames(store_path: str | Path, current_only: bool = True) -> dict[str, pd.DataFrame]:
+    """The store's tables: `trials`, `samples`, `jobs`, `planned`, `runs`.
+
+    With `current_only`, `trials`, `samples` and `jobs` keep only the current job keys.
+    """
     with ResultsStore(store_path) as store:
-        return {t: store.frame(t) for t in ("trials", "samples", "jobs", "planned", "runs")}
+        frames = {t: store.frame(t) for t in ("trials", "samples", "jobs", "planned", "runs")}
+    if current_only:
+        keys = current_keys(frames["planned"])
+        for t in ("trials", "samples", "jobs"):
+            frames[t] = frames[t][frames[t].job_key.isin(keys)].reset_index(drop=True)
+        frames["planned"] = frames["planned"][frames["planned"].job_key.isin(keys)].reset_index(drop=True)
+    return frames
 
 
 def per_object(trials: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
@@ -30,11 +51,11 @@ def per_object(trials: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
         return pd.DataFrame(columns=[*_KEYS, "object", "seeds", "grasps", "success_rate",
                                      "collision_rate", "emd", "emd_floor", "latency_ms", "nfe"])
     t = trials.assign(collision=trials.reason.eq("collision_at_start"))
-    by_job = t.groupby([*_KEYS, "object", "seed"]).agg(
+    by_job = t.groupby(["job_key", *_KEYS, "object", "seed"]).agg(
         grasps=("success", "size"), success_rate=("success", "mean"), collision_rate=("collision", "mean")
     )
-    s = samples.set_index([*_KEYS, "object", "seed"])[["emd", "emd_floor", "latency_ms", "nfe"]]
-    joined = by_job.join(s, how="left").reset_index()
+    s = samples.set_index("job_key")[["emd", "emd_floor", "latency_ms", "nfe"]]
+    joined = by_job.reset_index().join(s, on="job_key", how="left")
     return (
         joined.groupby([*_KEYS, "object"])
         .agg(seeds=("seed", "nunique"), grasps=("grasps", "sum"), success_rate=("success_rate", "mean"),

@@ -83,3 +83,11 @@ def test_cli_info_and_show(built: Path, tmp_path: Path, capsys: pytest.CaptureFi
     assert (tmp_path / "Pencil_00_1.0.rrd").stat().st_size > 1_000
     assert main(["data", "show", "Nope", "--data", str(built)]) == 2
     assert "no object 'Nope'" in capsys.readouterr().err
+
+
+def test_resuming_with_other_settings_is_refused(built: Path) -> None:
+    from grasp_bench.bench.errors import GraspBenchError
+
+    other = BuildConfig(seed=8, candidates=16, sdf_points=256, views=2, view_points=64)
+    with pytest.raises(GraspBenchError, match="seed"):
+        build_dataset(built, other, progress=False, specs=SPECS)

@@ -65,11 +65,12 @@ def _tables(out: Path) -> pd.DataFrame:
 def test_sweep_stores_every_trial_and_resumes(tiny_data, tmp_path):
     out = tmp_path / "run"
     first = run_sweep(_config(tiny_data, out), progress=False)
-    assert (first.planned, first.done, first.failed) == (8, 8, [])  # 2 methods x T{1,2} x 2 objects
+    # oracle and prior ignore T: once each (native T = 1) per object
+    assert (first.planned, first.done, first.failed) == (4, 4, [])
     with ResultsStore(out / "results.sqlite") as store:
         trials, samples = store.frame("trials"), store.frame("samples")
         runs = store.frame("runs")
-    assert len(trials) == 8 * 6 and len(samples) == 8
+    assert len(trials) == 4 * 6 and len(samples) == 4 and set(samples["T"]) == {1}
     assert set(trials.reason) <= {"success", "collision_at_start", "nothing_between_fingers",
                                   "dropped_during_lift", "dropped_during_shake", "unstable", "invalid_pose"}
     assert (samples.nfe == 0).all() and samples.emd.notna().all()
@@ -79,12 +80,13 @@ def test_sweep_stores_every_trial_and_resumes(tiny_data, tmp_path):
     prior = table[table.method == "prior"].sr_mean.mean()
     assert oracle > prior
     again = run_sweep(_config(tiny_data, out), progress=False)
-    assert (again.skipped, again.done) == (8, 0)
+    assert (again.skipped, again.done) == (4, 0)
 
 
 def test_interrupted_sweep_resumes_to_the_same_tables(tiny_data, tmp_path):
     full, broken = tmp_path / "full", tmp_path / "broken"
-    run_sweep(_config(tiny_data, full, methods=("oracle",)), progress=False)
+    cfg = dict(methods=("oracle",), seeds=(0, 1))  # 2 objects x 2 seeds = 4 jobs
+    run_sweep(_config(tiny_data, full, **cfg), progress=False)
 
     seen = []
 
@@ -94,20 +96,29 @@ def test_interrupted_sweep_resumes_to_the_same_tables(tiny_data, tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(_config(tiny_data, broken, methods=("oracle",)), progress=False, on_job=interrupt)
+        run_sweep(_config(tiny_data, broken, **cfg), progress=False, on_job=interrupt)
     with ResultsStore(broken / "results.sqlite") as store:
         assert len(store.finished_keys()) == 2
-    resumed = run_sweep(_config(tiny_data, broken, methods=("oracle",)), progress=False)
+    resumed = run_sweep(_config(tiny_data, broken, **cfg), progress=False)
     assert (resumed.skipped, resumed.done) == (2, 2)
     pd.testing.assert_frame_equal(_tables(full).reset_index(drop=True), _tables(broken).reset_index(drop=True))
 
 
-def test_changing_the_simulator_starts_new_jobs(tiny_data, tmp_path):
+def test_changing_the_simulator_starts_new_jobs_and_the_report_uses_only_them(tiny_data, tmp_path):
     out = tmp_path / "run"
-    cfg = _config(tiny_data, out, methods=("prior",), budgets=(1,), splits=("ood",))
+    cfg = _config(tiny_data, out, methods=("oracle",), splits=("ood",))
     assert run_sweep(cfg, progress=False).done == 1
-    changed = SweepConfig(**{**cfg.__dict__, "sim": cfg.sim.replace(finger_friction=0.5)})
+    # Grip so weak that nothing holds: the new results must replace, not average with, the old.
+    changed = SweepConfig(**{**cfg.__dict__, "sim": cfg.sim.replace(finger_force_per_kg=0.0,
+                                                                      finger_force_min=0.0)})
     assert run_sweep(changed, progress=False).done == 1
+    frames = load_frames(out / "results.sqlite")
+    objects = per_object(frames["trials"], frames["samples"])
+    assert objects.grasps.tolist() == [6]
+    everything = load_frames(out / "results.sqlite", current_only=False)
+    assert len(everything["trials"]) == 12 and len(frames["trials"]) == 6
+    old_sr = everything["trials"][~everything["trials"].job_key.isin(frames["trials"].job_key)].success.mean()
+    assert objects.success_rate.iloc[0] == frames["trials"].success.mean() != old_sr
 
 
 def test_a_broken_method_is_recorded_and_the_sweep_goes_on(tiny_data, tmp_path, plugin_factory):
@@ -138,10 +149,10 @@ def test_report_writes_every_file_and_flags_a_partial_store(tiny_data, tmp_path)
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(_config(tiny_data, out), progress=False, on_job=interrupt)
+        run_sweep(_config(tiny_data, out, seeds=(0, 1)), progress=False, on_job=interrupt)
     partial = write_report(out)
     assert partial.missing_jobs == 5 and any("no result yet" in n for n in partial.notes)
-    run_sweep(_config(tiny_data, out), progress=False)
+    run_sweep(_config(tiny_data, out, seeds=(0, 1)), progress=False)
     result = write_report(out)
     assert result.missing_jobs == 0 and result.notes == []
     names = {p.name for p in result.files}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from grasp_bench.bench.data.build import BuildConfig
 from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = ["register", "run"]
@@ -18,7 +19,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--out", type=Path, default=None,
                    help="output folder (default: the packaged embedded dataset folder)")  # fmt: skip
     b.add_argument("--seed", type=int, default=0)
-    b.add_argument("--candidates", type=int, default=1000, help="grasp candidates per object")
+    b.add_argument("--candidates", type=int, default=BuildConfig.candidates,
+                   help=f"grasp candidates per object (default {BuildConfig.candidates})")  # fmt: skip
     b.add_argument("--workers", type=int, default=None,
                    help="simulator worker processes (default: CPU count)")  # fmt: skip
     b.add_argument("--objects-per-category", type=int, default=5, metavar="K",

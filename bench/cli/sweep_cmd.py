@@ -68,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
         latency_repeats=args.latency_repeats,
     )  # fmt: skip
     result = run_sweep(config, progress=not args.no_progress)
+    if result.skipped_methods:
+        print(f"not run (no checkpoint): {', '.join(result.skipped_methods)}")
     print(f"jobs: {result.planned} planned, {result.skipped} already done, "
           f"{result.done} run now, {len(result.failed)} failed  ->  {result.store}")
     print(summary_table(result.store))
@@ -75,4 +77,5 @@ def run(args: argparse.Namespace) -> int:
         print(f"\n{len(result.failed)} job(s) failed:")
         for line in iter_failures(result):
             print(f"  {line}")
+        return 1
     return 0

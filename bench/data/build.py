@@ -10,6 +10,8 @@ temporary name and renamed.
 
 from __future__ import annotations
 
+import json
+
 import os
 import zlib
 from dataclasses import asdict, dataclass
@@ -39,6 +41,7 @@ from grasp_bench.bench.data.views import (
     sdf_samples,
     surface_cloud,
 )
+from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = ["BuildConfig", "ObjectSpec", "plan_objects", "build_object", "build_dataset"]
 
@@ -56,7 +59,7 @@ class BuildConfig:
     """
 
     seed: int = 0
-    candidates: int = 1000
+    candidates: int = 500  # ~40 min on 2 cores at the simulator's ~10-25 trials/s
     objects_per_category: int = 5
     cloud_points: int = 1024
     sdf_points: int = 2048
@@ -176,6 +179,32 @@ def _summary(spec: ObjectSpec, n: int, n_pos: int) -> dict[str, object]:
     return {"category": spec.category, "n_grasps": n, "n_positive": n_pos}
 
 
+BUILD_STAMP = "build.json"
+
+
+def _check_build_stamp(out: Path, stamp: dict[str, object]) -> None:
+    """Resume only a build made with the same settings: `out/build.json` records them.
+
+    Raises:
+        GraspBenchError: `out` holds objects from another build (other seed, candidates,
+            simulator, ...), or grasp files with no record of how they were built.
+    """
+    path = out / BUILD_STAMP
+    if path.is_file():
+        recorded = json.loads(path.read_text())
+        if recorded != json.loads(json.dumps(stamp)):
+            changed = sorted(k for k in {*recorded, *stamp} if recorded.get(k) != stamp.get(k))
+            raise GraspBenchError(
+                f"{out} was built with other settings ({', '.join(changed)} differ); "
+                "build into a new --out or delete it"
+            )
+        return
+    if any((out / "grasps").glob("*.h5")):
+        raise GraspBenchError(f"{out} holds grasp files but no {BUILD_STAMP}; build into a new --out")
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(stamp, sort_keys=True, indent=1) + "\n")
+
+
 def build_dataset(
     out: str | Path, config: BuildConfig = BuildConfig(), workers: int | None = 1,
     progress: bool = True, specs: list[ObjectSpec] | None = None,
@@ -188,6 +217,7 @@ def build_dataset(
         specs: build only these objects (default `plan_objects(config)`).
     """
     out = Path(out)
+    _check_build_stamp(out, {**asdict(config), "simulator": simulator_fingerprint()})
     specs = plan_objects(config) if specs is None else specs
     objects: dict[str, dict[str, object]] = {}
     bar = tqdm(specs, desc="data build", unit="obj", disable=not progress)

@@ -94,11 +94,17 @@ def train_graspmf(
     state_file.parent.mkdir(parents=True, exist_ok=True)
     if resume and state_file.is_file():
         state = torch.load(state_file, weights_only=False)
-        if state["identity"] == identity:
-            net.load_state_dict(state["weights"])
-            optimizer.load_state_dict(state["optimizer"])
-            torch.set_rng_state(state["rng"])
-            step = state["step"]
+        if state["identity"] != identity:
+            # The lambda_semi ramp depends on the total steps, so even a longer run of the same
+            # model is a different run: never resume it silently, never overwrite it silently.
+            raise GraspBenchError(
+                f"{state_file} holds a run with other settings (model, training config, seed or "
+                "dataset); train with --fresh to start over, or choose another --out"
+            )
+        net.load_state_dict(state["weights"])
+        optimizer.load_state_dict(state["optimizer"])
+        torch.set_rng_state(state["rng"])
+        step = state["step"]
 
     def save_state() -> None:
         _atomic_save({"identity": identity, "weights": net.state_dict(), "optimizer": optimizer.state_dict(),

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from grasp_bench.bench.data.build import BuildConfig, ObjectSpec, build_dataset
+from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.methods.common import VNEncoderConfig
 from grasp_bench.methods.graspmf import loss as loss_module
 from grasp_bench.methods.graspmf.checkpoint import load_checkpoint
@@ -61,8 +62,11 @@ def test_interrupted_training_resumes_to_the_same_weights(data, tmp_path, monkey
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
-def test_a_different_seed_does_not_resume_someone_elses_state(data, tmp_path):
+def test_a_state_from_other_settings_is_refused_unless_fresh(data, tmp_path):
     out = tmp_path / "graspmf.pt"
     first = load_checkpoint(train_graspmf(SMALL, out, data, TRAIN, seed=0, progress=False))[0].state_dict()
-    other = load_checkpoint(train_graspmf(SMALL, out, data, TRAIN, seed=1, progress=False))[0].state_dict()
+    with pytest.raises(GraspBenchError, match="--fresh"):
+        train_graspmf(SMALL, out, data, TRAIN, seed=1, progress=False)
+    other = train_graspmf(SMALL, out, data, TRAIN, seed=1, resume=False, progress=False)
+    other = load_checkpoint(other)[0].state_dict()
     assert not all(torch.equal(first[k], other[k]) for k in first)
