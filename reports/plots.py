@@ -11,6 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from grasp_bench.reports.summary import BOUND_METHODS  # noqa: E402
+
 __all__ = ["budget_plot", "pareto_front", "pareto_plot"]
 
 _SPLIT_STYLE = {"id": "-", "ood": "--"}
@@ -79,10 +81,13 @@ def pareto_plot(budgets: pd.DataFrame, path: Path, grasps: int | str = 100) -> P
             for _, r in m.iterrows():
                 ax.annotate(f"T={r['T']}", (r.latency_ms, 100 * r.sr_mean), fontsize=6,
                             xytext=(3, 3), textcoords="offset points")
-        if len(rows):
-            lat, sr = rows.latency_ms.to_numpy(float), 100 * rows.sr_mean.to_numpy(float)
+        # The reference samplers (ground truth, prior) are bounds, not contenders for the frontier.
+        contenders = rows[~rows.method.isin(BOUND_METHODS)]
+        if len(contenders):
+            lat, sr = contenders.latency_ms.to_numpy(float), 100 * contenders.sr_mean.to_numpy(float)
             front = pareto_front(lat, sr)
-            ax.step(lat[front], sr[front], where="post", color="k", lw=1, alpha=0.6, label="Pareto frontier")
+            ax.step(lat[front], sr[front], where="post", color="k", lw=1, alpha=0.6, marker="_",
+                    label="Pareto frontier (methods)")
         ax.set_xscale("log")
         ax.set_xlabel(f"latency for {grasps} grasps (ms)")
         ax.set_ylabel("success rate (%)")

@@ -16,6 +16,7 @@ from grasp_bench.bench.store import ResultsStore
 __all__ = ["load_frames", "current_keys", "per_object", "per_budget", "summary_table"]
 
 _KEYS = ["method", "T", "split"]
+BOUND_METHODS = ("oracle", "prior")  # reference samplers: the bounds every table is read against
 
 
 def current_keys(planned: pd.DataFrame) -> set[str]:
@@ -49,18 +50,20 @@ def per_object(trials: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
     """One row per (method, T, split, object): SR, collision rate, EMD, latency, NFE over seeds."""
     if trials.empty:
         return pd.DataFrame(columns=[*_KEYS, "object", "seeds", "grasps", "success_rate",
-                                     "collision_rate", "emd", "emd_floor", "latency_ms", "nfe"])
+                                     "collision_rate", "emd", "emd_floor", "latency_ms", "latency_iqr_ms",
+                                     "nfe"])
     t = trials.assign(collision=trials.reason.eq("collision_at_start"))
     by_job = t.groupby(["job_key", *_KEYS, "object", "seed"]).agg(
         grasps=("success", "size"), success_rate=("success", "mean"), collision_rate=("collision", "mean")
     )
-    s = samples.set_index("job_key")[["emd", "emd_floor", "latency_ms", "nfe"]]
+    s = samples.set_index("job_key")[["emd", "emd_floor", "latency_ms", "latency_iqr_ms", "nfe"]]
     joined = by_job.reset_index().join(s, on="job_key", how="left")
     return (
         joined.groupby([*_KEYS, "object"])
         .agg(seeds=("seed", "nunique"), grasps=("grasps", "sum"), success_rate=("success_rate", "mean"),
              collision_rate=("collision_rate", "mean"), emd=("emd", "mean"), emd_floor=("emd_floor", "mean"),
-             latency_ms=("latency_ms", "median"), nfe=("nfe", "max"))
+             latency_ms=("latency_ms", "median"), latency_iqr_ms=("latency_iqr_ms", "median"),
+             nfe=("nfe", "max"))
         .reset_index()
     )  # fmt: skip
 
@@ -71,10 +74,6 @@ def per_budget(objects: pd.DataFrame) -> pd.DataFrame:
         return pd.DataFrame(columns=[*_KEYS, "objects", "sr_mean", "sr_std", "emd_mean", "emd_std",
                                      "emd_floor", "latency_ms", "latency_iqr_ms", "nfe", "collision_rate"])
     grouped = objects.groupby(_KEYS)
-
-    def iqr(x: pd.Series) -> float:
-        return float(np.subtract(*np.nanpercentile(x, [75, 25]))) if x.notna().any() else np.nan
-
     return grouped.agg(
         objects=("object", "nunique"),
         sr_mean=("success_rate", "mean"),
@@ -83,7 +82,7 @@ def per_budget(objects: pd.DataFrame) -> pd.DataFrame:
         emd_std=("emd", lambda x: float(np.nanstd(x)) if x.notna().any() else np.nan),
         emd_floor=("emd_floor", "mean"),
         latency_ms=("latency_ms", "median"),
-        latency_iqr_ms=("latency_ms", iqr),
+        latency_iqr_ms=("latency_iqr_ms", "median"),  # spread over the timed repeats
         nfe=("nfe", "max"),
         collision_rate=("collision_rate", "mean"),
     ).reset_index()

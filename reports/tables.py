@@ -7,11 +7,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from grasp_bench.reports.summary import BOUND_METHODS
+
 __all__ = ["main_table", "latency_table", "write_table", "failure_table"]
 
 # GraspMF is also reported at these budgets in the main table (the paper's T = 1 and T = 5 rows).
 GRASPMF_ROWS = (1, 5)
-BOUND_METHODS = ("oracle", "prior")
 
 
 def _pm(mean: float, std: float, scale: float = 1.0, digits: int = 1) -> str:
@@ -48,7 +49,7 @@ def main_table(budgets: pd.DataFrame, native_T: dict[str, int]) -> pd.DataFrame:
 
 
 def latency_table(budgets: pd.DataFrame) -> pd.DataFrame:
-    """Per method and T: NFE per step, NFE total, latency median and spread (IQR across objects)."""
+    """Per method and T: NFE per step, NFE total, latency median and spread (IQR of the repeats)."""
     if budgets.empty:
         return pd.DataFrame(columns=["method", "T", "NFE/step", "NFE", "latency_ms", "latency_iqr_ms"])
     grouped = budgets.groupby(["method", "T"], as_index=False).agg(

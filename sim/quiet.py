@@ -7,9 +7,16 @@ would land in the middle of CLI output and progress bars; they are dropped at th
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import sys
 from collections.abc import Iterator
+
+
+def _flush_c_stdio() -> None:
+    """Flush C's stdio buffers: into a pipe, printf output waits there until process exit."""
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)
 
 
 @contextlib.contextmanager
@@ -29,6 +36,7 @@ def native_output_silenced() -> Iterator[None]:
         os.dup2(devnull, 2)
         yield
     finally:
+        _flush_c_stdio()  # while fds 1 and 2 still point at /dev/null
         os.dup2(saved[0], 1)
         os.dup2(saved[1], 2)
         for fd in (*saved, devnull):

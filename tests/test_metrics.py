@@ -78,3 +78,11 @@ def test_latency_counts_calls_and_reports_threads():
     stats = metrics.measure_latency(lambda: calls.append(1), warmup=3, repeats=5)
     assert len(calls) == 8 and stats.repeats == 5 and stats.torch_threads >= 1
     assert stats.median_ms >= 0 and stats.iqr_ms >= 0
+
+
+def test_pareto_front_keeps_only_undominated_points():
+    from grasp_bench.reports.plots import pareto_front
+
+    latency = np.array([10.0, 20.0, 5.0, 40.0, 20.0])
+    score = np.array([50.0, 40.0, 30.0, 90.0, 60.0])
+    assert pareto_front(latency, score).tolist() == [2, 0, 4, 3]
