@@ -15,8 +15,7 @@ import pandas as pd
 import torch
 
 from grasp_bench.bench import metrics, registry
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.interface import ObjectObservation
 
 __all__ = ["LatencyRow", "CSV_COLUMNS", "measure_methods", "latency_frame", "format_ratios"]
 
@@ -32,16 +31,8 @@ class LatencyRow:
     encoder_ms: float  # median of `encode` alone, for the bound on latency ratios
 
 
-def _load(name: str, checkpoints: Path | None) -> GraspSampler:
-    cls = registry.load_class(name)
-    ckpt = registry.find_checkpoint(cls, checkpoints)
-    if cls.needs_checkpoint and ckpt is None:
-        raise GraspBenchError(f"method {name!r} has no checkpoint ({cls.checkpoint_file}); train it first")
-    return cls.load(ckpt)
-
-
 def measure_methods(
-    methods: list[str],
+    methods: list[str] | None,
     budgets: tuple[int, ...],
     observation: ObjectObservation,
     checkpoints: Path | None = None,
@@ -49,10 +40,10 @@ def measure_methods(
     warmup: int = 10,
     repeats: int = 20,
 ) -> list[LatencyRow]:
-    """Time every method at each budget and at its native budget, on one object."""
+    """Time every method (None: every one with a checkpoint) at each budget and its native one."""
     rows = []
-    for name in methods:
-        sampler = _load(name, checkpoints)
+    for entry, cls, checkpoint in registry.runnable(methods, checkpoints)[0]:
+        name, sampler = entry.name, cls.load(checkpoint)
         with torch.inference_mode():
             encoding = sampler.encode(observation)
             encoder = metrics.measure_latency(lambda: sampler.encode(observation), warmup=warmup, repeats=repeats)

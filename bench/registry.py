@@ -17,7 +17,9 @@ from grasp_bench.bench.interface import GraspSampler
 
 GROUP = "grasp_bench.methods"
 
-__all__ = ["GROUP", "MethodEntry", "discover", "names", "get", "load_class", "find_checkpoint"]
+__all__ = [
+    "GROUP", "MethodEntry", "discover", "names", "get", "load_class", "find_checkpoint", "runnable",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -91,3 +93,33 @@ def find_checkpoint(cls: type[GraspSampler], directory: Path | None = None) -> P
 
     path = (directory or checkpoint_dir()) / cls.checkpoint_file
     return path if path.is_file() else None
+
+
+def runnable(
+    requested: tuple[str, ...] | list[str] | None, directory: Path | None = None
+) -> tuple[list[tuple[MethodEntry, type[GraspSampler], Path | None]], list[str]]:
+    """Methods that can run, with their checkpoints, and the names left out for lack of one.
+
+    Args:
+        requested: names asked for (each must be runnable), or None for every registered method
+            that has its checkpoint or needs none.
+    Raises:
+        CheckpointMissingError: a requested method has no checkpoint.
+    """
+    from grasp_bench.bench.errors import CheckpointMissingError
+
+    found, skipped = [], []
+    for name in requested or names():
+        entry = get(name)
+        cls = entry.load()
+        ckpt = find_checkpoint(cls, directory)
+        if cls.needs_checkpoint and ckpt is None:
+            if requested:
+                raise CheckpointMissingError(
+                    f"method {name!r} has no checkpoint ({cls.checkpoint_file}); train it with "
+                    f"`grasp-bench train {name}` or pass --checkpoints"
+                )
+            skipped.append(name)
+            continue
+        found.append((entry, cls, ckpt))
+    return found, skipped

@@ -117,21 +117,11 @@ class _Method:
 
 def _resolve_methods(config: SweepConfig, skipped: list[str]) -> list[_Method]:
     """The methods to run; without `--methods`, those lacking a checkpoint go to `skipped`."""
-    names = config.methods or tuple(registry.names())
-    resolved = []
-    for name in names:
-        entry = registry.get(name)
-        cls = entry.load()
-        ckpt = registry.find_checkpoint(cls, config.checkpoints)
-        if cls.needs_checkpoint and ckpt is None:
-            if config.methods:  # asked for by name: say why it cannot run
-                raise GraspBenchError(f"method {name!r} has no checkpoint ({cls.checkpoint_file})")
-            skipped.append(name)
-            continue
-        resolved.append(_Method(name, cls, entry, ckpt, file_sha256(ckpt) if ckpt else None))
-    if not resolved:
+    found, left_out = registry.runnable(config.methods, config.checkpoints)
+    skipped += left_out
+    if not found:
         raise GraspBenchError("no method to run: none has a checkpoint")
-    return resolved
+    return [_Method(e.name, cls, e, ckpt, file_sha256(ckpt) if ckpt else None) for e, cls, ckpt in found]
 
 
 def _object_digest(path: Path, manifest: Manifest) -> str:

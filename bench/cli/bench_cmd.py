@@ -86,7 +86,6 @@ def _run_latency(args: argparse.Namespace) -> int:
     """Median latency of one batch per (method, T), native T included, with ratios from this run."""
     import torch
 
-    from grasp_bench.bench import registry
     from grasp_bench.bench.data import load_manifest, read_grasp_file
     from grasp_bench.bench.latency import CSV_COLUMNS, format_ratios, latency_frame, measure_methods
     from grasp_bench.bench.objects import load_bench_object
@@ -100,12 +99,7 @@ def _run_latency(args: argparse.Namespace) -> int:
     manifest = load_manifest(args.data)
     split = "id" if manifest.files("id") else manifest.split_names()[0]
     obj = load_bench_object(read_grasp_file(manifest.files(split)[0], manifest.mesh_root), split)
-    if args.methods:
-        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    else:
-        methods = [n for n in registry.names()
-                   if not registry.load_class(n).needs_checkpoint
-                   or registry.find_checkpoint(registry.load_class(n), args.checkpoints)]
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()] if args.methods else None
     rows = measure_methods(methods, budgets, obj.observation, args.checkpoints, args.grasps,
                            warmup=10, repeats=args.repeats)  # fmt: skip
     frame = latency_frame(rows)
