@@ -2,6 +2,7 @@
 
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
 import textwrap
@@ -64,7 +65,7 @@ def test_failed_jobs_are_recorded_and_retried(tmp_path):
 def test_an_error_inside_a_job_write_leaves_nothing(tmp_path):
     with ResultsStore(tmp_path / "r.sqlite") as store:
         bad = [TrialRow(0, True, "success", np.eye(4)), TrialRow(0, True, "success", np.eye(4))]
-        with pytest.raises(Exception):
+        with pytest.raises(sqlite3.IntegrityError):
             store.write_job(1, _job(), bad, {})  # duplicate (job_key, grasp)
         assert store.finished_keys() == set() and len(store.frame("trials")) == 0
 
