@@ -38,7 +38,6 @@ class BenchObject:
         observation: the (1024, 3) cloud in the mesh frame and the positives (oracle only).
         sim_object: mesh and mass properties for the simulator.
         positives: (p, 4, 4) ground-truth successful grasps, mesh frame.
-        sha256: content hash of the grasp file.
     """
 
     object_id: str
@@ -47,7 +46,6 @@ class BenchObject:
     observation: ObjectObservation
     sim_object: SimObject
     positives: np.ndarray
-    sha256: str
 
 
 def load_bench_object(grasp_file: GraspFile, split: str, seed: int = 0) -> BenchObject:
@@ -68,5 +66,4 @@ def load_bench_object(grasp_file: GraspFile, split: str, seed: int = 0) -> Bench
         observation=observation,
         sim_object=sim_object,
         positives=positives,
-        sha256=file_sha256(grasp_file.path),
     )

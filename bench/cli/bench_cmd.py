@@ -11,8 +11,9 @@ from pathlib import Path
 
 
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.paths import PACKAGE_ROOT
 
-_DATA = Path(__file__).resolve().parents[2] / "tests" / "data" / "acronym"
+_DATA = PACKAGE_ROOT / "tests" / "data" / "acronym"  # present in a clone, not in a wheel
 _MUG_H5 = _DATA / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
 
 

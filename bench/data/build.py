@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 
-import os
 import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
+from grasp_bench.bench.atomic import atomic_path
 from grasp_bench.bench.data.acronym import DataFileError, load_mesh, read_grasp_file
 from grasp_bench.bench.data.antipodal import antipodal_candidates
 from grasp_bench.bench.data.label import label_grasps, simulator_fingerprint
@@ -103,11 +103,9 @@ def _source_mesh(spec: ObjectSpec, rng: np.random.Generator) -> tuple[trimesh.Tr
     return make_object(spec.category, rng), f"procedural:{spec.category}"
 
 
-def _write_atomic_mesh(mesh: trimesh.Trimesh, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(mesh.export(file_type="obj", include_normals=False, digits=7))
-    os.replace(tmp, path)
+def _write_mesh(mesh: trimesh.Trimesh, path: Path) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(mesh.export(file_type="obj", include_normals=False, digits=7))
 
 
 def _views(mesh, grasps, config, rng):  # noqa: ANN001, ANN202 - internal
@@ -130,7 +128,7 @@ def build_object(
     rng = _rng(config, spec)
     mesh0, source = _source_mesh(spec, rng)
     mesh_rel = f"meshes/{spec.category}/{spec.stem}.obj"
-    _write_atomic_mesh(mesh0, out / mesh_rel)
+    _write_mesh(mesh0, out / mesh_rel)
     mesh = load_mesh(out / mesh_rel)
     if not mesh.is_watertight:
         raise DataFileError(f"{out / mesh_rel}: written mesh is not watertight")
@@ -145,10 +143,8 @@ def build_object(
     view_dirs, view_pts, observed = _views(mesh, grasps, config, rng)
 
     path = out / "grasps" / f"{spec.stem}.h5"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
     z = {"compression": "gzip", "shuffle": True}
-    with h5py.File(tmp, "w") as f:
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         # float32 keeps R orthonormal to ~1e-7, far inside the simulator's 1e-4 tolerance.
         f.create_dataset("grasps/transforms", data=grasps.astype(np.float32), **z)
         q = "grasps/qualities/pybullet/"
@@ -171,7 +167,6 @@ def build_object(
         f.create_dataset("views/directions", data=view_dirs, **z)
         f.create_dataset("views/points", data=view_pts, **z)
         f.create_dataset("views/observed", data=observed, **z)
-    os.replace(tmp, path)
     return _summary(spec, len(grasps), int(success.sum()))
 
 

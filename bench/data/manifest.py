@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from grasp_bench.bench.atomic import atomic_path
 from grasp_bench.bench.data.acronym import DataFileError, GraspFile, read_grasp_file
 
 __all__ = [
@@ -141,10 +141,8 @@ def load_manifest(data_dir: str | Path | None = None) -> Manifest:
 def write_manifest(data_dir: str | Path, data: dict) -> Manifest:
     """Write `manifest.json` atomically (temp file + rename); returns the bound manifest."""
     root = Path(data_dir)
-    root.mkdir(parents=True, exist_ok=True)
-    tmp = root / (MANIFEST_NAME + ".tmp")
-    tmp.write_text(json.dumps(data, sort_keys=True, indent=1) + "\n")
-    os.replace(tmp, root / MANIFEST_NAME)
+    with atomic_path(root / MANIFEST_NAME) as tmp:
+        tmp.write_text(json.dumps(data, sort_keys=True, indent=1) + "\n")
     return Manifest(root=root, data=data)
 
 

@@ -7,6 +7,7 @@ from typing import Any
 
 import torch
 
+from grasp_bench.bench.atomic import atomic_path
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.methods.graspmf.config import GraspMFConfig
 from grasp_bench.methods.graspmf.model import GraspMFNet
@@ -28,7 +29,8 @@ def save_checkpoint(
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu() for k, v in net.state_dict().items()}
     data = {"weights": state, "config": config.to_dict(), "manifest_hash": manifest_hash}
-    torch.save({**data, "step": step}, path)
+    with atomic_path(path) as tmp:  # a killed save never leaves a truncated checkpoint
+        torch.save({**data, "step": step}, tmp)
 
 
 def load_checkpoint(path: Path | str, device: str = "cpu") -> tuple[GraspMFNet, dict[str, Any]]:

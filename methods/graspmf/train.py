@@ -8,13 +8,13 @@ function of (seed, epoch) only, so resuming skips the batches an epoch already c
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from grasp_bench.bench.atomic import atomic_path
 from grasp_bench.bench.data.torch_dataset import GraspDataset, make_loader
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.methods.graspmf.checkpoint import save_checkpoint
@@ -53,12 +53,6 @@ class TrainConfig:
 def state_path(checkpoint: Path) -> Path:
     """Where the resumable training state of `checkpoint` lives."""
     return checkpoint.with_suffix(".state.pt")
-
-
-def _atomic_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
 
 
 def _identity(config: GraspMFConfig, train: TrainConfig, seed: int, manifest_hash: str) -> dict[str, Any]:
@@ -107,8 +101,9 @@ def train_graspmf(
         step = state["step"]
 
     def save_state() -> None:
-        _atomic_save({"identity": identity, "weights": net.state_dict(), "optimizer": optimizer.state_dict(),
-                      "rng": torch.get_rng_state(), "step": step}, state_file)  # fmt: skip
+        with atomic_path(state_file) as tmp:
+            torch.save({"identity": identity, "weights": net.state_dict(), "optimizer": optimizer.state_dict(),
+                        "rng": torch.get_rng_state(), "step": step}, tmp)  # fmt: skip
 
     batches_per_epoch = -(-len(dataset) // train.objects_per_batch)
     bar = None
