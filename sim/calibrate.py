@@ -21,12 +21,13 @@ from grasp_bench.sim.evaluate import evaluate_grasps
 
 # Candidate values per parameter, searched one parameter at a time (current value kept on ties).
 SEARCH_SPACE: dict[str, list[float]] = {
-    "finger_force_per_kg": [75.0, 150.0, 300.0],
-    "finger_friction": [0.2, 0.3, 0.5],
-    "rotation_shake_amplitude": [0.35, 0.5, 0.7],
-    "linear_shake_amplitude": [0.03, 0.05, 0.065, 0.08],
+    "spinning_friction": [0.0, 0.003, 0.01, 0.02],
+    "rotation_shake_amplitude": [0.5, 0.6, 0.65, 0.7, 0.8],
+    "finger_force_per_kg": [75.0, 100.0, 150.0, 300.0],
+    "finger_friction": [0.2, 0.25, 0.3, 0.5],
+    "linear_shake_amplitude": [0.03, 0.05, 0.08],
+    "collision_margin": [0.0005, 0.001],
     "rotation_shake_pivot_z": [0.0, 0.1],
-    "collision_margin": [0.0002, 0.0005, 0.001],
     "finger_mass": [0.02, 0.1],
 }
 _MIN_GAIN = 0.005  # a change must beat the current setting by this much to be kept

@@ -8,6 +8,9 @@ import json
 from dataclasses import dataclass
 
 
+OBJECT_COLLISIONS = ("mesh", "vhacd")
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Parameters of the grasp-trial protocol (SI units: m, s, kg, N, rad).
@@ -31,14 +34,27 @@ class SimConfig:
     """kg/m^3, used for the mass when the caller gives none (ACRONYM's density)."""
     default_friction: float = 1.0
     """Object friction coefficient when the caller gives none (ACRONYM stores 1.0)."""
-    spinning_friction: float = 0.0
+    spinning_friction: float = 0.01
+    """Torsional friction about each contact normal (m), set on the fingers and the object.
+    Bullet combines it per contact as s_finger * mu_object + s_object * mu_finger, so the
+    defaults give 0.013 m (torsional torque limit = 0.013 m x normal force). Bullet's point
+    contacts otherwise resist no twist about the normal, so rim and handle pinches spun out of
+    the rotational shake; FleX's thick, area-like contacts hold them. This is an effective,
+    calibrated value (0.77 -> 0.82 balanced on the tuning subset), not a measured property."""
     rolling_friction: float = 0.0
     restitution: float = 0.0
 
+    object_collision: str = "mesh"
+    """Collision shape of the moving object: "mesh", its exact triangle mesh (calibrated, the
+    default), or "vhacd", a V-HACD convex decomposition cached on disk (faster, less faithful;
+    see sim/CALIBRATION.md). The fcl pre-check always uses the exact mesh."""
+    vhacd_resolution: int = 100_000
+    """V-HACD voxel resolution for `object_collision="vhacd"`."""
+
     collision_margin: float = 0.001
     """Bullet collision margin of the object and the hand pieces (m). Bullet keeps shapes this
-    far apart. 1 mm (Bullet's default) agreed best with FleX: 0.5 mm and 0.2 mm lowered the
-    balanced accuracy by 0.025 and 0.035 on the tuning subset."""
+    far apart. 1 mm (Bullet's default) agreed best with FleX: 0.5 mm scored 0.845 against 0.88
+    on the tuning subset (sim/CALIBRATION.md)."""
 
     # --- hand ----------------------------------------------------------------------------
     finger_friction: float = 0.3
@@ -76,7 +92,9 @@ class SimConfig:
     linear_shake_amplitude: float = 0.05
     linear_shake_frequency: float = 2.0
     linear_shake_cycles: float = 1.0
-    rotation_shake_amplitude: float = 0.5
+    rotation_shake_amplitude: float = 0.65
+    """Peak angle of the rotational shake (rad). With torsional friction on, 0.6 / 0.65 / 0.7
+    scored 0.844 / 0.859 / 0.858 balanced on all 2000 Mug grasps."""
     rotation_shake_frequency: float = 2.0
     rotation_shake_cycles: float = 1.0
     rotation_shake_pivot_z: float = 0.0
@@ -104,6 +122,11 @@ class SimConfig:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"SimConfig.{name} must be > 0, got {getattr(self, name)}")
+        if self.object_collision not in OBJECT_COLLISIONS:
+            raise ValueError(f"SimConfig.object_collision must be one of {OBJECT_COLLISIONS}, "
+                             f"got {self.object_collision!r}")
+        if self.vhacd_resolution < 10_000:
+            raise ValueError("SimConfig.vhacd_resolution must be >= 10000")
         if self.solver_iterations < 1:
             raise ValueError("SimConfig.solver_iterations must be >= 1")
         if self.finger_force_min > self.finger_force_max:

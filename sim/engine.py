@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from grasp_bench.sim import gripper, hand_urdf
 from grasp_bench.sim.config import SimConfig
+from grasp_bench.sim.decomposition import convex_decomposition
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.quiet import native_output_silenced
 from grasp_bench.sim.verdict import Reason
@@ -41,6 +42,19 @@ def _shake(t: np.ndarray, amplitude: float, frequency: float, ramp: bool) -> tup
 
 def _phase(duration: float, dt: float) -> np.ndarray:
     return np.arange(max(int(round(duration / dt)), 0)) * dt
+
+
+def full_trial_steps(config: SimConfig) -> int:
+    """Physics steps of a trial that runs every phase (a success), as `TrialWorld.trial` runs them.
+
+    With contact-rich steps dominating a trial's cost, this bounds the throughput per core:
+    trials/s <= 1 / (full_trial_steps * seconds per step in contact).
+    """
+    dt = config.time_step
+    durations = (config.pregrasp_offset / config.approach_speed, config.close_time,
+                 config.lift_time, config.linear_shake_cycles / config.linear_shake_frequency,
+                 config.rotation_shake_cycles / config.rotation_shake_frequency, config.hold_time)
+    return sum(len(_phase(d, dt)) for d in durations)
 
 
 class TrialWorld:
@@ -79,18 +93,26 @@ class TrialWorld:
                                   hand_urdf.RIGHT_FINGER_JOINT, p.JOINT_GEAR, [0, 1, 0],
                                   [0, 0, 0], [0, 0, 0])
         c.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=config.gear_max_force)
+        self._shape = self._object_shape()
+        moments, axes = obj.principal_inertia()
+        self._inertia_diag = moments.tolist()
+        self._inertial_quat = Rotation.from_matrix(axes).as_quat().tolist()
+        self._body: int | None = None
+
+    def _object_shape(self) -> int:
+        obj, c = self.obj, self._client
+        if self.config.object_collision == "vhacd":
+            # A multi-object OBJ loads as a compound of its convex hulls.
+            path = convex_decomposition(obj.vertices, obj.faces, self.config.vhacd_resolution)
+            return c.createCollisionShape(p.GEOM_MESH, fileName=str(path))
         # With indices, GEOM_MESH is the exact (concave) triangle mesh; Bullet collides a moving
         # one correctly against the convex hand pieces (no decomposition needed).
-        self._shape = c.createCollisionShape(
+        return c.createCollisionShape(
             p.GEOM_MESH,
             vertices=obj.vertices.tolist(),
             indices=obj.faces.reshape(-1).tolist(),
             flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
         )
-        moments, axes = obj.principal_inertia()
-        self._inertia_diag = moments.tolist()
-        self._inertial_quat = Rotation.from_matrix(axes).as_quat().tolist()
-        self._body: int | None = None
 
     def finger_positions(self) -> tuple[float, float]:
         """Current (left, right) finger joint positions (m; 0.04 = open)."""

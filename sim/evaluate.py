@@ -10,6 +10,7 @@ import numpy as np
 
 from grasp_bench.sim import jobs
 from grasp_bench.sim.config import SimConfig
+from grasp_bench.sim.decomposition import convex_decomposition
 from grasp_bench.sim.engine import TrialWorld
 from grasp_bench.sim.errors import InvalidGraspsError
 from grasp_bench.sim.objects import SimObject
@@ -68,6 +69,8 @@ def _simulate(obj: SimObject, grasps: np.ndarray, todo: np.ndarray, config: SimC
     if len(todo) == 0:
         return []
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    if config.object_collision == "vhacd":  # fill the cache once, before workers need it
+        convex_decomposition(obj.vertices, obj.faces, config.vhacd_resolution)
     bar = _bar(len(todo)) if progress else None
     payload, cfg = obj.to_payload(), config.to_dict()
     results: list[tuple[int, str]] = []

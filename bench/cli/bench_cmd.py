@@ -46,6 +46,8 @@ def _run_sim(args: argparse.Namespace) -> int:
     """Full-protocol trials per second (pool start-up included), in one run for fair ratios."""
     from grasp_bench.bench.cli.evaluate_cmd import read_h5_input
     from grasp_bench.sim import SimConfig, SimObject
+    from grasp_bench.sim.decomposition import convex_decomposition
+    from grasp_bench.sim.engine import full_trial_steps
     from grasp_bench.sim.procedural import cylinder_with_grasps
 
     if args.n < 1:
@@ -59,15 +61,24 @@ def _run_sim(args: argparse.Namespace) -> int:
     objects = [(mug.name, mug, mug_grasps[: args.n]),
                ("cylinder", SimObject.from_mesh(mesh, name="cylinder"), cyl_grasps)]
     with_check, without = SimConfig(), SimConfig().replace(precheck=False)
+    vhacd = with_check.replace(object_collision="vhacd")
+    steps = full_trial_steps(with_check)
     print(f"trials/s, {args.n} grasps per cell, {workers} workers = all, pool start included")
-    print(f"{'object':<40} {'1 worker':>9} {'all':>9} {'all/1':>6} "
-          f"{'no check':>9} {'check/no':>8}")
+    print(f"{'object':<40} {'1 worker':>9} {'all':>9} {'all/1':>6} {'no check':>9} "
+          f"{'check/no':>8} {'vhacd':>7} {'vhacd/mesh':>10} {'ms/trial':>9} {'us/step':>8}")
     for name, obj, grasps in objects:
         one = _time(obj, grasps, with_check, 1)
         many = _time(obj, grasps, with_check, workers)
         unchecked = _time(obj, grasps, without, workers)
-        print(f"{name:<40} {one:9.1f} {many:9.1f} {many / one:6.2f} "
-              f"{unchecked:9.1f} {many / unchecked:8.2f}")
+        convex_decomposition(obj.vertices, obj.faces, vhacd.vhacd_resolution)  # cached: untimed
+        decomposed = _time(obj, grasps, vhacd, workers)
+        # Per-step cost if every trial ran all phases: a lower bound (failures stop early).
+        print(f"{name:<40} {one:9.1f} {many:9.1f} {many / one:6.2f} {unchecked:9.1f} "
+              f"{many / unchecked:8.2f} {decomposed:7.1f} {decomposed / many:10.2f} "
+              f"{1e3 / one:9.1f} {1e6 / one / steps:8.0f}")
+    print(f"a trial that runs every phase takes {steps} physics steps "
+          f"({steps * with_check.time_step:.2f} s simulated at dt = {with_check.time_step:.5f} s); "
+          "vhacd = the object as its cached convex decomposition instead of its exact mesh")
     return 0
 
 

@@ -34,6 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=None, help="CSV: index,success,reason[,label]")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
+    parser.add_argument("--object-collision", choices=("mesh", "vhacd"), default="mesh",
+                        help="object collision shape: the exact mesh (calibrated, default) or a "
+                             "cached V-HACD decomposition (faster, less faithful)")
     parser.set_defaults(func=run)
 
 
@@ -82,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise GraspBenchError("--workers must be >= 1")
 
-    config = SimConfig()
+    config = SimConfig().replace(object_collision=args.object_collision)
     verdicts = evaluate_grasps(obj, grasps, config, workers=args.workers, progress=args.progress)
     success = np.array([v.success for v in verdicts], dtype=bool)
     if args.out is not None:

@@ -7,6 +7,8 @@ import pytest
 import trimesh
 
 from grasp_bench.bench.cli import main
+from grasp_bench.sim import SimConfig
+from grasp_bench.sim.engine import full_trial_steps
 
 from .conftest import DATA, MUG_H5, centred_grasp
 
@@ -25,14 +27,20 @@ def test_evaluate_h5_prints_agreement_last_and_writes_csv(tmp_path, capsys):
     assert set(rows[0]) == {"index", "success", "reason", "label"}
 
 
-def test_evaluate_mesh_and_npy(tmp_path, capsys):
+@pytest.mark.parametrize("collision", ["mesh", "vhacd"])
+def test_evaluate_mesh_and_npy(tmp_path, capsys, monkeypatch, collision):
+    monkeypatch.setenv("GRASP_BENCH_CACHE", str(tmp_path / "cache"))
     mesh_path, grasps_path = tmp_path / "box.obj", tmp_path / "grasps.npy"
     trimesh.creation.box((0.04, 0.04, 0.04)).export(mesh_path)
     np.save(grasps_path, np.stack([centred_grasp(), centred_grasp((0.15, 0.0, 0.0))]))
     out = tmp_path / "v.csv"
     assert main(["evaluate", "--mesh", str(mesh_path), "--grasps", str(grasps_path),
-                 "--workers", "1", "--out", str(out)]) == 0
-    assert "success rate: 0.500 (1/2)" in capsys.readouterr().out
+                 "--workers", "1", "--out", str(out), "--object-collision", collision]) == 0
+    printed = capsys.readouterr().out
+    assert "success rate: 0.500 (1/2)" in printed
+    expected = SimConfig().replace(object_collision=collision).fingerprint()[:12]
+    assert f"config: {expected}" in printed
+    assert (tmp_path / "cache" / "vhacd").is_dir() == (collision == "vhacd")
     with open(out) as f:
         rows = list(csv.DictReader(f))
     assert [r["reason"] for r in rows] == ["success", "nothing_between_fingers"]
@@ -52,13 +60,16 @@ def test_evaluate_user_errors_are_one_line(argv, message, capsys):
     assert message in err and err.count("\n") == 1
 
 
-def test_bench_sim_small(capsys):
+def test_bench_sim_small(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("GRASP_BENCH_CACHE", str(tmp_path))
     assert main(["bench", "sim", "--n", "2", "--workers", "1"]) == 0
     out = capsys.readouterr().out
-    assert "cylinder" in out and "check/no" in out
+    assert "cylinder" in out and "check/no" in out and "us/step" in out and "vhacd/mesh" in out
+    assert f"takes {full_trial_steps(SimConfig())} physics steps" in out
 
 
 @pytest.mark.slow
-def test_bench_sim_all_workers(capsys):
+def test_bench_sim_all_workers(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("GRASP_BENCH_CACHE", str(tmp_path))
     assert main(["bench", "sim", "--n", "20"]) == 0
     assert "all/1" in capsys.readouterr().out

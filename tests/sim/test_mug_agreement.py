@@ -8,9 +8,9 @@ from grasp_bench.sim import SimConfig, evaluate_grasps
 from grasp_bench.sim.agreement import Agreement, stratified_subset
 
 SUBSET_PER_CLASS = 20
-SUBSET_SEED = 1  # calibration tuned on seed 0 (100 per class); this subset measured 0.825
-MIN_BALANCED = 0.75  # naive replays score 0.46-0.64, the calibrated protocol 0.735 on all 2000
-MIN_BALANCED_400 = 0.70  # this 400-grasp subset measured 0.73 (a small subset scores higher)
+SUBSET_SEED = 1  # calibration tuned on seed 0 (100 per class); this subset measured 0.975
+MIN_BALANCED = 0.85  # the target; naive replays score 0.46-0.64, all 2000 grasps 0.859
+MIN_BALANCED_400 = 0.85  # this 400-grasp subset measured 0.8625
 
 
 def _agreement(mug, per_class: int, seed: int) -> Agreement:

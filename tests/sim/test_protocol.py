@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from grasp_bench.sim import InvalidGraspsError, Reason, SimConfig, evaluate_grasps
-from grasp_bench.sim.engine import TrialWorld
+from grasp_bench.sim.engine import TrialWorld, full_trial_steps
 from grasp_bench.sim.procedural import cylinder_with_grasps
 from grasp_bench.sim.objects import SimObject
 
@@ -29,6 +29,20 @@ def test_fingers_stay_symmetric_while_holding():
         assert 0.04 <= left + right < 0.045  # box width plus Bullet's contact skin
     finally:
         world.close()
+
+
+@pytest.mark.parametrize("time_step", [1 / 240, 1 / 100])
+def test_full_trial_steps_counts_the_steps_of_a_success(time_step):
+    config = SimConfig().replace(time_step=time_step)
+    world = TrialWorld(box(0.04), config)
+    client, steps = world._client, []
+    real_step = client.stepSimulation
+    client.stepSimulation = lambda: (steps.append(1), real_step())[1]
+    try:
+        assert world.trial(centred_grasp()) is Reason.SUCCESS
+    finally:
+        world.close()
+    assert len(steps) == full_trial_steps(config)
 
 
 @pytest.mark.parametrize("precheck", [True, False])
