@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.sim.config import SimConfig
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -36,7 +37,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
     parser.add_argument("--object-collision", choices=("mesh", "vhacd"), default="mesh",
                         help="object collision shape: the exact mesh (calibrated, default) or a "
-                             "cached V-HACD decomposition (faster, less faithful)")
+                             "cached V-HACD decomposition (faster)")
+    parser.add_argument("--vhacd-resolution", type=int, default=SimConfig.vhacd_resolution,
+                        help=f"V-HACD voxel resolution (default {SimConfig.vhacd_resolution}; "
+                             "1000000 agreed best with FleX, see sim/CALIBRATION.md)")
     parser.set_defaults(func=run)
 
 
@@ -64,9 +68,14 @@ def _read_npy_input(mesh: Path, scale: float, grasps_path: Path):  # noqa: ANN20
 
 
 def run(args: argparse.Namespace) -> int:
-    from grasp_bench.sim import SimConfig, evaluate_grasps
+    from grasp_bench.sim import evaluate_grasps
     from grasp_bench.sim.agreement import Agreement
 
+    try:
+        config = SimConfig().replace(object_collision=args.object_collision,
+                                     vhacd_resolution=args.vhacd_resolution)
+    except ValueError as exc:
+        raise GraspBenchError(str(exc)) from None
     if args.h5 is not None:
         if args.mesh is not None or args.grasps is not None:
             raise GraspBenchError("give either --h5/--mesh-root or --mesh/--grasps, not both")
@@ -85,7 +94,6 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise GraspBenchError("--workers must be >= 1")
 
-    config = SimConfig().replace(object_collision=args.object_collision)
     verdicts = evaluate_grasps(obj, grasps, config, workers=args.workers, progress=args.progress)
     success = np.array([v.success for v in verdicts], dtype=bool)
     if args.out is not None:

@@ -52,6 +52,8 @@ def test_evaluate_mesh_and_npy(tmp_path, capsys, monkeypatch, collision):
         (["evaluate"], "give --h5"),
         (["evaluate", "--h5", "missing.h5", "--mesh-root", "."], "missing.h5"),
         (["evaluate", "--mesh", "missing.obj", "--grasps", "missing.npy"], "missing.npy"),
+        (["evaluate", "--h5", "x.h5", "--object-collision", "vhacd", "--vhacd-resolution", "5"],
+         "vhacd_resolution"),
     ],
 )
 def test_evaluate_user_errors_are_one_line(argv, message, capsys):

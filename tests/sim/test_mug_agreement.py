@@ -1,6 +1,8 @@
 """Agreement with ACRONYM's FleX labels on a fixed stratified subset of the Mug (a test that can
 fail: the threshold sits a little below the measured value, see sim/CALIBRATION.md)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -11,6 +13,8 @@ SUBSET_PER_CLASS = 20
 SUBSET_SEED = 1  # calibration tuned on seed 0 (100 per class); this subset measured 0.975
 MIN_BALANCED = 0.85  # the issue's target; naive replays score 0.46-0.64, all 2000 grasps 0.859
 MIN_BALANCED_400 = 0.85  # this 400-grasp subset measured 0.8625
+MASS_SUBSET_PER_CLASS = 10
+MIN_SAME_VERDICT = 0.85
 
 
 def _agreement(mug, per_class: int, seed: int) -> Agreement:
@@ -28,6 +32,19 @@ def test_mug_agreement_on_40_grasps(mug):
 @pytest.mark.slow
 def test_mug_agreement_on_400_grasps(mug):
     assert _agreement(mug, 200, SUBSET_SEED).balanced_accuracy >= MIN_BALANCED_400
+
+
+def test_verdicts_carry_over_to_an_8x_heavier_mug(mug):
+    """The grip scales with mass, so the same geometry 8x heavier keeps most verdicts (0.94 on the
+    200-grasp tuning subset; sim/CALIBRATION.md)."""
+    subset = stratified_subset(mug.labels, MASS_SUBSET_PER_CLASS, SUBSET_SEED)
+    heavy = dataclasses.replace(mug.obj, mass=8 * mug.obj.mass, inertia=8 * mug.obj.inertia)
+    verdicts = [
+        np.array([v.success for v in evaluate_grasps(obj, mug.grasps[subset], SimConfig(), workers=2)])
+        for obj in (mug.obj, heavy)
+    ]
+    assert SimConfig().finger_force(heavy.mass) < SimConfig().finger_force_max  # not clamped
+    assert (verdicts[0] == verdicts[1]).mean() >= MIN_SAME_VERDICT
 
 
 def test_agreement_counts():

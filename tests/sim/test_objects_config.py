@@ -8,6 +8,7 @@ import trimesh
 
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim import InvalidMeshError, SimConfig, SimObject
+from grasp_bench.sim.config import OBJECT_COLLISIONS
 
 
 def test_invalid_mesh_error_is_a_grasp_bench_error():
@@ -77,6 +78,9 @@ def test_fingerprint_is_stable_and_tracks_every_field():
             changed = config.replace(**{field.name: not value})
         elif isinstance(value, tuple):
             changed = config.replace(**{field.name: (0.0, 0.0, -9.81)})
+        elif isinstance(value, str):  # a choice: any other allowed value
+            choices = {"object_collision": OBJECT_COLLISIONS}[field.name]
+            changed = config.replace(**{field.name: next(c for c in choices if c != value)})
         else:
             changed = config.replace(**{field.name: value * 2 + 1})
         assert changed.fingerprint() != config.fingerprint(), field.name
