@@ -49,11 +49,7 @@ def measure_methods(
             encoder = metrics.measure_latency(lambda: sampler.encode(observation), warmup=warmup, repeats=repeats)
             for T in sorted(set(budgets) | {sampler.native_T}):
                 nfe = sampler.sample(encoding, n=grasps, T=T, seed=0).nfe
-                stats = metrics.measure_latency(
-                    lambda: sampler.sample(sampler.encode(observation), n=grasps, T=T, seed=0),
-                    warmup=warmup,
-                    repeats=repeats,
-                )
+                stats = metrics.sampler_latency(sampler, observation, grasps, T, warmup, repeats)
                 rows.append(LatencyRow(name, T, nfe, stats.median_ms, stats.iqr_ms, stats.torch_threads,
                                        encoder.median_ms))  # fmt: skip
     return rows

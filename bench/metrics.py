@@ -15,6 +15,7 @@ import numpy as np
 import ot
 import torch
 
+from grasp_bench.bench.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.lie import pose_distance
 
 __all__ = [
@@ -134,3 +135,11 @@ def measure_latency(fn: Callable[[], object], warmup: int = 10, repeats: int = 2
         times.append((time.perf_counter() - start) * 1e3)
     q1, median, q3 = np.percentile(times, [25, 50, 75])
     return LatencyStats(float(median), float(q3 - q1), repeats, torch.get_num_threads())
+
+
+def sampler_latency(sampler: GraspSampler, observation: ObjectObservation, n: int, T: int,
+                    warmup: int = 10, repeats: int = 20) -> LatencyStats:
+    """The paper's latency: one call that turns an object into n grasps (the encoder once, then
+    T steps), median after warm-up calls."""
+    return measure_latency(lambda: sampler.sample(sampler.encode(observation), n=n, T=T, seed=0),
+                           warmup=warmup, repeats=repeats)

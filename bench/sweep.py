@@ -205,16 +205,6 @@ def _sample_job(
     return poses, sample
 
 
-def _time_sampler(sampler: GraspSampler, obj: BenchObject, T: int, config: SweepConfig) -> metrics.LatencyStats:
-    """The paper's latency: one call that turns an object into a batch of grasps (the encoder
-    once, then T steps), median after warm-up calls."""
-    return metrics.measure_latency(
-        lambda: sampler.sample(sampler.encode(obj.observation), n=config.grasps, T=T, seed=0),
-        warmup=config.latency_warmup,
-        repeats=config.latency_repeats,
-    )
-
-
 def _progress(total: int) -> Any:
     from tqdm import tqdm
 
@@ -327,8 +317,9 @@ def _drive(config, manifest, methods, split_files, todo, store, run_id, executor
         if (job.method, job.T) in latencies:
             continue
         try:
-            latencies[(job.method, job.T)] = _time_sampler(
-                sampler_for(job.method), bench_object((job.split, job.object)), job.T, config
+            latencies[(job.method, job.T)] = metrics.sampler_latency(
+                sampler_for(job.method), bench_object((job.split, job.object)).observation, config.grasps,
+                job.T, config.latency_warmup, config.latency_repeats,
             )
         except Exception:  # noqa: BLE001 - the job itself records the error below
             pass

@@ -7,6 +7,8 @@ import hashlib
 import json
 from dataclasses import dataclass
 
+from grasp_bench.sim.errors import SimConfigError
+
 
 OBJECT_COLLISIONS = ("mesh", "vhacd")
 
@@ -121,16 +123,16 @@ class SimConfig:
                     "default_density", "collision_margin")
         for name in positive:
             if not getattr(self, name) > 0:
-                raise ValueError(f"SimConfig.{name} must be > 0, got {getattr(self, name)}")
+                raise SimConfigError(f"SimConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.object_collision not in OBJECT_COLLISIONS:
-            raise ValueError(f"SimConfig.object_collision must be one of {OBJECT_COLLISIONS}, "
+            raise SimConfigError(f"SimConfig.object_collision must be one of {OBJECT_COLLISIONS}, "
                              f"got {self.object_collision!r}")
         if self.vhacd_resolution < 10_000:
-            raise ValueError("SimConfig.vhacd_resolution must be >= 10000")
+            raise SimConfigError("SimConfig.vhacd_resolution must be >= 10000")
         if self.solver_iterations < 1:
-            raise ValueError("SimConfig.solver_iterations must be >= 1")
+            raise SimConfigError("SimConfig.solver_iterations must be >= 1")
         if self.finger_force_min > self.finger_force_max:
-            raise ValueError("SimConfig.finger_force_min must not exceed finger_force_max")
+            raise SimConfigError("SimConfig.finger_force_min must not exceed finger_force_max")
         object.__setattr__(self, "gravity", tuple(float(g) for g in self.gravity))
 
     def finger_force(self, mass: float) -> float:

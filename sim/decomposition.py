@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from grasp_bench.bench.atomic import atomic_path
 from grasp_bench.sim.errors import InvalidMeshError
 from grasp_bench.sim.quiet import native_output_silenced
 
@@ -51,9 +52,9 @@ def convex_decomposition(vertices: np.ndarray, faces: np.ndarray, resolution: in
     path = folder / f"{decomposition_key(vertices, faces, resolution)}.obj"
     if path.is_file():
         return path
-    folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        source, result = Path(tmp) / "mesh.obj", Path(tmp) / "vhacd.obj"
+    # Processes racing to fill one entry each write their own temporary file, renamed into place.
+    with tempfile.TemporaryDirectory() as tmp, atomic_path(path) as result:
+        source = Path(tmp) / "mesh.obj"
         trimesh.Trimesh(vertices, faces, process=False).export(source)
         with native_output_silenced():
             import pybullet as p
@@ -61,14 +62,12 @@ def convex_decomposition(vertices: np.ndarray, faces: np.ndarray, resolution: in
             p.vhacd(str(source), str(result), str(Path(tmp) / "vhacd.log"), resolution=int(resolution))
         if not result.is_file() or not convex_pieces(result):
             raise InvalidMeshError(f"V-HACD produced no convex piece for the mesh {path.stem[:12]}")
-        # Two processes may race to fill one entry: each renames its own complete file into place.
-        os.replace(result, path)
     return path
 
 
 def convex_pieces(path: Path) -> list[trimesh.Trimesh]:
     """The convex pieces of a V-HACD OBJ (for drawing and tests)."""
-    mesh = trimesh.load(path, process=False, force="mesh")
+    mesh = trimesh.load(path, file_type="obj", process=False, force="mesh")
     if len(mesh.faces) == 0:
         return []
     return list(mesh.split(only_watertight=False))

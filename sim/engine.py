@@ -44,17 +44,27 @@ def _phase(duration: float, dt: float) -> np.ndarray:
     return np.arange(max(int(round(duration / dt)), 0)) * dt
 
 
+def _phase_times(config: SimConfig) -> dict[str, np.ndarray]:
+    """Sample times (s) of each trial phase, in the order `TrialWorld.trial` runs them."""
+    dt = config.time_step
+    durations = {
+        "approach": config.pregrasp_offset / config.approach_speed,
+        "close": config.close_time,
+        "lift": config.lift_time,
+        "linear_shake": config.linear_shake_cycles / config.linear_shake_frequency,
+        "rotation_shake": config.rotation_shake_cycles / config.rotation_shake_frequency,
+        "hold": config.hold_time,
+    }
+    return {name: _phase(duration, dt) for name, duration in durations.items()}
+
+
 def full_trial_steps(config: SimConfig) -> int:
     """Physics steps of a trial that runs every phase (a success), as `TrialWorld.trial` runs them.
 
     With contact-rich steps dominating a trial's cost, this bounds the throughput per core:
     trials/s <= 1 / (full_trial_steps * seconds per step in contact).
     """
-    dt = config.time_step
-    durations = (config.pregrasp_offset / config.approach_speed, config.close_time,
-                 config.lift_time, config.linear_shake_cycles / config.linear_shake_frequency,
-                 config.rotation_shake_cycles / config.rotation_shake_frequency, config.hold_time)
-    return sum(len(_phase(d, dt)) for d in durations)
+    return sum(len(t) for t in _phase_times(config).values())
 
 
 class TrialWorld:
@@ -195,22 +205,22 @@ class TrialWorld:
         cfg, dt = self.config, self.config.time_step
         self._reset(grasp)
         close_vel, hold_vel = -cfg.finger_speed, -cfg.finger_speed
+        times = _phase_times(cfg)
 
-        t = _phase(cfg.pregrasp_offset / cfg.approach_speed, dt)
+        t = times["approach"]
         s0 = -cfg.pregrasp_offset
         slide = np.minimum(s0 + cfg.approach_speed * (t + dt), 0.0)
         z = np.zeros_like(t)
         if not self._run(slide, np.full_like(t, cfg.approach_speed), z, z, cfg.finger_speed):
             return Reason.UNSTABLE
 
-        t = _phase(cfg.close_time, dt)
-        z = np.zeros_like(t)
+        z = np.zeros_like(times["close"])
         if not self._run(z, z, z, z, close_vel):
             return Reason.UNSTABLE
         if not self._held():
             return Reason.NOTHING_BETWEEN_FINGERS
 
-        t = _phase(cfg.lift_time, dt)
+        t = times["lift"]
         z = np.zeros_like(t)
         u = (t + dt) / max(cfg.lift_time, dt)
         lift = -cfg.lift_distance * 0.5 * (1.0 - np.cos(math.pi * u))
@@ -221,7 +231,7 @@ class TrialWorld:
             return Reason.DROPPED_DURING_LIFT
         s_end = -cfg.lift_distance
 
-        t = _phase(cfg.linear_shake_cycles / cfg.linear_shake_frequency, dt)
+        t = times["linear_shake"]
         z = np.zeros_like(t)
         pos, vel = _shake(t + dt, cfg.linear_shake_amplitude, cfg.linear_shake_frequency,
                           cfg.shake_ramp)
@@ -230,8 +240,7 @@ class TrialWorld:
         if not self._held():
             return Reason.DROPPED_DURING_SHAKE
 
-        t = _phase(cfg.rotation_shake_cycles / cfg.rotation_shake_frequency, dt)
-        hold = _phase(cfg.hold_time, dt)
+        t, hold = times["rotation_shake"], times["hold"]
         pos, vel = _shake(t + dt, cfg.rotation_shake_amplitude, cfg.rotation_shake_frequency,
                           cfg.shake_ramp)
         pos = np.concatenate([pos, np.zeros_like(hold)])

@@ -9,3 +9,7 @@ class InvalidMeshError(GraspBenchError):
 
 class InvalidGraspsError(GraspBenchError):
     """A grasp array of the wrong shape or type (single bad poses get an `invalid_pose` verdict)."""
+
+
+class SimConfigError(GraspBenchError, ValueError):
+    """A `SimConfig` field outside its allowed range or choices."""

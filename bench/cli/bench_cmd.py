@@ -65,10 +65,7 @@ def _run_sim(args: argparse.Namespace) -> int:
     objects = [(mug.name, mug, mug_grasps[: args.n]),
                ("cylinder", SimObject.from_mesh(mesh, name="cylinder"), cyl_grasps)]
     with_check, without = SimConfig(), SimConfig().replace(precheck=False)
-    try:
-        vhacd = with_check.replace(object_collision="vhacd", vhacd_resolution=args.vhacd_resolution)
-    except ValueError as exc:
-        raise GraspBenchError(str(exc)) from None
+    vhacd = with_check.replace(object_collision="vhacd", vhacd_resolution=args.vhacd_resolution)
     steps = full_trial_steps(with_check)
     print(f"trials/s, {args.n} grasps per cell, {workers} workers = all, pool start included")
     print(f"{'object':<40} {'1 worker':>9} {'all':>9} {'all/1':>6} {'no check':>9} "

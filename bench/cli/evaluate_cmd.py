@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.sim.config import SimConfig
+from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -35,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=None, help="CSV: index,success,reason[,label]")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
-    parser.add_argument("--object-collision", choices=("mesh", "vhacd"), default="mesh",
+    parser.add_argument("--object-collision", choices=OBJECT_COLLISIONS, default="mesh",
                         help="object collision shape: the exact mesh (calibrated, default) or a "
                              "cached V-HACD decomposition (faster)")
     parser.add_argument("--vhacd-resolution", type=int, default=SimConfig.vhacd_resolution,
@@ -71,11 +71,8 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.sim import evaluate_grasps
     from grasp_bench.sim.agreement import Agreement
 
-    try:
-        config = SimConfig().replace(object_collision=args.object_collision,
-                                     vhacd_resolution=args.vhacd_resolution)
-    except ValueError as exc:
-        raise GraspBenchError(str(exc)) from None
+    config = SimConfig().replace(object_collision=args.object_collision,
+                                 vhacd_resolution=args.vhacd_resolution)
     if args.h5 is not None:
         if args.mesh is not None or args.grasps is not None:
             raise GraspBenchError("give either --h5/--mesh-root or --mesh/--grasps, not both")
