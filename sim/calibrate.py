@@ -1,9 +1,12 @@
-"""Calibrate `SimConfig` against FleX labels by coordinate descent on balanced accuracy.
+"""Calibrate `SimConfig` jointly on FleX-labelled ACRONYM objects by coordinate descent.
 
-    python -m grasp_bench.sim.calibrate --h5 FILE --mesh-root DIR [--per-class 100]
+    python -m grasp_bench.sim.calibrate --acronym DIR [DIR ...] [--passes 1] [--log FILE]
 
-Tunes on a fixed stratified subset, then confirms the chosen config on every grasp of the file.
-Prints one JSON line per evaluated setting (also appended to --log).
+Every setting is scored on the tuning subsets of all objects at once (`flex_agreement`:
+`TUNING_PER_CLASS` positives and negatives per object), so a change is kept only when it helps
+the pooled figure, not one object. The objective is the pooled balanced accuracy minus a penalty
+for the worst category falling below `--category-floor`. The chosen setting is then scored on
+the holdout grasps (never used for tuning). One JSON line per setting goes to stdout and --log.
 """
 
 from __future__ import annotations
@@ -11,37 +14,45 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
-import numpy as np
-
-from grasp_bench.sim.acronym_h5 import read_acronym_h5
-from grasp_bench.sim.agreement import Agreement, stratified_subset
 from grasp_bench.sim.config import SimConfig
-from grasp_bench.sim.evaluate import evaluate_grasps
+from grasp_bench.sim.flex_agreement import (agreement_table, load_labelled_objects,
+                                            pooled_agreement, sample_indices, simulate_agreement)
 
 # Candidate values per parameter, searched one parameter at a time (current value kept on ties).
-SEARCH_SPACE: dict[str, list[float]] = {
-    "spinning_friction": [0.0, 0.003, 0.01, 0.02],
-    "rotation_shake_amplitude": [0.5, 0.6, 0.65, 0.7, 0.8],
-    "finger_force_per_kg": [75.0, 100.0, 150.0, 300.0],
-    "finger_friction": [0.2, 0.25, 0.3, 0.5],
-    "linear_shake_amplitude": [0.03, 0.05, 0.08],
-    "collision_margin": [0.0005, 0.001],
+SEARCH_SPACE: dict[str, list[object]] = {
+    "rotation_shake_amplitude": [0.5, 0.65, 0.8],
     "rotation_shake_pivot_z": [0.0, 0.1],
-    "finger_mass": [0.02, 0.1],
+    "rotation_shake_frequency": [1.5, 2.0, 3.0],
+    "spinning_friction": [0.005, 0.01, 0.02],
+    "finger_friction": [0.25, 0.3, 0.4],
+    "finger_force_per_kg": [100.0, 150.0, 250.0],
+    "simulated_mass": [0.02, 0.05, 0.1],
+    "grip_gyration_radius": [None, 0.06, 0.1],
+    "linear_shake_frequency": [2.0, 4.0],
 }
-_MIN_GAIN = 0.005  # a change must beat the current setting by this much to be kept
+_MIN_GAIN = 0.003  # a change must beat the current objective by this much to be kept
 
 
-def _score(data, indices: np.ndarray, config: SimConfig, workers: int | None) -> tuple:
+def score(objects, pool: str, config: SimConfig, workers: int | None,
+          category_floor: float, per_object: int | None = None) -> dict[str, object]:
+    """Agreement of `config` on one pool of every object, as a JSON-able record."""
+    indices = [sample_indices(o.data.labels, per_object, pool) for o in objects]
     start = time.perf_counter()
-    verdicts = evaluate_grasps(data.obj, data.grasps[indices], config, workers=workers)
+    trials = simulate_agreement(objects, indices, config, workers)
     seconds = time.perf_counter() - start
-    predicted = np.array([v.success for v in verdicts])
-    return Agreement.of(predicted, data.labels[indices]), len(indices) / seconds, predicted
+    pooled = pooled_agreement(trials)
+    categories = agreement_table(trials, "category").set_index("category")["balanced"]
+    shortfall = max(0.0, category_floor - float(categories.min()))
+    return {"pool": pool, "balanced": pooled.balanced_accuracy, "tpr": pooled.tpr,
+            "tnr": pooled.tnr, "worst_category": float(categories.min()),
+            "objective": pooled.balanced_accuracy - shortfall,
+            "categories": {k: round(float(v), 4) for k, v in categories.items()},
+            "n": pooled.n, "trials_per_s": len(trials) / seconds}
 
 
-def _log(record: dict, log_path: str | None) -> None:
+def _log(record: dict, log_path: Path | None) -> None:
     line = json.dumps(record)
     print(line, flush=True)
     if log_path:
@@ -51,44 +62,31 @@ def _log(record: dict, log_path: str | None) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--h5", required=True)
-    parser.add_argument("--mesh-root", required=True)
-    parser.add_argument("--per-class", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--passes", type=int, default=1)
+    parser.add_argument("--acronym", type=Path, nargs="+", required=True, metavar="DIR")
+    parser.add_argument("--passes", type=int, default=1, help="sweeps over SEARCH_SPACE")
+    parser.add_argument("--category-floor", type=float, default=0.80)
     parser.add_argument("--workers", type=int, default=None)
-    parser.add_argument("--log", default=None)
-    parser.add_argument("--skip-search", action="store_true", help="only confirm the defaults")
+    parser.add_argument("--log", type=Path, default=None)
+    parser.add_argument("--skip-search", action="store_true", help="only score the defaults")
     args = parser.parse_args(argv)
 
-    data = read_acronym_h5(args.h5, args.mesh_root)
-    if data.labels is None:
-        parser.error("the file has no FleX labels")
-    subset = stratified_subset(data.labels, args.per_class, args.seed)
+    objects = load_labelled_objects(args.acronym)
     best = SimConfig()
-    best_score, rate, _ = _score(data, subset, best, args.workers)
-    _log({"stage": "tune", "changes": {}, "balanced": best_score.balanced_accuracy,
-          "trials_per_s": rate}, args.log)
+    best_score = score(objects, "tuning", best, args.workers, args.category_floor)
+    _log({"stage": "tune", "changes": {}, **best_score}, args.log)
     for _ in range(0 if args.skip_search else args.passes):
         for name, values in SEARCH_SPACE.items():
             for value in values:
                 if getattr(best, name) == value:
                     continue
                 trial = best.replace(**{name: value})
-                score, rate, _ = _score(data, subset, trial, args.workers)
-                _log({"stage": "tune", "changes": {name: value},
-                      "balanced": score.balanced_accuracy, "trials_per_s": rate}, args.log)
-                if score.balanced_accuracy > best_score.balanced_accuracy + _MIN_GAIN:
-                    best, best_score = trial, score
-    everything = np.arange(len(data.grasps))
-    full, rate, predicted = _score(data, everything, best, args.workers)
-    outside = np.setdiff1d(everything, subset)
-    held_out = Agreement.of(predicted[outside], data.labels[outside])
-    _log({"stage": "confirm", "config": best.to_dict(), "fingerprint": best.fingerprint(),
-          "subset_balanced": best_score.balanced_accuracy, "tp": full.tp, "fn": full.fn,
-          "fp": full.fp, "tn": full.tn, "accuracy": full.accuracy,
-          "balanced": full.balanced_accuracy, "trials_per_s": rate,
-          "outside_subset_balanced": held_out.balanced_accuracy}, args.log)
+                result = score(objects, "tuning", trial, args.workers, args.category_floor)
+                _log({"stage": "tune", "changes": {name: value}, **result}, args.log)
+                if result["objective"] > best_score["objective"] + _MIN_GAIN:
+                    best, best_score = trial, result
+    holdout = score(objects, "holdout", best, args.workers, args.category_floor, per_object=100)
+    _log({"stage": "confirm", "fingerprint": best.fingerprint(), "config": best.to_dict(),
+          "tuning": best_score, "holdout": holdout}, args.log)
     return 0
 
 

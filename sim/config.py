@@ -53,10 +53,23 @@ class SimConfig:
     vhacd_resolution: int = 100_000
     """V-HACD voxel resolution for `object_collision="vhacd"`."""
 
+    palm_collision: bool = False
+    """Whether the palm collides with the object during the trial. The fcl pre-check always
+    rejects a hand that touches the object at the start; during the trial the object is held
+    between the fingers, and turning palm contacts off halves the cost of a step against an
+    exact mesh (Bullet tests the palm's pieces against every nearby triangle)."""
+
     collision_margin: float = 0.001
     """Bullet collision margin of the object and the hand pieces (m). Bullet keeps shapes this
     far apart. 1 mm (Bullet's default) agreed best with FleX: 0.5 mm scored 0.845 against 0.88
     on the tuning subset (sim/CALIBRATION.md)."""
+
+    simulated_mass: float | None = 0.05
+    """When set (kg), every object is simulated at this mass, its inertia scaled by the same
+    factor, and the grip follows `finger_force_per_kg` x this mass. Without gravity the trial is
+    a prescribed hand motion, so with a grip proportional to mass the ideal dynamics do not
+    depend on the mass at all; fixing it makes verdicts exactly mass-invariant and keeps Bullet's
+    solver away from gram-scale objects against 20 g fingers. None: the object's own mass."""
 
     # --- hand ----------------------------------------------------------------------------
     finger_friction: float = 0.3
@@ -67,6 +80,13 @@ class SimConfig:
     friction-to-inertia ratio of the shake independent of the object's mass: the shake is a
     prescribed motion, so its inertial loads grow with mass and a fixed force would not transfer
     between objects."""
+    grip_gyration_radius: float | None = None
+    """Reference radius r0 (m) of the inertia-scaled grip. When set, the grip of a grasp is
+    `finger_force_per_kg x m x max(1, (r / r0)^2)`, where r is the object's radius of gyration
+    about the finger (closing) axis through the grasp centre. Both shakes turn the object about
+    that axis, and a pinch resists it only by friction proportional to the grip, so a grip
+    proportional to m r^2 holds every grasp against the same angular acceleration, whatever
+    the object's size and where it is held. None: the grip is proportional to mass alone."""
     finger_force_min: float = 0.5
     """Lower clamp of the finger force (N)."""
     finger_force_max: float = 70.0
@@ -88,7 +108,13 @@ class SimConfig:
     """Back-off along -approach before the approach (m); FleX used 2.5 mm."""
     approach_speed: float = 0.05
     close_time: float = 0.5
-    """Closing phase duration (s); fingers stop when blocked (force limit) or closed."""
+    """Longest closing phase (s); fingers stop when blocked (force limit) or closed."""
+    close_settle_speed: float | None = 0.002
+    """When set (m/s), the closing phase ends early once both fingers have moved slower than
+    this for `close_settle_time`: the grip has settled and further closing steps change
+    nothing but the cost. None: always close for `close_time`."""
+    close_settle_time: float = 0.02
+    """How long (s) the fingers must have been still for the closing phase to end early."""
     lift_distance: float = 0.05
     lift_time: float = 0.25
     linear_shake_amplitude: float = 0.05
@@ -131,14 +157,30 @@ class SimConfig:
             raise SimConfigError("SimConfig.vhacd_resolution must be >= 10000")
         if self.solver_iterations < 1:
             raise SimConfigError("SimConfig.solver_iterations must be >= 1")
+        if self.simulated_mass is not None and not self.simulated_mass > 0:
+            raise SimConfigError(f"SimConfig.simulated_mass must be > 0 or None, "
+                                 f"got {self.simulated_mass}")
+        if self.close_settle_speed is not None and not self.close_settle_speed > 0:
+            raise SimConfigError(f"SimConfig.close_settle_speed must be > 0 or None, "
+                                 f"got {self.close_settle_speed}")
+        if self.grip_gyration_radius is not None and not self.grip_gyration_radius > 0:
+            raise SimConfigError(f"SimConfig.grip_gyration_radius must be > 0 or None, "
+                                 f"got {self.grip_gyration_radius}")
         if self.finger_force_min > self.finger_force_max:
             raise SimConfigError("SimConfig.finger_force_min must not exceed finger_force_max")
         object.__setattr__(self, "gravity", tuple(float(g) for g in self.gravity))
 
-    def finger_force(self, mass: float) -> float:
-        """Finger force limit (N) for an object of `mass` kg."""
-        return min(max(mass * self.finger_force_per_kg, self.finger_force_min),
-                   self.finger_force_max)
+    def simulation_mass(self, mass: float) -> float:
+        """The mass (kg) an object of `mass` kg is simulated with."""
+        return mass if self.simulated_mass is None else self.simulated_mass
+
+    def finger_force(self, mass: float, gyration_radius: float = 0.0) -> float:
+        """Finger force limit (N) for an object of `mass` kg held with radius of gyration
+        `gyration_radius` (m) about the finger axis (used with `grip_gyration_radius`)."""
+        grip = self.simulation_mass(mass) * self.finger_force_per_kg
+        if self.grip_gyration_radius is not None:
+            grip *= max(1.0, (gyration_radius / self.grip_gyration_radius) ** 2)
+        return min(max(grip, self.finger_force_min), self.finger_force_max)
 
     def to_dict(self) -> dict[str, object]:
         """Plain JSON-able dict of every field."""

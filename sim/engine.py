@@ -77,7 +77,7 @@ class TrialWorld:
 
     def __init__(self, obj: SimObject, config: SimConfig) -> None:
         self.obj, self.config = obj, config
-        self.finger_force = config.finger_force(obj.mass)
+        self.finger_force = config.finger_force(obj.mass)  # this trial's grip (N)
         with native_output_silenced():
             self._client = BulletClient(connection_mode=p.DIRECT)
         c = self._client
@@ -104,8 +104,9 @@ class TrialWorld:
                                   [0, 0, 0], [0, 0, 0])
         c.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=config.gear_max_force)
         self._shape = self._object_shape()
+        self.mass = config.simulation_mass(obj.mass)
         moments, axes = obj.principal_inertia()
-        self._inertia_diag = moments.tolist()
+        self._inertia_diag = (moments * (self.mass / obj.mass)).tolist()
         self._inertial_quat = Rotation.from_matrix(axes).as_quat().tolist()
         self._body: int | None = None
 
@@ -123,6 +124,18 @@ class TrialWorld:
             indices=obj.faces.reshape(-1).tolist(),
             flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
         )
+
+    def gyration_radius(self, grasp: np.ndarray) -> float:
+        """Radius of gyration (m) of the object about the finger axis through the grasp centre.
+
+        Args:
+            grasp: (4, 4) hand pose in the object frame; its x axis is the finger axis.
+        """
+        axis = grasp[:3, 0]
+        centre = grasp[:3, 3] + grasp[:3, 2] * gripper.GRASP_CENTER_Z
+        offset = self.obj.com - centre
+        lever_sq = float(offset @ offset - (offset @ axis) ** 2)
+        return math.sqrt(float(axis @ self.obj.inertia @ axis) / self.obj.mass + lever_sq)
 
     def finger_positions(self) -> tuple[float, float]:
         """Current (left, right) finger joint positions (m; 0.04 = open)."""
@@ -145,7 +158,7 @@ class TrialWorld:
             c.resetJointState(self.hand, joint, q, 0.0)
         world_obj = np.linalg.inv(grasp)  # object frame in the (hand-fixed) grasp frame
         self._body = c.createMultiBody(
-            baseMass=self.obj.mass,
+            baseMass=self.mass,
             baseCollisionShapeIndex=self._shape,
             basePosition=world_obj[:3, 3].tolist(),
             baseOrientation=Rotation.from_matrix(world_obj[:3, :3]).as_quat().tolist(),
@@ -158,17 +171,30 @@ class TrialWorld:
                          rollingFriction=cfg.rolling_friction, restitution=cfg.restitution,
                          linearDamping=0.0, angularDamping=0.0,
                          collisionMargin=cfg.collision_margin)
+        if not cfg.palm_collision:
+            c.setCollisionFilterPair(self._body, self.hand, -1, hand_urdf.PALM_LINK, 0)
         gravity = world_obj[:3, :3] @ np.asarray(cfg.gravity)
         c.setGravity(*gravity.tolist())
 
     def _run(self, slide: np.ndarray, slide_vel: np.ndarray, rot: np.ndarray,
-             rot_vel: np.ndarray, finger_vel: float) -> bool:
-        """Track the joint trajectories step by step; False when the object blew up."""
+             rot_vel: np.ndarray, finger_vel: float, settle_speed: float | None = None) -> bool:
+        """Track the joint trajectories step by step; False when the object blew up.
+
+        With `settle_speed`, stop early once both fingers have been slower than it for
+        `config.close_settle_time` (the closing phase: nothing changes after the grip settles).
+        """
         c, cfg = self._client, self.config
         joints = [hand_urdf.APPROACH_JOINT, hand_urdf.SHAKE_JOINT, *hand_urdf.FINGER_JOINTS]
         forces = [cfg.arm_force, cfg.arm_force, self.finger_force, self.finger_force]
         k = cfg.tracking_gain
+        settle_steps = max(1, int(round(cfg.close_settle_time / cfg.time_step)))
+        still = 0
         for i in range(len(slide)):
+            if settle_speed is not None:
+                speeds = [abs(s[1]) for s in c.getJointStates(self.hand, joints[2:])]
+                still = still + 1 if max(speeds) < settle_speed else 0
+                if still >= settle_steps:
+                    break
             (qs, _, _, _), (qr, _, _, _) = c.getJointStates(self.hand, joints[:2])
             c.setJointMotorControlArray(
                 self.hand, joints, p.VELOCITY_CONTROL,
@@ -203,6 +229,7 @@ class TrialWorld:
         The pose must already be valid and pre-checked (see `precheck.PreChecker`).
         """
         cfg, dt = self.config, self.config.time_step
+        self.finger_force = cfg.finger_force(self.obj.mass, self.gyration_radius(grasp))
         self._reset(grasp)
         close_vel, hold_vel = -cfg.finger_speed, -cfg.finger_speed
         times = _phase_times(cfg)
@@ -215,7 +242,7 @@ class TrialWorld:
             return Reason.UNSTABLE
 
         z = np.zeros_like(times["close"])
-        if not self._run(z, z, z, z, close_vel):
+        if not self._run(z, z, z, z, close_vel, cfg.close_settle_speed):
             return Reason.UNSTABLE
         if not self._held():
             return Reason.NOTHING_BETWEEN_FINGERS

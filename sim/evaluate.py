@@ -1,9 +1,15 @@
-"""`evaluate_grasps`: verdicts for a batch of grasps on one object, over worker processes."""
+"""Verdicts for batches of grasps on one or many objects, over worker processes.
+
+`evaluate_grasps` serves one object; `evaluate_objects` serves many in one pool, so a folder of
+objects (calibration, agreement tables) pays for the worker start-up once. Worker processes keep
+their pybullet worlds between chunks (`jobs.world_for`).
+"""
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
@@ -11,13 +17,13 @@ import numpy as np
 from grasp_bench.sim import jobs
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.decomposition import convex_decomposition
-from grasp_bench.sim.engine import TrialWorld
 from grasp_bench.sim.errors import InvalidGraspsError
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.precheck import PreChecker, valid_poses
 from grasp_bench.sim.verdict import Reason, Verdict
 
 _CHUNKS_PER_WORKER = 4
+_MAX_CHUNK = 64  # grasps per task: small enough to balance objects of very different cost
 
 
 def evaluate_grasps(
@@ -42,16 +48,39 @@ def evaluate_grasps(
     Raises:
         InvalidGraspsError: `grasps` is not an (n, 4, 4) numeric array.
     """
-    grasps = _as_grasps(grasps)
-    reasons: list[Reason | None]
-    if config.precheck:
-        reasons = PreChecker(obj.vertices, obj.faces).check(grasps, config.pregrasp_offset)
-    else:
-        reasons = [None if ok else Reason.INVALID_POSE for ok in valid_poses(grasps)]
-    todo = np.array([i for i, r in enumerate(reasons) if r is None], dtype=np.int64)
-    for index, value in _simulate(obj, grasps, todo, config, workers, progress):
-        reasons[index] = Reason(value)
-    return [Verdict(i, r) for i, r in enumerate(reasons)]  # type: ignore[arg-type]
+    return evaluate_objects([(obj, grasps)], config, workers, progress)[0]
+
+
+def evaluate_objects(
+    batches: Sequence[tuple[SimObject, np.ndarray]],
+    config: SimConfig = SimConfig(),
+    workers: int | None = None,
+    progress: bool = False,
+) -> list[list[Verdict]]:
+    """`evaluate_grasps` for several objects in one worker pool.
+
+    Args:
+        batches: (object, (n_i, 4, 4) grasps) pairs.
+        config, workers, progress: as for `evaluate_grasps`.
+    Returns:
+        One verdict list per batch, each in its input order.
+    """
+    arrays = [_as_grasps(grasps) for _, grasps in batches]
+    reasons: list[list[Reason | None]] = []
+    tasks: list[tuple[int, np.ndarray]] = []  # (batch, indices still to simulate)
+    for b, ((obj, _), grasps) in enumerate(zip(batches, arrays)):
+        if config.precheck:
+            checked = PreChecker(obj.vertices, obj.faces).check(grasps, config.pregrasp_offset)
+        else:
+            checked = [None if ok else Reason.INVALID_POSE for ok in valid_poses(grasps)]
+        reasons.append(checked)
+        todo = np.array([i for i, r in enumerate(checked) if r is None], dtype=np.int64)
+        if len(todo):
+            tasks.append((b, todo))
+    objects = [obj for obj, _ in batches]
+    for b, index, value in _simulate(objects, arrays, tasks, config, workers, progress):
+        reasons[b][index] = Reason(value)
+    return [[Verdict(i, r) for i, r in enumerate(rs)] for rs in reasons]  # type: ignore[arg-type]
 
 
 def _as_grasps(grasps: np.ndarray) -> np.ndarray:
@@ -64,35 +93,43 @@ def _as_grasps(grasps: np.ndarray) -> np.ndarray:
     return arr
 
 
-def _simulate(obj: SimObject, grasps: np.ndarray, todo: np.ndarray, config: SimConfig,
-              workers: int | None, progress: bool) -> list[tuple[int, str]]:
-    if len(todo) == 0:
+def _chunks(tasks: list[tuple[int, np.ndarray]], workers: int) -> list[tuple[int, np.ndarray]]:
+    """Split each object's grasps so that every worker gets several chunks to balance load."""
+    total = sum(len(todo) for _, todo in tasks)
+    size = max(1, min(_MAX_CHUNK, -(-total // (workers * _CHUNKS_PER_WORKER))))
+    return [(b, todo[s:s + size]) for b, todo in tasks for s in range(0, len(todo), size)]
+
+
+def _simulate(objects: list[SimObject], grasps: list[np.ndarray],
+              tasks: list[tuple[int, np.ndarray]], config: SimConfig, workers: int | None,
+              progress: bool) -> list[tuple[int, int, str]]:
+    total = sum(len(todo) for _, todo in tasks)
+    if total == 0:
         return []
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    workers = max(1, min(workers or os.cpu_count() or 1, total))
     if config.object_collision == "vhacd":  # fill the cache once, before workers need it
-        convex_decomposition(obj.vertices, obj.faces, config.vhacd_resolution)
-    bar = _bar(len(todo)) if progress else None
-    payload, cfg = obj.to_payload(), config.to_dict()
-    results: list[tuple[int, str]] = []
+        for b, _ in tasks:
+            convex_decomposition(objects[b].vertices, objects[b].faces, config.vhacd_resolution)
+    bar = _bar(total) if progress else None
+    cfg = config.to_dict()
+    results: list[tuple[int, int, str]] = []
     if workers == 1:
-        world = TrialWorld(obj, config)
-        try:
+        for b, todo in tasks:
+            world = jobs.world_for(objects[b], config)
             for i in todo:
-                results.append((int(i), world.trial(grasps[i]).value))
+                results.append((b, int(i), world.trial(grasps[b][i]).value))
                 if bar is not None:
                     bar.update(1)
-        finally:
-            world.close()
     else:
-        chunks = np.array_split(todo, workers * _CHUNKS_PER_WORKER)
+        payloads = {b: objects[b].to_payload() for b, _ in tasks}
         # spawn: pybullet and forked parents do not mix; workers import only numpy-level data.
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context, initializer=jobs.init_worker,
-                                 initargs=(payload, cfg)) as pool:
-            futures = [pool.submit(jobs.run_trials, c, grasps[c]) for c in chunks if len(c)]
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            futures = {pool.submit(jobs.run_trials, payloads[b], cfg, c, grasps[b][c]): b
+                       for b, c in _chunks(tasks, workers)}
             for future in as_completed(futures):
                 part = future.result()
-                results += part
+                results += [(futures[future], i, value) for i, value in part]
                 if bar is not None:
                     bar.update(len(part))
     if bar is not None:

@@ -19,6 +19,7 @@ from grasp_bench.sim import gripper
 # Joint indices in the loaded multibody, in URDF order.
 APPROACH_JOINT = 0
 SHAKE_JOINT = 1
+PALM_LINK = 2  # panda_hand, on the fixed "mount" joint
 LEFT_FINGER_JOINT = 3  # panda_finger_joint1, at grasp-frame -x
 RIGHT_FINGER_JOINT = 4
 FINGER_JOINTS = (LEFT_FINGER_JOINT, RIGHT_FINGER_JOINT)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -117,6 +119,18 @@ class SimObject:
         if np.linalg.det(axes) < 0:
             axes[:, 2] *= -1.0
         return np.maximum(moments, 1e-12), axes
+
+    def key(self) -> str:
+        """sha256 hex digest of the geometry and mass properties (what a world depends on)."""
+        return self._key
+
+    @cached_property
+    def _key(self) -> str:
+        digest = hashlib.sha256()
+        for array in (self.vertices, self.faces, self.com, self.inertia):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        digest.update(f"{self.mass!r}:{self.friction!r}".encode())
+        return digest.hexdigest()
 
     def to_payload(self) -> dict[str, object]:
         """Plain numpy/float data for sending to worker processes."""

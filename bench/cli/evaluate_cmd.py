@@ -12,6 +12,8 @@ import numpy as np
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig
 
+_POOLS = ("holdout", "tuning", "all")  # sim.flex_agreement.POOLS, without importing pybullet
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -20,19 +22,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Simulate grasps with the PyBullet protocol (sim/). Either an ACRONYM grasp file "
             "(--h5 with --mesh-root; its FleX labels, if any, are compared with the simulated "
-            "outcomes) or any mesh with an (n, 4, 4) .npy array of hand poses in the mesh frame "
-            "(--mesh with --grasps). The last line reports agreement with the labels when known: "
-            "'agreement: accuracy=... balanced=...'."
+            "outcomes), whole ACRONYM folders (--acronym: agreement per object, per category "
+            "and pooled), or any mesh with an (n, 4, 4) .npy array of hand poses in the mesh "
+            "frame (--mesh with --grasps). The last line reports agreement with the labels when "
+            "known: 'agreement: accuracy=... balanced=...'."
         ),
     )
-    source = parser.add_argument_group("input (either --h5 or --mesh)")
+    source = parser.add_argument_group("input (--h5, --acronym or --mesh)")
     source.add_argument("--h5", type=Path, help="ACRONYM grasp file")
+    source.add_argument("--acronym", type=Path, nargs="+", metavar="DIR",
+                        help="ACRONYM folders (grasps/*.h5 and the meshes they name)")
     source.add_argument("--mesh-root", type=Path, help="folder that the h5's object/file is under")
     source.add_argument("--mesh", type=Path, help="mesh file (any format trimesh reads)")
     source.add_argument("--scale", type=float, default=1.0, help="mesh scale to metres")
     source.add_argument("--grasps", type=Path, help=".npy file with (n, 4, 4) grasp poses")
     parser.add_argument("--limit", type=int, default=None, help="simulate the first N grasps")
-    parser.add_argument("--out", type=Path, default=None, help="CSV: index,success,reason[,label]")
+    folder = parser.add_argument_group("with --acronym")
+    folder.add_argument("--per-object", type=int, default=100,
+                        help="grasps drawn per object (default 100; 0 = the whole pool)")
+    folder.add_argument("--pool", choices=_POOLS, default="holdout",
+                        help="draw from the grasps outside the calibration's tuning subset "
+                             "(holdout, default), from the tuning subset, or from all")
+    folder.add_argument("--stratify", action=argparse.BooleanOptionalAction, default=True,
+                        help="equal numbers of FleX positives and negatives where both exist "
+                             "(default on)")
+    folder.add_argument("--seed", type=int, default=0, help="seed of the draw (default 0)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="CSV of verdicts (index,success,reason[,label]); with --acronym a "
+                             "folder for trials.csv, per_object.csv and per_category.csv")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
     parser.add_argument("--object-collision", choices=OBJECT_COLLISIONS, default="mesh",
@@ -73,6 +90,12 @@ def run(args: argparse.Namespace) -> int:
 
     config = SimConfig().replace(object_collision=args.object_collision,
                                  vhacd_resolution=args.vhacd_resolution)
+    if args.workers is not None and args.workers < 1:
+        raise GraspBenchError("--workers must be >= 1")
+    if args.acronym is not None:
+        if args.h5 is not None or args.mesh is not None or args.grasps is not None:
+            raise GraspBenchError("give --acronym alone, without --h5, --mesh or --grasps")
+        return _run_folders(args, config)
     if args.h5 is not None:
         if args.mesh is not None or args.grasps is not None:
             raise GraspBenchError("give either --h5/--mesh-root or --mesh/--grasps, not both")
@@ -88,8 +111,6 @@ def run(args: argparse.Namespace) -> int:
             raise GraspBenchError("--limit must be >= 1")
         grasps = grasps[: args.limit]
         labels = None if labels is None else labels[: args.limit]
-    if args.workers is not None and args.workers < 1:
-        raise GraspBenchError("--workers must be >= 1")
 
     verdicts = evaluate_grasps(obj, grasps, config, workers=args.workers, progress=args.progress)
     success = np.array([v.success for v in verdicts], dtype=bool)
@@ -109,6 +130,50 @@ def run(args: argparse.Namespace) -> int:
               f"balanced={agreement.balanced_accuracy:.2f}")
     sys.stdout.flush()
     return 0
+
+
+def _run_folders(args: argparse.Namespace, config: SimConfig) -> int:
+    """Agreement over whole ACRONYM folders: tables per object and category, then pooled."""
+    from grasp_bench.sim.flex_agreement import (agreement_table, load_labelled_objects,
+                                                pooled_agreement, sample_indices,
+                                                simulate_agreement)
+
+    if args.per_object < 0:
+        raise GraspBenchError("--per-object must be >= 0 (0 = the whole pool)")
+    if args.out is not None:
+        _check_writable_folder(args.out)
+    objects = load_labelled_objects(args.acronym)
+    indices = [sample_indices(o.data.labels, args.per_object or None, args.pool, args.seed,
+                              args.stratify) for o in objects]
+    print(f"{len(objects)} objects, {sum(map(len, indices))} grasps from the {args.pool} pool, "
+          f"config {config.fingerprint()[:12]}", flush=True)
+    trials = simulate_agreement(objects, indices, config, args.workers, args.progress)
+    tables = {"per_object": agreement_table(trials, "object"),
+              "per_category": agreement_table(trials, "category")}
+    pd_options = {"index": False, "float_format": lambda x: f"{x:.3f}"}
+    for name, table in tables.items():
+        print(f"\n{name.replace('_', ' ')}:")
+        print(table.to_string(**pd_options))
+    agreement = pooled_agreement(trials)
+    print(f"\npooled ({agreement.n} grasps):\n{agreement.table()}")
+    if args.out is not None:
+        trials.to_csv(args.out / "trials.csv", index=False)
+        for name, table in tables.items():
+            table.to_csv(args.out / f"{name}.csv", index=False, float_format="%.4f")
+    print(f"agreement: accuracy={agreement.accuracy:.3f} balanced={agreement.balanced_accuracy:.3f}")
+    sys.stdout.flush()
+    return 0
+
+
+def _check_writable_folder(path: Path) -> None:
+    """Fail before simulating when the output folder cannot be created or written."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise GraspBenchError(f"{path}: cannot write results there ({exc})") from exc
 
 
 def _write_csv(path: Path, verdicts, labels) -> None:  # noqa: ANN001
