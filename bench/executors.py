@@ -6,13 +6,13 @@ function and its arguments must be picklable and importable by module path in th
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Callable
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future
 from typing import Any, Protocol
 
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.sim.pool import WorkerPool
 
 __all__ = ["Executor", "LocalExecutor", "RayExecutor", "make_executor"]
 
@@ -22,22 +22,30 @@ class Executor(Protocol):
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future: ...
 
-    def shutdown(self) -> None: ...
+    def shutdown(self, abort: bool = False) -> None:
+        """Release the workers: after the submitted tasks, or at once with `abort`."""
 
 
 class LocalExecutor:
-    """`workers` spawned processes on this machine (each owns its own pybullet client)."""
+    """`workers` spawned processes on this machine (each owns its own pybullet client).
+
+    A worker that dies fails only the task it held (`WorkerCrashedError`) and is replaced;
+    the workers end with this process, even when it is killed with SIGKILL.
+    """
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
         # spawn, not fork: the parent may hold torch threads and an open SQLite connection.
-        self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+        self._pool = WorkerPool(self.workers)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
         return self._pool.submit(fn, *args)
 
-    def shutdown(self) -> None:
-        self._pool.shutdown(wait=True, cancel_futures=True)
+    def shutdown(self, abort: bool = False) -> None:
+        if abort:
+            self._pool.terminate()
+        else:
+            self._pool.close()
 
 
 class RayExecutor:
@@ -66,7 +74,7 @@ class RayExecutor:
         remote = self._remote.setdefault(fn, self._ray.remote(fn))
         return remote.remote(*args).future()
 
-    def shutdown(self) -> None:
+    def shutdown(self, abort: bool = False) -> None:
         if self._started_here:
             self._ray.shutdown()
 

@@ -246,8 +246,12 @@ def run_sweep(
         bar = _progress(len(todo)) if progress else None
         try:
             _drive(config, manifest, methods, split_files, todo, store, run_id, executor, result, bar, on_job)
-        finally:
+        except BaseException:  # Ctrl-C, SIGTERM, an error: stop the workers now, keep what is written
+            executor.shutdown(abort=True)
+            raise
+        else:
             executor.shutdown()
+        finally:
             if bar is not None:
                 bar.close()
     finally:

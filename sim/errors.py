@@ -13,3 +13,7 @@ class InvalidGraspsError(GraspBenchError):
 
 class SimConfigError(GraspBenchError, ValueError):
     """A `SimConfig` field outside its allowed range or choices."""
+
+
+class WorkerCrashedError(GraspBenchError):
+    """A worker process died (killed, out of memory, a native crash) while it held a task."""

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 
 import numpy as np
 
@@ -14,6 +13,7 @@ from grasp_bench.sim.decomposition import convex_decomposition
 from grasp_bench.sim.engine import TrialWorld
 from grasp_bench.sim.errors import InvalidGraspsError
 from grasp_bench.sim.objects import SimObject
+from grasp_bench.sim.pool import WorkerPool
 from grasp_bench.sim.precheck import PreChecker, valid_poses
 from grasp_bench.sim.verdict import Reason, Verdict
 
@@ -85,10 +85,8 @@ def _simulate(obj: SimObject, grasps: np.ndarray, todo: np.ndarray, config: SimC
             world.close()
     else:
         chunks = np.array_split(todo, workers * _CHUNKS_PER_WORKER)
-        # spawn: pybullet and forked parents do not mix; workers import only numpy-level data.
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context, initializer=jobs.init_worker,
-                                 initargs=(payload, cfg)) as pool:
+        # Spawned workers that stop at once on an exception (Ctrl-C included) and die with us.
+        with WorkerPool(workers, jobs.init_worker, (payload, cfg)) as pool:
             futures = [pool.submit(jobs.run_trials, c, grasps[c]) for c in chunks if len(c)]
             for future in as_completed(futures):
                 part = future.result()

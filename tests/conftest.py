@@ -1,13 +1,20 @@
-"""Shared fixtures: a throwaway third-party method package made on disk."""
+"""Shared fixtures: a throwaway third-party method package made on disk, a two-object dataset."""
 
 from __future__ import annotations
 
 import importlib
+import json
+import shutil
 import sys
 import textwrap
 from pathlib import Path
 
+import h5py
+import numpy as np
 import pytest
+import trimesh
+
+ACRONYM_DATA = Path(__file__).parent / "data" / "acronym"
 
 FAKE_METHOD = '''
 """A third-party method: Euler steps of a tiny fixed "network" towards the cloud centroid."""
@@ -85,3 +92,36 @@ def plugin_path(tmp_path, monkeypatch):
     importlib.invalidate_caches()
     yield root
     sys.modules.pop("gb_fake_method", None)
+
+
+def _box_grasps() -> tuple[np.ndarray, np.ndarray]:
+    """Grasps across the 4 cm side of a 6 x 4 x 10 cm box (positives) and far away (negatives)."""
+    poses = np.tile(np.eye(4), (12, 1, 1))
+    R = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    for i, z in enumerate(np.linspace(-0.03, 0.03, 12)):
+        poses[i, :3, :3] = R
+        poses[i, :3, 3] = (0.10 if i < 8 else 0.30, 0.0, z)
+    return poses, np.arange(12) < 8
+
+
+@pytest.fixture(scope="session")
+def tiny_data(tmp_path_factory) -> Path:
+    """Two objects: the real ACRONYM Mug (split id) and a 6 x 4 x 10 cm box (split ood)."""
+    root = tmp_path_factory.mktemp("tiny")
+    shutil.copytree(ACRONYM_DATA / "grasps", root / "grasps")
+    shutil.copytree(ACRONYM_DATA / "meshes", root / "meshes")
+    trimesh.creation.box((0.06, 0.04, 0.10)).export(root / "meshes" / "box.obj")
+    poses, labels = _box_grasps()
+    with h5py.File(root / "grasps" / "Box_test_1.0.h5", "w") as f:
+        f["object/file"] = "meshes/box.obj"
+        f["object/scale"] = 1.0
+        f["object/mass"] = 0.05
+        f["object/friction"] = 1.0
+        f["grasps/transforms"] = poses
+        f["grasps/qualities/pybullet/object_in_gripper"] = labels.astype(np.int64)
+    mug = next(p.name for p in (root / "grasps").glob("Mug_*.h5"))
+    manifest = {"format": "grasp-bench/manifest-v1", "name": "tiny", "mesh_root": ".",
+                "splits": {"train": [], "id": [f"grasps/{mug}"], "ood": ["grasps/Box_test_1.0.h5"]}}
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    np.save(root / "box_grasps.npy", poses)
+    return root

@@ -5,48 +5,13 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import h5py
-import numpy as np
 import pandas as pd
 import pytest
-import trimesh
 
 from grasp_bench.bench.store import ResultsStore
 from grasp_bench.bench.sweep import SweepConfig, run_sweep
 from grasp_bench.reports.summary import per_budget, per_object, load_frames
 
-DATA = Path(__file__).parent / "data" / "acronym"
-
-
-def _box_grasps() -> tuple[np.ndarray, np.ndarray]:
-    """Grasps across the 4 cm side of a 6 x 4 x 10 cm box (positives) and far away (negatives)."""
-    poses = np.tile(np.eye(4), (12, 1, 1))
-    R = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-    for i, z in enumerate(np.linspace(-0.03, 0.03, 12)):
-        poses[i, :3, :3] = R
-        poses[i, :3, 3] = (0.10 if i < 8 else 0.30, 0.0, z)
-    return poses, np.arange(12) < 8
-
-
-@pytest.fixture(scope="module")
-def tiny_data(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("tiny")
-    shutil.copytree(DATA / "grasps", root / "grasps")
-    shutil.copytree(DATA / "meshes", root / "meshes")
-    trimesh.creation.box((0.06, 0.04, 0.10)).export(root / "meshes" / "box.obj")
-    poses, labels = _box_grasps()
-    with h5py.File(root / "grasps" / "Box_test_1.0.h5", "w") as f:
-        f["object/file"] = "meshes/box.obj"
-        f["object/scale"] = 1.0
-        f["object/mass"] = 0.05
-        f["object/friction"] = 1.0
-        f["grasps/transforms"] = poses
-        f["grasps/qualities/pybullet/object_in_gripper"] = labels.astype(np.int64)
-    mug = next(p.name for p in (root / "grasps").glob("Mug_*.h5"))
-    manifest = {"format": "grasp-bench/manifest-v1", "name": "tiny", "mesh_root": ".",
-                "splits": {"train": [], "id": [f"grasps/{mug}"], "ood": ["grasps/Box_test_1.0.h5"]}}
-    (root / "manifest.json").write_text(json.dumps(manifest))
-    return root
 
 
 def _config(tiny_data, out, **kw):

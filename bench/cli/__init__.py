@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
 from collections.abc import Sequence
 
 from grasp_bench import __version__
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.interrupts import Terminated, sigterm_as_interrupt
 
 # Subcommand modules, in the order `--help` lists them. Each arrives with its issue.
 COMMANDS: tuple[str, ...] = (
@@ -52,10 +55,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print("grasp-bench: interrupted", file=sys.stderr)
-        return 130
+        with sigterm_as_interrupt():
+            return int(args.func(args) or 0)
+    except KeyboardInterrupt as exc:
+        signum = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+        print(f"grasp-bench: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
+    except BrokenPipeError:  # `grasp-bench ... | head`: the reader left; stop quietly
+        _discard_stdout()
+        return 128 + signal.SIGPIPE
     except GraspBenchError as exc:
         if args.debug:
             raise
@@ -69,6 +77,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
+
+
+def _discard_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush does not fail again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from grasp_bench.bench.errors import GraspBenchError
@@ -67,7 +68,12 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend, address=args.address, data=args.data, checkpoints=args.checkpoints,
         latency_repeats=args.latency_repeats,
     )  # fmt: skip
-    result = run_sweep(config, progress=not args.no_progress)
+    try:
+        result = run_sweep(config, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"sweep stopped: finished jobs are kept in {args.out / 'results.sqlite'}; "
+              "rerun the same command to resume", file=sys.stderr)
+        raise
     if result.skipped_methods:
         print(f"not run (no checkpoint): {', '.join(result.skipped_methods)}")
     print(f"jobs: {result.planned} planned, {result.skipped} already done, "
