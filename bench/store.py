@@ -4,13 +4,21 @@ A job is (method, T, split, object, seed), keyed by a hash of everything that ch
 result (see `job_key`). A job's trials, its sample row and its `done` mark are written in one
 transaction, so a sweep killed at any moment (kill -9 included) leaves either the whole job or
 nothing, and rerunning the same command skips exactly the finished jobs.
+
+The file carries its format in the SQLite header (`PRAGMA application_id` = "GBRS",
+`user_version` = the format version). Any other SQLite file is refused before anything is
+written to it. A store made before the marker existed (application id 0 and exactly this
+project's tables) is recognised and stamped on first open.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import json
+import os
+import random
 import sqlite3
 import time
 from collections.abc import Iterable, Iterator, Sequence
@@ -21,7 +29,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["canonical_json", "job_key", "JobSpec", "TrialRow", "ResultsStore"]
+from grasp_bench.bench.errors import GraspBenchError
+
+__all__ = ["canonical_json", "job_key", "JobSpec", "TrialRow", "ResultsStore", "StoreFormatError",
+           "StoreBusyError", "one_sweep_at_a_time", "APPLICATION_ID", "FORMAT_VERSION"]
+
+APPLICATION_ID = int.from_bytes(b"GBRS", "big")  # grasp-bench results store
+FORMAT_VERSION = 1
+_TABLES = frozenset({"runs", "planned", "jobs", "trials", "samples"})
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+_LOCKED_RETRY_S = 60.0  # how long opening retries while another process holds the file
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -100,16 +117,130 @@ class TrialRow:
     pose: np.ndarray  # (4, 4)
 
 
+class StoreFormatError(GraspBenchError):
+    """A file that is not a grasp-bench results store (or one of a newer format)."""
+
+
+class StoreBusyError(GraspBenchError):
+    """Another sweep is writing to the same results store."""
+
+
+@contextlib.contextmanager
+def one_sweep_at_a_time(store_path: str | Path) -> Iterator[None]:
+    """Hold `<store>.lock` (an advisory `flock`) for the block; raise if another process holds it.
+
+    Two sweeps on one store would both run every job and time latencies while the other loads
+    the CPU, so the second one stops before doing anything. The kernel releases the lock when
+    its holder ends, however it ends (kill -9 included), so a crashed sweep never blocks a rerun.
+    """
+    lock_path = Path(f"{store_path}.lock")
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise StoreBusyError(
+                f"{store_path} is in use by another sweep (pid {holder}); run one sweep per store: "
+                "wait for it to finish, or give this one another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
+def _retry_while_locked(action: Any) -> Any:
+    """Run `action()`, retrying for a while when SQLite says another process holds the file.
+
+    The busy timeout covers ordinary writes, but not every lock SQLite takes while a new file
+    is created and switched to WAL by several processes at once: those return "database is
+    locked" at once, so they are retried here with a short random back-off.
+    """
+    deadline = time.monotonic() + _LOCKED_RETRY_S
+    while True:
+        try:
+            return action()
+        except sqlite3.OperationalError as exc:
+            if "locked" not in str(exc) or time.monotonic() > deadline:
+                raise
+            time.sleep(random.uniform(0.005, 0.05))
+
+
+def _check_header(path: Path) -> None:
+    """Refuse a non-empty file that is not SQLite, by its first bytes (nothing is opened)."""
+    if not path.exists():
+        return
+    if path.is_dir():
+        raise StoreFormatError(f"{path}: is a folder, not a results store")
+    with open(path, "rb") as f:
+        head = f.read(len(_SQLITE_MAGIC))
+    if head and head != _SQLITE_MAGIC:
+        raise StoreFormatError(f"{path}: not a grasp-bench results store (not an SQLite file)")
+
+
 class ResultsStore:
-    """SQLite results store at `path` (created with its tables on first use)."""
+    """SQLite results store at `path` (created with its tables on first use).
+
+    Raises:
+        StoreFormatError: `path` is another kind of file, or another program's SQLite file;
+            it is left exactly as it was.
+    """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        _check_header(self.path)
         self._db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.executescript(_SCHEMA)
+        try:
+            _retry_while_locked(self._format_check)  # read-only: a foreign file is refused as is
+            _retry_while_locked(self._create)
+            _retry_while_locked(lambda: self._db.execute("PRAGMA journal_mode=WAL"))
+            self._db.execute("PRAGMA synchronous=NORMAL")
+        except BaseException:
+            self._db.close()
+            raise
+
+    def _format_check(self) -> bool:
+        """True when the file still needs its tables and marker (new, or made before the marker)."""
+        try:
+            app_id = self._db.execute("PRAGMA application_id").fetchone()[0]
+            version = self._db.execute("PRAGMA user_version").fetchone()[0]
+            tables = {r[0] for r in self._db.execute(
+                "SELECT name FROM sqlite_master WHERE type='table' AND name NOT LIKE 'sqlite_%'")}
+        except sqlite3.DatabaseError as exc:
+            if "locked" in str(exc):
+                raise
+            raise StoreFormatError(f"{self.path}: not a grasp-bench results store ({exc})") from exc
+        if app_id == APPLICATION_ID:
+            if version > FORMAT_VERSION:
+                raise StoreFormatError(
+                    f"{self.path}: results store of format {version}, newer than this grasp-bench "
+                    f"reads ({FORMAT_VERSION}); upgrade grasp-bench"
+                )
+            return version < FORMAT_VERSION or not _TABLES <= tables
+        if app_id == 0 and (not tables or tables == _TABLES):
+            return True  # a new file, or a store written before the format marker
+        listed = ", ".join(sorted(tables)) or "none"
+        raise StoreFormatError(
+            f"{self.path}: an SQLite file that is not a grasp-bench results store (tables: "
+            f"{listed}); refusing to write to it. Give the sweep another --out."
+        )
+
+    def _create(self) -> None:
+        """Tables and format marker, in one transaction (concurrent creators take turns)."""
+        if not self._format_check():
+            return
+        with self._transaction():
+            if not self._format_check():  # another process finished it meanwhile
+                return
+            for statement in _SCHEMA.split(";"):
+                if statement.strip():
+                    self._db.execute(statement)
+            self._db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+            self._db.execute(f"PRAGMA user_version = {FORMAT_VERSION}")
 
     def close(self) -> None:
         self._db.close()
@@ -176,6 +307,19 @@ class ResultsStore:
                  sample.get("torch_threads")),
             )
             self._mark(run_id, job, "done", None)
+
+    def keys_without_latency(self, keys: Iterable[str]) -> set[str]:
+        """Those of `keys` whose sample row has no latency (its timing failed or never ran)."""
+        rows = self._db.execute("SELECT job_key FROM samples WHERE latency_ms IS NULL").fetchall()
+        return {r[0] for r in rows} & set(keys)
+
+    def set_latency(self, key: str, latency: dict[str, Any]) -> None:
+        """Fill in a finished job's latency columns (`latency_ms`, `latency_iqr_ms`, `torch_threads`)."""
+        with self._transaction():
+            self._db.execute(
+                "UPDATE samples SET latency_ms=?, latency_iqr_ms=?, torch_threads=? WHERE job_key=?",
+                (latency["latency_ms"], latency["latency_iqr_ms"], latency["torch_threads"], key),
+            )
 
     def write_failure(self, run_id: int, job: JobSpec, message: str) -> None:
         """Record that a job failed (its message kept for the summary)."""

@@ -7,6 +7,8 @@ is sampled. A job is written to the store in one transaction when all its chunks
 
 from __future__ import annotations
 
+import contextlib
+import numbers
 import subprocess
 import time
 from collections import deque
@@ -28,7 +30,7 @@ from grasp_bench.bench.executors import Executor, make_executor
 from grasp_bench.bench.interface import GraspSampler
 from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
 from grasp_bench.bench.paths import PACKAGE_ROOT
-from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
+from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key, one_sweep_at_a_time
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.evaluate import evaluate_grasps
 from grasp_bench.sim.objects import SimObject
@@ -60,11 +62,34 @@ class SweepConfig:
     chunk: int = 25  # grasps per simulation task
     sim: SimConfig = field(default_factory=SimConfig)
 
+    def __post_init__(self) -> None:
+        """Refuse values that would fail later (or mean something else), drop repeated entries."""
+        for name in ("methods", "budgets", "splits", "seeds"):
+            values = getattr(self, name)
+            if values is not None:
+                object.__setattr__(self, name, tuple(dict.fromkeys(values)))  # keeps their order
+        if not self.budgets or not self.splits or not self.seeds or self.methods == ():
+            raise GraspBenchError("--methods, --T, --split and --seeds need at least one value each")
+        _at_least(1, grasps=self.grasps, T=min(self.budgets), latency_repeats=self.latency_repeats,
+                  chunk=self.chunk)
+        _at_least(0, seeds=min(self.seeds), latency_warmup=self.latency_warmup)
+        if self.objects is not None:
+            _at_least(1, objects=self.objects)
+        if self.workers is not None:
+            _at_least(1, workers=self.workers)
+
     def describe(self) -> dict[str, Any]:
         """JSON-ready arguments for the `runs` table."""
         out = asdict(self)
         out["sim"] = self.sim.to_dict()
         return {k: (str(v) if isinstance(v, Path) else v) for k, v in out.items()}
+
+
+def _at_least(low: int, **values: int) -> None:
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+            option = "--" + name.replace("_", "-")
+            raise GraspBenchError(f"{option} must be an integer >= {low}, got {value!r}")
 
 
 @dataclass
@@ -77,6 +102,7 @@ class SweepResult:
     done: int = 0
     failed: list[tuple[JobSpec, str]] = field(default_factory=list)
     skipped_methods: list[str] = field(default_factory=list)  # registered, but no checkpoint
+    untimed: dict[tuple[str, int], str] = field(default_factory=dict)  # (method, T) -> timing error
 
 
 def simulate_chunk(payload: dict[str, Any], sim_config: dict[str, Any], grasps: np.ndarray) -> list[str]:
@@ -186,12 +212,7 @@ def _sample_job(
     poses = result.poses
     if poses.shape != (config.grasps, 4, 4):
         raise GraspBenchError(f"returned poses of shape {poses.shape}, expected ({config.grasps}, 4, 4)")
-    sample: dict[str, Any] = {
-        "nfe": result.nfe, "emd": None, "emd_floor": None,
-        "latency_ms": latency.median_ms if latency else None,
-        "latency_iqr_ms": latency.iqr_ms if latency else None,
-        "torch_threads": latency.torch_threads if latency else None,
-    }  # fmt: skip
+    sample: dict[str, Any] = {"nfe": result.nfe, "emd": None, "emd_floor": None, **_latency_columns(latency)}
     finite = np.isfinite(poses).all(axis=(1, 2))
     if len(obj.positives) and finite.any():
         # Streams of their own: a sampler seeded with job.seed (the oracle) must not draw the
@@ -203,6 +224,15 @@ def _sample_job(
             obj.positives, config.grasps, seed=[job.seed, _EMD_FLOOR_STREAM]
         )
     return poses, sample
+
+
+def _latency_columns(latency: metrics.LatencyStats | None) -> dict[str, Any]:
+    """The `samples` columns of a latency measurement (None each when it was not measured)."""
+    return {
+        "latency_ms": latency.median_ms if latency else None,
+        "latency_iqr_ms": latency.iqr_ms if latency else None,
+        "torch_threads": latency.torch_threads if latency else None,
+    }
 
 
 def _progress(total: int) -> Any:
@@ -227,13 +257,15 @@ def run_sweep(
     split_files = {s: _split_files(manifest, s, config.objects) for s in config.splits}
     objects = {s: [(p.stem, _object_digest(p, manifest)) for p in files] for s, files in split_files.items()}
     jobs = plan_jobs(config, methods, objects)
-    store = ResultsStore(Path(config.out) / "results.sqlite")
-    result = SweepResult(store=store.path, planned=len(jobs), skipped_methods=skipped)
-    try:
+    store_path = Path(config.out) / "results.sqlite"
+    result = SweepResult(store=store_path, planned=len(jobs), skipped_methods=skipped)
+    with one_sweep_at_a_time(store_path), contextlib.closing(ResultsStore(store_path)) as store:
         finished = store.finished_keys()
         todo = [j for j in jobs if j.key not in finished]
+        untimed = store.keys_without_latency({j.key for j in jobs} & finished)
+        retime = [j for j in jobs if j.key in untimed]  # done, but their latency is missing
         result.skipped = len(jobs) - len(todo)
-        if not todo:
+        if not todo and not retime:
             return result
         described = {**config.describe(), "native_T": {m.name: m.cls.native_T for m in methods},
                      "data_dir": str(manifest.root.resolve()), "manifest_hash": manifest.hash}
@@ -243,9 +275,10 @@ def run_sweep(
         )  # fmt: skip
         store.record_plan(run_id, jobs)
         executor = make_executor(config.backend, config.workers, config.address)
-        bar = _progress(len(todo)) if progress else None
+        bar = _progress(len(todo)) if progress and todo else None
         try:
-            _drive(config, manifest, methods, split_files, todo, store, run_id, executor, result, bar, on_job)
+            _drive(config, manifest, methods, split_files, todo, retime, store, run_id, executor, result,
+                   bar, on_job)  # fmt: skip
         except BaseException:  # Ctrl-C, SIGTERM, an error: stop the workers now, keep what is written
             executor.shutdown(abort=True)
             raise
@@ -254,12 +287,11 @@ def run_sweep(
         finally:
             if bar is not None:
                 bar.close()
-    finally:
-        store.close()
     return result
 
 
-def _drive(config, manifest, methods, split_files, todo, store, run_id, executor: Executor, result, bar, on_job):
+def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, executor: Executor, result,
+           bar, on_job):
     """The overlapped sample -> simulate -> write loop."""
     by_name = {m.name: m for m in methods}
     paths = {(s, p.stem): p for s, files in split_files.items() for p in files}
@@ -315,18 +347,23 @@ def _drive(config, manifest, methods, split_files, todo, store, run_id, executor
         return samplers[name]
 
     # Latency is timed once per (method, T) before any simulation starts, so no worker process
-    # competes with the sampler for the cores while it is measured.
+    # competes with the sampler for the cores while it is measured (and no other sweep: the
+    # store is held by this one). A job stored without a latency is timed again by the next run.
     latencies: dict[tuple[str, int], metrics.LatencyStats] = {}
-    for job in todo:
-        if (job.method, job.T) in latencies:
+    for job in [*todo, *retime]:
+        if (job.method, job.T) in latencies or (job.method, job.T) in result.untimed:
             continue
         try:
             latencies[(job.method, job.T)] = metrics.sampler_latency(
                 sampler_for(job.method), bench_object((job.split, job.object)).observation, config.grasps,
                 job.T, config.latency_warmup, config.latency_repeats,
             )
-        except Exception:  # noqa: BLE001 - the job itself records the error below
-            pass
+        except Exception as exc:  # noqa: BLE001 - reported; the jobs still run and are re-timed later
+            message = str(exc) if isinstance(exc, GraspBenchError) else f"{type(exc).__name__}: {exc}"
+            result.untimed[(job.method, job.T)] = message
+    for job in retime:
+        if (job.method, job.T) in latencies:
+            store.set_latency(job.key, _latency_columns(latencies[(job.method, job.T)]))
 
     for job in todo:
         key = (job.split, job.object)

@@ -41,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--objects", type=int, default=None, help="first K objects of each split (default: all)")
     parser.add_argument("--grasps", type=int, default=100, help="grasps sampled per job (default: 100)")
     parser.add_argument("--seeds", type=_ints, default=(0,), help="comma-separated seeds (default: 0)")
-    parser.add_argument("--workers", type=int, default=None, help="simulation workers (default: CPU count)")
+    parser.add_argument("--workers", type=int, default=None, help="simulation worker processes, >= 1 (default: CPU count)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
                         help="where simulation runs (default: local processes)")
     parser.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
@@ -49,7 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--checkpoints", type=Path, default=None, help="checkpoint folder (default: shipped)")
     parser.add_argument("--out", type=Path, default=Path("runs/default"), help="run folder (default: runs/default)")
     parser.add_argument("--latency-repeats", type=int, default=5,
-                        help="timed sampler calls per job after 10 warm-up calls (default: 5)")
+                        help="timed sampler calls per (method, T) after 10 warm-up calls, >= 1 (default: 5)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
@@ -79,9 +79,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"jobs: {result.planned} planned, {result.skipped} already done, "
           f"{result.done} run now, {len(result.failed)} failed  ->  {result.store}")
     print(summary_table(result.store))
+    for (method, T), message in result.untimed.items():
+        print(f"latency of {method} T={T} not measured ({message}); the next run times it again")
     if result.failed:
         print(f"\n{len(result.failed)} job(s) failed:")
         for line in iter_failures(result):
             print(f"  {line}")
-        return 1
-    return 0
+    return 1 if result.failed or result.untimed else 0

@@ -1,0 +1,101 @@
+"""The results store against other files, concurrent creators and a second sweep."""
+
+import hashlib
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from grasp_bench.bench import cli
+from grasp_bench.bench.store import (
+    _SCHEMA, APPLICATION_ID, FORMAT_VERSION, ResultsStore, StoreBusyError, StoreFormatError,
+    one_sweep_at_a_time,
+)
+
+
+def _digest(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_a_foreign_sqlite_file_is_refused_and_left_untouched(tmp_path):
+    path = tmp_path / "results.sqlite"
+    with sqlite3.connect(path) as db:
+        db.execute("CREATE TABLE invoices (id INTEGER, total REAL)")
+        db.execute("INSERT INTO invoices VALUES (1, 9.5)")
+    db.close()
+    before = _digest(path)
+    with pytest.raises(StoreFormatError, match="not a grasp-bench results store.*invoices"):
+        ResultsStore(path)
+    assert _digest(path) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.sqlite"]
+
+
+def test_a_file_that_is_not_sqlite_is_refused(tmp_path, capsys):
+    (tmp_path / "results.sqlite").write_text("method,T\noracle,1\n")
+    assert cli.main(["report", "--run", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a grasp-bench results store (not an SQLite file)" in err
+
+
+def test_a_store_written_before_the_format_marker_is_recognised_and_stamped(tmp_path):
+    path = tmp_path / "results.sqlite"
+    with sqlite3.connect(path) as db:
+        db.executescript(_SCHEMA)
+        db.execute("INSERT INTO jobs VALUES ('k', 1, 'prior', 1, 'id', 'o', 0, 'done', NULL, 0)")
+    db.close()
+    with ResultsStore(path) as store:
+        assert store.finished_keys() == {"k"}
+    with sqlite3.connect(path) as db:
+        assert db.execute("PRAGMA application_id").fetchone()[0] == APPLICATION_ID
+        assert db.execute("PRAGMA user_version").fetchone()[0] == FORMAT_VERSION
+
+
+def test_a_store_of_a_newer_format_is_refused(tmp_path):
+    path = tmp_path / "results.sqlite"
+    ResultsStore(path).close()
+    with sqlite3.connect(path) as db:
+        db.execute(f"PRAGMA user_version = {FORMAT_VERSION + 1}")
+    db.close()
+    with pytest.raises(StoreFormatError, match="newer"):
+        ResultsStore(path)
+
+
+def test_processes_creating_stores_at_once_all_succeed(tmp_path):
+    """Several processes create the same new stores at the same moments ("database is locked")."""
+    script = textwrap.dedent("""
+        import sys, time
+        from pathlib import Path
+        from grasp_bench.bench.store import ResultsStore
+        root, start = Path(sys.argv[1]), float(sys.argv[2])
+        for k in range(12):
+            while time.time() < start + 0.25 * k:
+                time.sleep(0.0005)
+            store = ResultsStore(root / f"{k}.sqlite")
+            store.start_run({}, {}, {}, {}, None)
+            store.close()
+    """)
+    start = time.time() + 6  # after every process has imported
+    procs = [subprocess.Popen([sys.executable, "-c", script, str(tmp_path), str(start)],
+                              stderr=subprocess.PIPE, text=True) for _ in range(6)]
+    errors = [p.communicate(timeout=120)[1] for p in procs]
+    assert [p.returncode for p in procs] == [0] * 6, [e.strip().splitlines()[-1:] for e in errors]
+    with ResultsStore(tmp_path / "0.sqlite") as store:
+        assert len(store.frame("runs")) == 6
+
+
+def test_a_second_sweep_on_a_busy_store_stops_before_doing_anything(tmp_path, tiny_data, capsys):
+    store = tmp_path / "run" / "results.sqlite"
+    with one_sweep_at_a_time(store):
+        with pytest.raises(StoreBusyError):
+            with one_sweep_at_a_time(store):
+                pass
+        code = cli.main(["sweep", "--methods", "oracle", "--split", "ood", "--grasps", "4",
+                         "--data", str(tiny_data), "--out", str(tmp_path / "run"), "--no-progress"])
+        err = capsys.readouterr().err
+    assert code == 2 and "in use by another sweep (pid" in err and "another --out" in err
+    assert not store.exists()
+    with one_sweep_at_a_time(store):  # released by its holder
+        pass

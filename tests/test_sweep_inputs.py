@@ -1,0 +1,71 @@
+"""Sweep arguments checked before any work; latencies never lost."""
+
+import sqlite3
+
+import pytest
+
+from grasp_bench.bench import cli
+from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.store import ResultsStore
+from grasp_bench.bench.sweep import SweepConfig, run_sweep
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--latency-repeats", "0"], "--latency-repeats must be an integer >= 1, got 0"),
+    (["--latency-repeats", "-3"], "--latency-repeats must be an integer >= 1"),
+    (["--workers", "0"], "--workers must be an integer >= 1, got 0"),
+    (["--workers", "-2"], "--workers must be an integer >= 1"),
+    (["--seeds", "0,-1"], "--seeds must be an integer >= 0, got -1"),
+])
+def test_bad_sweep_arguments_fail_before_the_run_is_recorded(argv, message, tmp_path, tiny_data, capsys):
+    out = tmp_path / "run"
+    code = cli.main(["sweep", "--methods", "oracle", "--data", str(tiny_data), "--out", str(out),
+                     "--no-progress", *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith(f"grasp-bench: error: {message}") and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_repeated_entries_run_once():
+    config = SweepConfig(methods=("oracle", "prior", "oracle"), budgets=(5, 1, 5), splits=("id", "id"),
+                         seeds=(1, 0, 1))
+    assert (config.methods, config.budgets, config.splits, config.seeds) == (
+        ("oracle", "prior"), (5, 1), ("id",), (1, 0))
+    with pytest.raises(GraspBenchError, match="at least one"):
+        SweepConfig(seeds=())
+
+
+def test_a_failed_timing_is_reported_and_the_next_run_times_the_job(tiny_data, tmp_path, plugin_factory):
+    """The sampler fails on its first call only (the warm-up): the job is stored without a
+    latency, the sweep says so, and the next run measures it without simulating again."""
+    root = plugin_factory(tmp_path / "plug", "gb_flaky", "gb_flaky_method", "flaky")
+    module = root / "gb_flaky_method.py"
+    module.write_text(module.read_text().replace(
+        "    def _sample(self, centroid, n, T, seed):\n",
+        "    calls = 0\n\n    def _sample(self, centroid, n, T, seed):\n"
+        "        type(self).calls += 1\n"
+        "        if type(self).calls == 1:\n            raise RuntimeError('timer hiccup')\n"))
+    config = SweepConfig(out=tmp_path / "run", methods=("flaky",), budgets=(4,), splits=("ood",),
+                         grasps=4, workers=1, data=tiny_data, latency_warmup=1, latency_repeats=1)
+    first = run_sweep(config, progress=False)
+    assert first.done == 1 and first.untimed == {("flaky", 4): "RuntimeError: timer hiccup"}
+    with ResultsStore(config.out / "results.sqlite") as store:
+        assert store.frame("samples").latency_ms.isna().all()
+    again = run_sweep(config, progress=False)
+    assert (again.skipped, again.done, again.untimed) == (1, 0, {})
+    with ResultsStore(config.out / "results.sqlite") as store:
+        samples = store.frame("samples")
+        assert samples.latency_ms.notna().all() and len(store.frame("trials")) == 4
+
+
+def test_a_job_stored_without_latency_is_timed_by_the_next_run(tiny_data, tmp_path):
+    config = SweepConfig(out=tmp_path / "run", methods=("oracle",), splits=("ood",), grasps=4,
+                         workers=1, data=tiny_data, latency_warmup=1, latency_repeats=1)
+    run_sweep(config, progress=False)
+    with sqlite3.connect(config.out / "results.sqlite") as db:  # as a run with 0 repeats left it
+        db.execute("UPDATE samples SET latency_ms = NULL, latency_iqr_ms = NULL")
+    db.close()
+    again = run_sweep(config, progress=False)
+    assert (again.skipped, again.done) == (1, 0)
+    with ResultsStore(config.out / "results.sqlite") as store:
+        assert store.frame("samples").latency_ms.notna().all()
