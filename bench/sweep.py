@@ -33,6 +33,7 @@ from grasp_bench.bench.paths import PACKAGE_ROOT
 from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key, one_sweep_at_a_time
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.evaluate import evaluate_grasps
+from grasp_bench.sim.inputs import check_mesh_limits
 from grasp_bench.sim.objects import SimObject
 
 __all__ = ["SweepConfig", "SweepResult", "run_sweep", "plan_jobs", "simulate_chunk"]
@@ -330,8 +331,9 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
 
     def bench_object(key: tuple[str, str]) -> BenchObject:
         if key not in objects:
-            objects[key] = load_bench_object(read_grasp_file(paths[key], manifest.mesh_root), key[0])
-            payloads[key] = objects[key].sim_object.to_payload()
+            obj = load_bench_object(read_grasp_file(paths[key], manifest.mesh_root), key[0])
+            check_mesh_limits(obj.sim_object, config.sim)  # here, not in every worker
+            objects[key], payloads[key] = obj, obj.sim_object.to_payload()
         return objects[key]
 
     def sampler_for(name: str) -> GraspSampler:

@@ -11,7 +11,7 @@ from grasp_bench.sim import jobs
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.decomposition import convex_decomposition
 from grasp_bench.sim.engine import TrialWorld
-from grasp_bench.sim.errors import InvalidGraspsError
+from grasp_bench.sim.inputs import as_grasp_array, check_mesh_limits
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.pool import WorkerPool
 from grasp_bench.sim.precheck import PreChecker, valid_poses
@@ -40,9 +40,11 @@ def evaluate_grasps(
     Returns:
         n `Verdict`s; `verdict.index` is the position in `grasps`.
     Raises:
-        InvalidGraspsError: `grasps` is not an (n, 4, 4) numeric array.
+        InvalidGraspsError: `grasps` is not an (n, 4, 4) float32/float64/integer array.
+        InvalidMeshError: the mesh exceeds pybullet's limits for the configured collision shape.
     """
-    grasps = _as_grasps(grasps)
+    grasps = as_grasp_array(grasps)
+    check_mesh_limits(obj, config)
     reasons: list[Reason | None]
     if config.precheck:
         reasons = PreChecker(obj.vertices, obj.faces).check(grasps, config.pregrasp_offset)
@@ -52,16 +54,6 @@ def evaluate_grasps(
     for index, value in _simulate(obj, grasps, todo, config, workers, progress):
         reasons[index] = Reason(value)
     return [Verdict(i, r) for i, r in enumerate(reasons)]  # type: ignore[arg-type]
-
-
-def _as_grasps(grasps: np.ndarray) -> np.ndarray:
-    try:
-        arr = np.asarray(grasps, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidGraspsError(f"grasps must be a numeric (n, 4, 4) array ({exc})") from exc
-    if arr.ndim != 3 or arr.shape[1:] != (4, 4):
-        raise InvalidGraspsError(f"grasps must have shape (n, 4, 4), got {arr.shape}")
-    return arr
 
 
 def _simulate(obj: SimObject, grasps: np.ndarray, todo: np.ndarray, config: SimConfig,

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from grasp_bench.bench.atomic import atomic_path, check_writable
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig
 
@@ -90,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
         labels = None if labels is None else labels[: args.limit]
     if args.workers is not None and args.workers < 1:
         raise GraspBenchError("--workers must be >= 1")
+    if args.out is not None:
+        check_writable(args.out)  # before simulating, not after
 
     verdicts = evaluate_grasps(obj, grasps, config, workers=args.workers, progress=args.progress)
     success = np.array([v.success for v in verdicts], dtype=bool)
@@ -113,8 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _write_csv(path: Path, verdicts, labels) -> None:  # noqa: ANN001
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "w", newline="") as f:
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
             writer = csv.writer(f)
             header = ["index", "success", "reason"] + (["label"] if labels is not None else [])
             writer.writerow(header)
