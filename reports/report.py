@@ -9,7 +9,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from grasp_bench.bench.atomic import atomic_dir
 from grasp_bench.reports import plots, tables
+from grasp_bench.reports.completeness import completeness_notes, failed_jobs, mark_partial_rows, missing_jobs
 from grasp_bench.reports.summary import load_frames, per_budget, per_object
 
 __all__ = ["ReportResult", "write_report"]
@@ -28,13 +30,6 @@ class ReportResult:
 
 def _latest_config(runs: pd.DataFrame) -> dict:
     return json.loads(runs.sort_values("run_id").config.iloc[-1]) if len(runs) else {}
-
-
-def _missing(frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
-    """Current planned jobs without a `done` result."""
-    planned, jobs = frames["planned"], frames["jobs"]
-    done = set(jobs[jobs.status == "done"].job_key)
-    return planned[~planned.job_key.isin(done)]
 
 
 def _record_grasps(path: Path, trials: pd.DataFrame, data_dir: str | None, max_objects: int = 6,
@@ -68,21 +63,30 @@ def write_report(run_dir: Path, recording: bool = True) -> ReportResult:
     """Write RUN/report/ from RUN/results.sqlite; works on a partial store and says what's missing."""
     store = Path(run_dir) / "results.sqlite"
     frames = load_frames(store)
-    folder = Path(run_dir) / "report"
-    folder.mkdir(parents=True, exist_ok=True)
+    final = Path(run_dir) / "report"
+    with atomic_dir(final) as folder:  # a report that fails half-way leaves the old one in place
+        result = _write_into(folder, frames, recording)
+    result.folder = final
+    result.files = [final / p.relative_to(folder) for p in result.files]
+    return result
+
+
+def _write_into(folder: Path, frames: dict[str, pd.DataFrame], recording: bool) -> ReportResult:
+    """Every file of the report, into `folder`."""
     result = ReportResult(folder)
     config = _latest_config(frames["runs"])
     objects = per_object(frames["trials"], frames["samples"])
     budgets = per_budget(objects)
 
-    main = tables.main_table(budgets, config.get("native_T", {}))
+    main = mark_partial_rows(tables.main_table(budgets, config.get("native_T", {})), budgets,
+                             frames["planned"])
     latency = tables.latency_table(budgets)
     failures = tables.failure_table(frames["trials"])
     result.files += tables.write_table(main, folder / "main_table")
     result.files += tables.write_table(latency, folder / "latency_table", ("md", "csv"))
     result.files += tables.write_table(budgets, folder / "budget_table", ("csv",))
     result.files += tables.write_table(objects, folder / "per_object", ("csv",))
-    failed = frames["jobs"][frames["jobs"].status == "failed"]
+    failed = failed_jobs(frames["jobs"])
     failures_out = pd.concat(
         [failures.assign(kind="reasons"),
          failed[["method", "T", "split", "object", "seed", "message"]].assign(kind="failed_job")],
@@ -106,14 +110,9 @@ def write_report(run_dir: Path, recording: bool = True) -> ReportResult:
     if recording and not frames["trials"].empty:
         result.files.append(_record_grasps(folder / "grasps.rrd", frames["trials"], config.get("data_dir")))
 
-    missing = _missing(frames)
+    missing = missing_jobs(frames["planned"], frames["jobs"])
     result.missing_jobs, result.failed_jobs = len(missing), len(failed)
-    if len(missing):
-        by = missing.groupby(["method", "T", "split"]).size().reset_index(name="jobs")
-        result.notes.append(f"{len(missing)} planned job(s) have no result yet (sweep running or interrupted):")
-        result.notes += [f"  {r.method} T={r.T} {r.split}: {r.jobs} missing" for r in by.itertuples()]
-    if len(failed):
-        result.notes.append(f"{len(failed)} job(s) failed; see failures.csv")
+    result.notes += completeness_notes(missing, failed)
     _write_markdown(folder, main, latency, failures, figures, result.notes, config)
     result.files.append(folder / "report.md")
     return result

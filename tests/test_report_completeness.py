@@ -1,0 +1,68 @@
+"""The report on a partial store: failed is not missing, partial rows are marked, writing is atomic."""
+
+import errno
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
+from grasp_bench.reports import plots
+from grasp_bench.reports.report import write_report
+
+
+def _job(split, obj):
+    ident = {"method": "oracle", "T": 1, "split": split, "object": obj, "seed": 0}
+    return JobSpec(**ident, key=job_key(ident))
+
+
+def _store(run_dir, done, failed, planned):
+    with ResultsStore(run_dir / "results.sqlite") as store:
+        run = store.start_run({"grasps": 2, "seeds": [0], "native_T": {"oracle": 1}}, {}, {}, {}, None)
+        store.record_plan(run, [_job(*p) for p in planned])
+        for i, p in enumerate(done):
+            trials = [TrialRow(g, g <= i, "success" if g <= i else "dropped_during_lift", np.eye(4))
+                      for g in range(2)]
+            store.write_job(run, _job(*p), trials, {"latency_ms": 1.0, "nfe": 0, "emd": 0.5})
+        for p in failed:
+            store.write_failure(run, _job(*p), "simulation: WorkerCrashedError: a worker process died")
+
+
+def test_failed_jobs_are_called_failed_and_partial_rows_are_marked(tmp_path):
+    planned = [("id", "a"), ("id", "b"), ("ood", "c"), ("ood", "d")]
+    _store(tmp_path, done=[("id", "a"), ("ood", "c")], failed=[("id", "b")], planned=planned)
+    result = write_report(tmp_path, recording=False)
+    assert (result.missing_jobs, result.failed_jobs) == (1, 1)
+    assert result.notes == [
+        "1 planned job(s) have no result yet (sweep running or interrupted):",
+        "  oracle T=1 ood: 1 missing",
+        "1 job(s) failed (messages in failures.csv; a rerun of the sweep retries them):",
+        "  oracle T=1 id: 1 failed",
+    ]
+    main = pd.read_csv(tmp_path / "report" / "main_table.csv")
+    assert main["SR ID (%)"].iloc[0] == "50.0 ± 0.0 [1/2 objects]"
+    assert main["EMD OOD"].iloc[0].endswith("[1/2 objects]")
+    assert "[1/2 objects]" in (tmp_path / "report" / "report.md").read_text()
+
+
+def test_a_complete_store_has_no_marks(tmp_path):
+    _store(tmp_path, done=[("id", "a"), ("id", "b")], failed=[], planned=[("id", "a"), ("id", "b")])
+    result = write_report(tmp_path, recording=False)
+    assert result.notes == [] and "objects]" not in (tmp_path / "report" / "main_table.md").read_text()
+
+
+def test_a_report_that_fails_half_way_leaves_the_previous_one(tmp_path, monkeypatch):
+    planned = [("id", "a"), ("id", "b")]
+    _store(tmp_path, done=[("id", "a")], failed=[], planned=planned)
+    write_report(tmp_path, recording=False)
+    before = {p.name: p.read_bytes() for p in (tmp_path / "report").iterdir()}
+    _store(tmp_path, done=[("id", "a"), ("id", "b")], failed=[], planned=planned)  # new results
+
+    def disk_full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(plots, "pareto_plot", disk_full)  # after the tables are written
+    with pytest.raises(OSError, match="No space"):
+        write_report(tmp_path, recording=False)
+    assert {p.name: p.read_bytes() for p in (tmp_path / "report").iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir() if not p.name.startswith("results.sqlite")] == ["report"]
