@@ -184,7 +184,7 @@ class WorkerPool:
             self._wake_w.send(None)
             self._thread.join()
         for w in workers:
-            if kill:
+            if kill or not w.ready:  # a worker still starting holds no task: no need to wait for it
                 w.process.terminate()
             else:
                 try:

@@ -26,6 +26,30 @@ pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="re
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
 
 
+@pytest.fixture
+def start():
+    """`start(argv, **popen_kwargs)`: the command in a subprocess, killed if the test fails.
+
+    SIGINT is reset to its default in the child: a test run from a background shell job
+    inherits SIGINT ignored, and Python then installs no Ctrl-C handler.
+    """
+    procs: list[subprocess.Popen] = []
+
+    def run(argv: list[str], **kwargs) -> subprocess.Popen:
+        kwargs.setdefault("stdout", subprocess.PIPE)
+        kwargs.setdefault("stderr", subprocess.PIPE)
+        procs.append(subprocess.Popen(argv, env=ENV, text=True,
+                                      preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+                                      **kwargs))
+        return procs[-1]
+
+    yield run
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
 def _children(pid: int) -> list[int]:
     found = []
     for entry in os.listdir("/proc"):
@@ -79,9 +103,8 @@ def _sweep_argv(tiny_data: Path, out: Path) -> list[str]:
             "--data", str(tiny_data), "--out", str(out), "--latency-repeats", "1", "--no-progress"]
 
 
-def test_sigterm_stops_a_sweep_like_ctrl_c_and_the_rerun_resumes(tiny_data, tmp_path):
-    argv = _sweep_argv(tiny_data, tmp_path / "run")
-    proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def test_sigterm_stops_a_sweep_like_ctrl_c_and_the_rerun_resumes(tiny_data, tmp_path, start):
+    proc = start(_sweep_argv(tiny_data, tmp_path / "run"))
     children = _wait_for_workers(proc)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
@@ -94,9 +117,9 @@ def test_sigterm_stops_a_sweep_like_ctrl_c_and_the_rerun_resumes(tiny_data, tmp_
     assert rerun.planned == 2 and rerun.skipped + rerun.done == 2 and rerun.failed == []
 
 
-def test_workers_end_when_the_sweep_is_killed_with_sigkill(tiny_data, tmp_path):
-    proc = subprocess.Popen(_sweep_argv(tiny_data, tmp_path / "run"), env=ENV,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def test_workers_end_when_the_sweep_is_killed_with_sigkill(tiny_data, tmp_path, start):
+    proc = start(_sweep_argv(tiny_data, tmp_path / "run"), stdout=subprocess.DEVNULL,
+                 stderr=subprocess.DEVNULL)
     children = _wait_for_workers(proc)
     proc.kill()
     proc.wait()
@@ -104,13 +127,13 @@ def test_workers_end_when_the_sweep_is_killed_with_sigkill(tiny_data, tmp_path):
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_evaluate_stops_at_once_and_leaves_no_process(tmp_path, tiny_data, signum):
+def test_evaluate_stops_at_once_and_leaves_no_process(tmp_path, tiny_data, signum, start):
     grasps = np.load(tiny_data / "box_grasps.npy")
     np.save(tmp_path / "many.npy", np.repeat(grasps, 200, axis=0))  # 2400 trials: minutes of work
     argv = [sys.executable, "-m", "grasp_bench.bench", "evaluate", "--mesh",
             str(tiny_data / "meshes" / "box.obj"), "--grasps", str(tmp_path / "many.npy"),
             "--workers", "2"]
-    proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = start(argv)
     children = _wait_for_workers(proc)
     time.sleep(1.0)
     start = time.monotonic()
@@ -159,10 +182,9 @@ def test_a_killed_worker_fails_only_its_job_and_the_sweep_goes_on(tiny_data, tmp
     assert (again.skipped, again.done, again.failed) == (1, 1, [])
 
 
-def test_data_info_into_a_closed_pipe_ends_quietly():
-    proc = subprocess.Popen([sys.executable, "-m", "grasp_bench.bench", "data", "info"], env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+def test_data_info_into_a_closed_pipe_ends_quietly(start):
+    proc = start([sys.executable, "-m", "grasp_bench.bench", "data", "info"])
     proc.stdout.close()  # like `| head` that has read enough, before the first line is written
-    err = proc.stderr.read().decode()
+    err = proc.stderr.read()
     assert proc.wait(timeout=60) == 128 + signal.SIGPIPE
     assert "Traceback" not in err and "BrokenPipeError" not in err and err == ""
