@@ -12,7 +12,7 @@ from pathlib import Path
 
 from grasp_bench.bench.errors import GraspBenchError
 
-__all__ = ["atomic_path", "atomic_dir", "check_writable"]
+__all__ = ["atomic_dir", "atomic_path", "check_writable"]
 
 
 @contextlib.contextmanager

@@ -31,8 +31,18 @@ import pandas as pd
 
 from grasp_bench.bench.errors import GraspBenchError
 
-__all__ = ["canonical_json", "job_key", "JobSpec", "TrialRow", "ResultsStore", "StoreFormatError",
-           "StoreBusyError", "one_sweep_at_a_time", "APPLICATION_ID", "FORMAT_VERSION"]
+__all__ = [
+    "APPLICATION_ID",
+    "FORMAT_VERSION",
+    "JobSpec",
+    "ResultsStore",
+    "StoreBusyError",
+    "StoreFormatError",
+    "TrialRow",
+    "canonical_json",
+    "job_key",
+    "one_sweep_at_a_time",
+]
 
 APPLICATION_ID = int.from_bytes(b"GBRS", "big")  # grasp-bench results store
 FORMAT_VERSION = 1

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-__all__ = ["missing_jobs", "failed_jobs", "completeness_notes", "mark_partial_rows"]
+__all__ = ["completeness_notes", "failed_jobs", "mark_partial_rows", "missing_jobs"]
 
 _KEYS = ["method", "T", "split"]
 

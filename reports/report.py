@@ -11,7 +11,12 @@ import pandas as pd
 
 from grasp_bench.bench.atomic import atomic_dir
 from grasp_bench.reports import plots, tables
-from grasp_bench.reports.completeness import completeness_notes, failed_jobs, mark_partial_rows, missing_jobs
+from grasp_bench.reports.completeness import (
+    completeness_notes,
+    failed_jobs,
+    mark_partial_rows,
+    missing_jobs,
+)
 from grasp_bench.reports.summary import load_frames, per_budget, per_object
 
 __all__ = ["ReportResult", "write_report"]

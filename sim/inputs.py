@@ -12,7 +12,7 @@ from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.errors import InvalidGraspsError, InvalidMeshError
 from grasp_bench.sim.objects import SimObject
 
-__all__ = ["as_grasp_array", "check_mesh_limits", "PYBULLET_MAX_VERTICES", "PYBULLET_MAX_INDICES"]
+__all__ = ["PYBULLET_MAX_INDICES", "PYBULLET_MAX_VERTICES", "as_grasp_array", "check_mesh_limits"]
 
 # pybullet's fixed buffers for a mesh given by vertices and indices (B3_MAX_NUM_VERTICES and
 # B3_MAX_NUM_INDICES); beyond them createCollisionShape fails with no reason given.

@@ -23,11 +23,11 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import CancelledError, Future
 from multiprocessing.connection import Connection, wait
-from typing import Any
+from typing import Any, Self
 
 from grasp_bench.sim.errors import WorkerCrashedError
 
-__all__ = ["WorkerPool", "WorkerCrashedError", "exit_with_parent"]
+__all__ = ["WorkerCrashedError", "WorkerPool", "exit_with_parent"]
 
 _PARENT_POLL_S = 0.5
 _READY = "ready"
@@ -126,7 +126,7 @@ class WorkerPool:
         self._stopping = False
         self._start_error: str | None = None
 
-    def __enter__(self) -> WorkerPool:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
@@ -157,11 +157,15 @@ class WorkerPool:
         """Wait for every submitted task, then stop the workers."""
         with self._lock:
             futures = [t.future for t in self._queue] + [w.task.future for w in self._pool if w.task]
-        for future in futures:
-            try:
-                future.exception()
-            except CancelledError:
-                pass
+        try:
+            for future in futures:
+                try:
+                    future.exception()
+                except CancelledError:
+                    pass
+        except BaseException:  # Ctrl-C while waiting: stop now
+            self.terminate()
+            raise
         self._stop(kill=False)
 
     def terminate(self) -> None:
@@ -205,6 +209,18 @@ class WorkerPool:
 
     def _run(self) -> None:
         """Pump thread: collect results, replace dead workers, hand queued tasks to idle ones."""
+        try:
+            self._pump()
+        except BaseException as exc:  # a bug here must not leave callers waiting forever
+            with self._lock:
+                tasks = list(self._queue) + [w.task for w in self._pool if w.task]
+                self._queue.clear()
+            for task in tasks:
+                if not task.future.done():
+                    task.future.set_exception(RuntimeError(f"worker pool failed: {exc!r}"))
+            raise
+
+    def _pump(self) -> None:
         while True:
             with self._lock:
                 if self._stopping:

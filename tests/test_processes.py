@@ -26,6 +26,10 @@ pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="re
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.fixture
 def start():
     """`start(argv, **popen_kwargs)`: the command in a subprocess, killed if the test fails.
@@ -39,7 +43,7 @@ def start():
         kwargs.setdefault("stdout", subprocess.PIPE)
         kwargs.setdefault("stderr", subprocess.PIPE)
         procs.append(subprocess.Popen(argv, env=ENV, text=True,
-                                      preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+                                      preexec_fn=_default_sigint,  # noqa: PLW1509 - no threads yet
                                       **kwargs))
         return procs[-1]
 

@@ -11,7 +11,12 @@ import pytest
 
 from grasp_bench.bench import cli
 from grasp_bench.bench.store import (
-    _SCHEMA, APPLICATION_ID, FORMAT_VERSION, ResultsStore, StoreBusyError, StoreFormatError,
+    _SCHEMA,
+    APPLICATION_ID,
+    FORMAT_VERSION,
+    ResultsStore,
+    StoreBusyError,
+    StoreFormatError,
     one_sweep_at_a_time,
 )
 
@@ -89,9 +94,8 @@ def test_processes_creating_stores_at_once_all_succeed(tmp_path):
 def test_a_second_sweep_on_a_busy_store_stops_before_doing_anything(tmp_path, tiny_data, capsys):
     store = tmp_path / "run" / "results.sqlite"
     with one_sweep_at_a_time(store):
-        with pytest.raises(StoreBusyError):
-            with one_sweep_at_a_time(store):
-                pass
+        with pytest.raises(StoreBusyError), one_sweep_at_a_time(store):
+            pass
         code = cli.main(["sweep", "--methods", "oracle", "--split", "ood", "--grasps", "4",
                          "--data", str(tiny_data), "--out", str(tmp_path / "run"), "--no-progress"])
         err = capsys.readouterr().err
