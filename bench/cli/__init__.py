@@ -3,6 +3,8 @@
 A subcommand module adds its parser with `subparsers.add_parser(...)` and sets
 `func=<callable(args) -> int>` as a default. Errors derived from `GraspBenchError` (and any
 other exception, unless `--debug`) are printed as one line with a non-zero exit status.
+SIGTERM is handled like Ctrl-C (exit status 143 and 130), and a closed stdout (`| head`) ends
+the command quietly (141).
 """
 
 from __future__ import annotations

@@ -41,7 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--objects", type=int, default=None, help="first K objects of each split (default: all)")
     parser.add_argument("--grasps", type=int, default=100, help="grasps sampled per job (default: 100)")
     parser.add_argument("--seeds", type=_ints, default=(0,), help="comma-separated seeds (default: 0)")
-    parser.add_argument("--workers", type=int, default=None, help="simulation worker processes, >= 1 (default: CPU count)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="simulation worker processes, >= 1 (default: CPU count)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
                         help="where simulation runs (default: local processes)")
     parser.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
