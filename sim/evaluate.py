@@ -7,18 +7,18 @@ their pybullet worlds between chunks (`jobs.world_for`).
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 
 import numpy as np
 
 from grasp_bench.sim import jobs
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.decomposition import convex_decomposition
-from grasp_bench.sim.errors import InvalidGraspsError
+from grasp_bench.sim.inputs import as_grasp_array, check_mesh_limits
 from grasp_bench.sim.objects import SimObject
+from grasp_bench.sim.pool import WorkerPool
 from grasp_bench.sim.precheck import PreChecker, valid_poses
 from grasp_bench.sim.verdict import Reason, Verdict
 
@@ -46,7 +46,8 @@ def evaluate_grasps(
     Returns:
         n `Verdict`s; `verdict.index` is the position in `grasps`.
     Raises:
-        InvalidGraspsError: `grasps` is not an (n, 4, 4) numeric array.
+        InvalidGraspsError: `grasps` is not an (n, 4, 4) float32/float64/integer array.
+        InvalidMeshError: the mesh exceeds pybullet's limits for the configured collision shape.
     """
     return evaluate_objects([(obj, grasps)], config, workers, progress)[0]
 
@@ -64,8 +65,12 @@ def evaluate_objects(
         config, workers, progress: as for `evaluate_grasps`.
     Returns:
         One verdict list per batch, each in its input order.
+    Raises:
+        InvalidGraspsError, InvalidMeshError: as for `evaluate_grasps`, before any simulation.
     """
-    arrays = [_as_grasps(grasps) for _, grasps in batches]
+    arrays = [as_grasp_array(grasps) for _, grasps in batches]
+    for obj, _ in batches:
+        check_mesh_limits(obj, config)
     reasons: list[list[Reason | None]] = []
     tasks: list[tuple[int, np.ndarray]] = []  # (batch, indices still to simulate)
     for b, ((obj, _), grasps) in enumerate(zip(batches, arrays)):
@@ -81,16 +86,6 @@ def evaluate_objects(
     for b, index, value in _simulate(objects, arrays, tasks, config, workers, progress):
         reasons[b][index] = Reason(value)
     return [[Verdict(i, r) for i, r in enumerate(rs)] for rs in reasons]  # type: ignore[arg-type]
-
-
-def _as_grasps(grasps: np.ndarray) -> np.ndarray:
-    try:
-        arr = np.asarray(grasps, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidGraspsError(f"grasps must be a numeric (n, 4, 4) array ({exc})") from exc
-    if arr.ndim != 3 or arr.shape[1:] != (4, 4):
-        raise InvalidGraspsError(f"grasps must have shape (n, 4, 4), got {arr.shape}")
-    return arr
 
 
 def _chunks(tasks: list[tuple[int, np.ndarray]], workers: int) -> list[tuple[int, np.ndarray]]:
@@ -122,9 +117,8 @@ def _simulate(objects: list[SimObject], grasps: list[np.ndarray],
                     bar.update(1)
     else:
         payloads = {b: objects[b].to_payload() for b, _ in tasks}
-        # spawn: pybullet and forked parents do not mix; workers import only numpy-level data.
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        # Spawned workers that stop at once on an exception (Ctrl-C included) and die with us.
+        with WorkerPool(workers) as pool:
             futures = {pool.submit(jobs.run_trials, payloads[b], cfg, c, grasps[b][c]): b
                        for b, c in _chunks(tasks, workers)}
             for future in as_completed(futures):

@@ -9,10 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
+from grasp_bench.bench.atomic import atomic_path, check_writable
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig
 
-_POOLS = ("holdout", "tuning", "all")  # sim.flex_agreement.POOLS, without importing pybullet
+_POOLS = ("holdout", "tuning", "all")
+_FOLDER_FILES = ("trials.csv", "per_object.csv", "per_category.csv")  # sim.flex_agreement.POOLS, without importing pybullet
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -111,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
             raise GraspBenchError("--limit must be >= 1")
         grasps = grasps[: args.limit]
         labels = None if labels is None else labels[: args.limit]
+    if args.out is not None:
+        check_writable(args.out)  # before simulating, not after
 
     verdicts = evaluate_grasps(obj, grasps, config, workers=args.workers, progress=args.progress)
     success = np.array([v.success for v in verdicts], dtype=bool)
@@ -141,7 +145,8 @@ def _run_folders(args: argparse.Namespace, config: SimConfig) -> int:
     if args.per_object < 0:
         raise GraspBenchError("--per-object must be >= 0 (0 = the whole pool)")
     if args.out is not None:
-        _check_writable_folder(args.out)
+        for name in _FOLDER_FILES:
+            check_writable(args.out / name)  # before simulating, not after
     objects = load_labelled_objects(args.acronym)
     indices = [sample_indices(o.data.labels, args.per_object or None, args.pool, args.seed,
                               args.stratify) for o in objects]
@@ -157,29 +162,19 @@ def _run_folders(args: argparse.Namespace, config: SimConfig) -> int:
     agreement = pooled_agreement(trials)
     print(f"\npooled ({agreement.n} grasps):\n{agreement.table()}")
     if args.out is not None:
-        trials.to_csv(args.out / "trials.csv", index=False)
+        with atomic_path(args.out / "trials.csv") as tmp:
+            trials.to_csv(tmp, index=False)
         for name, table in tables.items():
-            table.to_csv(args.out / f"{name}.csv", index=False, float_format="%.4f")
+            with atomic_path(args.out / f"{name}.csv") as tmp:
+                table.to_csv(tmp, index=False, float_format="%.4f")
     print(f"agreement: accuracy={agreement.accuracy:.3f} balanced={agreement.balanced_accuracy:.3f}")
     sys.stdout.flush()
     return 0
 
 
-def _check_writable_folder(path: Path) -> None:
-    """Fail before simulating when the output folder cannot be created or written."""
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise GraspBenchError(f"{path}: cannot write results there ({exc})") from exc
-
-
 def _write_csv(path: Path, verdicts, labels) -> None:  # noqa: ANN001
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "w", newline="") as f:
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
             writer = csv.writer(f)
             header = ["index", "success", "reason"] + (["label"] if labels is not None else [])
             writer.writerow(header)

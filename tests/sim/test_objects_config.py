@@ -74,7 +74,9 @@ def test_fingerprint_is_stable_and_tracks_every_field():
     assert SimConfig.from_dict(config.to_dict()) == config
     for field in dataclasses.fields(SimConfig):
         value = getattr(config, field.name)
-        if isinstance(value, bool):
+        if value is None:  # an optional setting switched on
+            changed = config.replace(**{field.name: 0.5})
+        elif isinstance(value, bool):
             changed = config.replace(**{field.name: not value})
         elif isinstance(value, tuple):
             changed = config.replace(**{field.name: (0.0, 0.0, -9.81)})
