@@ -21,3 +21,8 @@ class DuplicateMethodError(GraspBenchError):
 
 class CheckpointMissingError(GraspBenchError):
     """A method that needs trained weights was asked to load without a checkpoint."""
+
+
+class TorchFileError(GraspBenchError):
+    """A checkpoint or training-state file that is missing, corrupt, truncated, of another
+    format, or holds objects other than tensors and plain data (never unpickled)."""

@@ -10,6 +10,7 @@ a sampler routes every network call through its `NFECounter` (see `NFECounter.at
 from __future__ import annotations
 
 import abc
+import contextlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -96,10 +97,11 @@ class TrainOptions:
     Attributes:
         out: checkpoint file to write (the trainer keeps its resumable state beside it).
         data: dataset folder (None: the embedded default).
-        steps: optimisation steps (None: the method's shipped configuration).
         seed: seed of every random draw of training.
         resume: continue from the saved state when one matches, instead of starting over.
         progress: show a progress bar with the losses.
+        steps, lr, objects_per_batch, grasps_per_object, threads, budget_minutes,
+        validate_every: overrides of the method's shipped training settings (None: keep it).
     """
 
     out: Path
@@ -108,6 +110,12 @@ class TrainOptions:
     seed: int = 0
     resume: bool = True
     progress: bool = True
+    lr: float | None = None
+    objects_per_batch: int | None = None
+    grasps_per_object: int | None = None
+    threads: int | None = None
+    budget_minutes: float | None = None
+    validate_every: int | None = None
 
 
 class GraspSampler(abc.ABC):
@@ -120,6 +128,15 @@ class GraspSampler(abc.ABC):
         nfe_per_step: network evaluations per step (0 for samplers without a network).
         needs_checkpoint: whether `load` requires trained weights.
         checkpoint_file: default file name looked up in the checkpoint directory.
+        needs_grad: sampling differentiates through the network (e.g. Langevin steps on an
+            energy): `encode` and `sample` then run with autograd on; otherwise in
+            `torch.inference_mode()`. The sweep, `bench latency` and the contract all run the
+            sampler under `grad_mode()`, so they time and test the same thing.
+        is_reference: a reference sampler (ground truth, prior): the bound that reports read the
+            methods against, drawn but never on a Pareto frontier.
+        ignores_budget: the samples do not depend on T, so the sweep runs it once per object,
+            at `native_T`, and the budget plots draw it as a level.
+        report_budgets: budgets the main table shows besides `native_T` (e.g. one-step rows).
     """
 
     name: ClassVar[str]
@@ -128,6 +145,10 @@ class GraspSampler(abc.ABC):
     nfe_per_step: ClassVar[int]
     needs_checkpoint: ClassVar[bool] = True
     checkpoint_file: ClassVar[str | None] = None
+    needs_grad: ClassVar[bool] = False
+    is_reference: ClassVar[bool] = False
+    ignores_budget: ClassVar[bool] = False
+    report_budgets: ClassVar[tuple[int, ...]] = ()
 
     def __init__(self) -> None:
         self.nfe = NFECounter()
@@ -159,6 +180,18 @@ class GraspSampler(abc.ABC):
     def is_trainable(cls) -> bool:
         """Whether the class overrides `train`."""
         return cls.train.__func__ is not GraspSampler.train.__func__
+
+    @classmethod
+    def report_info(cls) -> dict[str, Any]:
+        """The metadata a sweep stores for its report: budgets, reference or not."""
+        return {"native_T": cls.native_T, "is_reference": cls.is_reference,
+                "ignores_budget": cls.ignores_budget, "report_budgets": list(cls.report_budgets)}  # fmt: skip
+
+    def grad_mode(self) -> contextlib.AbstractContextManager:
+        """The autograd mode `encode` and `sample` run under (see `needs_grad`)."""
+        import torch
+
+        return torch.enable_grad() if self.needs_grad else torch.inference_mode()
 
     # -- sampling -----------------------------------------------------------------------------
     @abc.abstractmethod

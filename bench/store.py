@@ -9,8 +9,6 @@ nothing, and rerunning the same command skips exactly the finished jobs.
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import json
 import sqlite3
 import time
 from collections.abc import Iterable, Iterator, Sequence
@@ -21,7 +19,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["canonical_json", "job_key", "JobSpec", "TrialRow", "ResultsStore"]
+from grasp_bench.bench.hashing import canonical_json, sha256_json
+
+__all__ = ["job_key", "JobSpec", "TrialRow", "ResultsStore"]
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -68,14 +68,9 @@ CREATE TABLE IF NOT EXISTS samples (
 """
 
 
-def canonical_json(data: Any) -> str:
-    """JSON with sorted keys and no whitespace: equal content gives equal text."""
-    return json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
-
-
 def job_key(identity: dict[str, Any]) -> str:
     """sha256 of the canonical JSON of everything that changes a job's result."""
-    return hashlib.sha256(canonical_json(identity).encode()).hexdigest()
+    return sha256_json(identity)
 
 
 @dataclass(frozen=True)

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 from dataclasses import dataclass
 
+from grasp_bench.bench.hashing import sha256_json
 from grasp_bench.sim.errors import SimConfigError
 
 
@@ -160,6 +159,5 @@ class SimConfig:
 
     def fingerprint(self) -> str:
         """sha256 hex digest of the canonical JSON of `to_dict()` (sorted keys, no spaces)."""
-        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()
+        return sha256_json(self.to_dict())
 

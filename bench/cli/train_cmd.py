@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from grasp_bench.bench import registry
 from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import TrainOptions
-from grasp_bench.bench.paths import checkpoint_dir
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -16,13 +13,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "train",
         help="train a method's checkpoint",
         description="Train METHOD on the dataset's train split and write its checkpoint. "
-        "Training saves its state as it goes; rerunning the same command resumes it.",
+        "Training saves its state as it goes; rerunning the same command resumes it. Options "
+        "left out keep the method's shipped training settings.",
     )
     parser.add_argument("method", help="registered method name, e.g. graspmf")
     parser.add_argument("--data", type=Path, default=None, help="dataset folder (default: the embedded dataset)")
     parser.add_argument("--out", type=Path, default=None,
                         help="checkpoint file (default: the shipped checkpoint of the method)")
-    parser.add_argument("--steps", type=int, default=None, help="optimisation steps (default: the shipped config)")
+    parser.add_argument("--steps", type=int, default=None, help="optimisation steps")
+    parser.add_argument("--lr", type=float, default=None, help="learning rate")
+    parser.add_argument("--objects-per-batch", type=int, default=None, help="objects per batch")
+    parser.add_argument("--grasps-per-object", type=int, default=None, help="grasps per object per batch")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads while training")
+    parser.add_argument("--budget-minutes", type=float, default=None,
+                        help="stop after this much training time (resumes count what was spent)")
+    parser.add_argument("--validate-every", type=int, default=None,
+                        help="steps between rows of CHECKPOINT.validation.csv (0: none)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     parser.add_argument("--fresh", action="store_true", help="start over instead of resuming")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -30,14 +36,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from grasp_bench.bench import registry
+    from grasp_bench.bench.interface import TrainOptions
+    from grasp_bench.bench.paths import checkpoint_dir
+
     cls = registry.load_class(args.method)
     if not cls.is_trainable():
         raise GraspBenchError(f"method {args.method!r} has no trainer (it needs no weights)")
-    if args.steps is not None and args.steps < 1:
-        raise GraspBenchError("--steps must be positive")
+    for flag in ("steps", "objects_per_batch", "grasps_per_object", "threads"):
+        if getattr(args, flag) is not None and getattr(args, flag) < 1:
+            raise GraspBenchError(f"--{flag.replace('_', '-')} must be positive")
+    if (args.lr is not None and not args.lr > 0) or (args.budget_minutes is not None and not args.budget_minutes > 0):
+        raise GraspBenchError("--lr and --budget-minutes must be positive")
+    if args.validate_every is not None and args.validate_every < 0:
+        raise GraspBenchError("--validate-every must be >= 0")
     out = args.out or checkpoint_dir() / (cls.checkpoint_file or f"{cls.name}.pt")
-    options = TrainOptions(out=out, data=args.data, steps=args.steps, seed=args.seed,
-                           resume=not args.fresh, progress=not args.no_progress)  # fmt: skip
+    options = TrainOptions(
+        out=out, data=args.data, steps=args.steps, seed=args.seed, resume=not args.fresh,
+        progress=not args.no_progress, lr=args.lr, objects_per_batch=args.objects_per_batch,
+        grasps_per_object=args.grasps_per_object, threads=args.threads,
+        budget_minutes=args.budget_minutes, validate_every=args.validate_every,
+    )  # fmt: skip
     path = cls.train(options)
     print(f"checkpoint written: {path}")
     return 0

@@ -14,7 +14,6 @@ record `manifest_hash`, the sha256 of the canonical JSON (sorted keys, no whites
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections import defaultdict
 from collections.abc import Sequence
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from grasp_bench.bench.atomic import atomic_path
+from grasp_bench.bench.hashing import sha256_json
 from grasp_bench.bench.data.acronym import DataFileError, GraspFile, read_grasp_file
 
 __all__ = [
@@ -55,13 +55,9 @@ def default_data_dir() -> Path:
     return Path(__file__).resolve().parent / "embedded"
 
 
-def _canonical(data: dict) -> bytes:
-    return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode()
-
-
 def manifest_hash(data: dict) -> str:
     """sha256 hex digest of the manifest's canonical JSON."""
-    return hashlib.sha256(_canonical(data)).hexdigest()
+    return sha256_json(data)
 
 
 @dataclass

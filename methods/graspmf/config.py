@@ -1,10 +1,12 @@
-"""Every size and hyper-parameter of GraspMF, as frozen dataclasses that round-trip via dicts."""
+"""Every size and hyper-parameter of GraspMF, as frozen dataclasses that round-trip via dicts
+(`SerialisableConfig`)."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
+from grasp_bench.methods.common.config_io import SerialisableConfig
 from grasp_bench.methods.common.point_encoder import VNEncoderConfig
 
 __all__ = ["ModelConfig", "LossConfig", "GraspMFConfig"]
@@ -90,34 +92,16 @@ class LossConfig:
 
 
 @dataclass(frozen=True)
-class GraspMFConfig:
-    """A GraspMF variant: its name, network and training objective.
+class GraspMFConfig(SerialisableConfig):
+    """A GraspMF variant's network and training objective (the checkpoint names the variant).
 
     Attributes:
-        variant: sampler name the weights belong to ("graspmf", "graspmf-gs", ...).
         model: network sizes.
         loss: objective.
     """
 
-    variant: str = "graspmf"
     model: ModelConfig = field(default_factory=ModelConfig)
     loss: LossConfig = field(default_factory=LossConfig)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict (what checkpoints store)."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> GraspMFConfig:
-        """Inverse of `to_dict` (lists are accepted where tuples are expected)."""
-        model = dict(data["model"])
-        model["encoder"] = VNEncoderConfig(**model["encoder"])
-        for key in ("trunk_dims", "head_dims"):
-            model[key] = tuple(model[key])
-        loss = dict(data["loss"])
-        for key in ("cfm_beta", "semi_beta", "sdf_clip"):
-            loss[key] = tuple(loss[key])
-        return cls(variant=data["variant"], model=ModelConfig(**model), loss=LossConfig(**loss))
 
     def with_changes(self, **model_or_loss: Any) -> GraspMFConfig:
         """Copy with fields of `model` and/or `loss` replaced, e.g. with_changes(use_sdf=False)."""

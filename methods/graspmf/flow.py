@@ -3,7 +3,8 @@
 A grasp is a pair (R, p) with R (..., 3, 3) and p (..., 3). The network predicts an endpoint
 H1_hat = (R1_hat, p1_hat); the average velocity and the flow map follow from it in closed form
 (paper eqs. trivialized_avg_def, flow_map, flow_map_factors). Time arguments broadcast against
-the batch shape `...` (floats or tensors).
+the batch shape `...` (floats or tensors). The pieces other methods share (relative log,
+geodesic interpolant, Lie-Euler step, prior) are in `grasp_bench.methods.common.se3`.
 """
 
 from __future__ import annotations
@@ -13,17 +14,9 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import random_so3, so3_exp, so3_log
+from grasp_bench.methods.common.se3 import lie_euler_step, relative_log
 
-__all__ = [
-    "Predictor",
-    "relative_log",
-    "interpolate",
-    "average_velocity",
-    "flow_map",
-    "sample_prior",
-    "sample_flow_map",
-]
+__all__ = ["Predictor", "average_velocity", "flow_map", "sample_flow_map"]
 
 # X(R, p, s, t) -> (R1_hat, p1_hat): the endpoint predictor at state (R, p) for the interval [s, t].
 Predictor = Callable[[Tensor, Tensor, Tensor, Tensor], tuple[Tensor, Tensor]]
@@ -32,35 +25,6 @@ Predictor = Callable[[Tensor, Tensor, Tensor, Tensor], tuple[Tensor, Tensor]]
 def _time(t: Tensor | float, like: Tensor) -> Tensor:
     """A time argument as a tensor like `like`, with a trailing axis for broadcasting."""
     return torch.as_tensor(t, dtype=like.dtype, device=like.device)[..., None]
-
-
-def relative_log(R: Tensor, p: Tensor, R1: Tensor, p1: Tensor) -> tuple[Tensor, Tensor]:
-    """Left-trivialised logarithm log(H^-1 H1) on the direct product, per factor.
-
-    Args:
-        R, R1: (..., 3, 3) rotations.
-        p, p1: (..., 3) translations.
-    Returns:
-        omega (..., 3) = log(R^T R1) and v (..., 3) = p1 - p.
-    """
-    return so3_log(R.transpose(-1, -2) @ R1), p1 - p
-
-
-def interpolate(
-    R0: Tensor, p0: Tensor, R1: Tensor, p1: Tensor, t: Tensor | float
-) -> tuple[Tensor, Tensor]:
-    """Geodesic interpolant H_t = Exp_{H0}(t Log_{H0}(H1)) (eq. geodesic_interp).
-
-    Args:
-        R0, R1: (..., 3, 3).
-        p0, p1: (..., 3).
-        t: scalar or (...,).
-    Returns:
-        R_t (..., 3, 3) = R0 exp(t log(R0^T R1)) and p_t (..., 3) = p0 + t (p1 - p0).
-    """
-    omega, v = relative_log(R0, p0, R1, p1)
-    tt = _time(t, omega)
-    return R0 @ so3_exp(tt * omega), p0 + tt * v
 
 
 def average_velocity(
@@ -101,27 +65,8 @@ def flow_map(
         with a = (t - s) / (1 - s).
     """
     omega, v = relative_log(R, p, R1_hat, p1_hat)
-    s_, t_ = _time(s, omega), _time(t, omega)
-    alpha = (t_ - s_) / (1.0 - s_)
-    return R @ so3_exp(alpha * omega), p + alpha * v
-
-
-def sample_prior(
-    n: int,
-    *,
-    generator: torch.Generator | None = None,
-    translation_std: float = 1.0,
-    dtype: torch.dtype = torch.float32,
-    device: torch.device | str | None = None,
-) -> tuple[Tensor, Tensor]:
-    """Draws from rho_0 = Haar(SO(3)) x N(0, std^2 I_3) in the normalised frame.
-
-    Returns:
-        R0 (n, 3, 3) and p0 (n, 3).
-    """
-    R0 = random_so3(n, generator=generator, dtype=dtype, device=device)
-    p0 = translation_std * torch.randn(n, 3, generator=generator, dtype=dtype, device=device)
-    return R0, p0
+    s_, t_ = (torch.as_tensor(x, dtype=omega.dtype, device=omega.device) for x in (s, t))
+    return lie_euler_step(R, p, omega, v, (t_ - s_) / (1.0 - s_))
 
 
 def sample_flow_map(predict: Predictor, R0: Tensor, p0: Tensor, T: int) -> tuple[Tensor, Tensor]:

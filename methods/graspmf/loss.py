@@ -12,16 +12,10 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from grasp_bench.methods.common.frame import normalise_batch
+from grasp_bench.methods.common.se3 import interpolate, relative_log, sample_prior
 from grasp_bench.methods.graspmf.config import GraspMFConfig, LossConfig
-from grasp_bench.methods.graspmf.flow import (
-    Predictor,
-    average_velocity,
-    flow_map,
-    interpolate,
-    relative_log,
-    sample_prior,
-)
-from grasp_bench.methods.graspmf.frame import normalise_batch
+from grasp_bench.methods.graspmf.flow import Predictor, average_velocity, flow_map
 from grasp_bench.methods.graspmf.model import GraspMFNet
 from grasp_bench.methods.graspmf.time_sampling import (
     sample_anchor_times,

@@ -1,28 +1,27 @@
-"""GraspMF samplers (`graspmf` and its ablations) behind the benchmark's sampler interface."""
+"""GraspMF samplers (`graspmf` and its ablations) on the shared `TorchSampler` base."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.errors import CheckpointMissingError, GraspBenchError
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation, TrainOptions
+from grasp_bench.bench.interface import ObjectObservation
 from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
 from grasp_bench.methods.common import VNEncoderConfig
-from grasp_bench.methods.graspmf.checkpoint import load_checkpoint
+from grasp_bench.methods.common.frame import from_frame, resample_cloud, to_frame
+from grasp_bench.methods.common.se3 import sample_prior
+from grasp_bench.methods.common.torch_sampler import TorchSampler
 from grasp_bench.methods.graspmf.config import GraspMFConfig, LossConfig, ModelConfig
-from grasp_bench.methods.graspmf.flow import sample_flow_map, sample_prior
-from grasp_bench.methods.graspmf.frame import from_frame, to_frame
+from grasp_bench.methods.graspmf.flow import sample_flow_map
+from grasp_bench.methods.graspmf.loss import GraspMFLoss
 from grasp_bench.methods.graspmf.model import GraspMFNet
 
 __all__ = [
     "GraspMFEncoding",
-    "resample_cloud",
     "GraspMFSampler",
     "GraspMFGSSampler",
     "GraspMFNoSDFSampler",
@@ -56,75 +55,31 @@ class GraspMFEncoding:
     centroid: Tensor
 
 
-def resample_cloud(cloud: np.ndarray, num_points: int) -> np.ndarray:
-    """Exactly `num_points` points of an (N, 3) cloud, deterministically.
-
-    A fixed-seed subset without replacement when N >= num_points, else all points plus a
-    fixed-seed draw with replacement.
-    """
-    rng = np.random.default_rng(0)
-    n = len(cloud)
-    if n >= num_points:
-        idx = np.sort(rng.choice(n, num_points, replace=False))
-    else:
-        idx = np.concatenate((np.arange(n), rng.choice(n, num_points - n, replace=True)))
-    return cloud[idx]
-
-
-class GraspMFSampler(GraspSampler):
-    """GraspMF: Riemannian MeanFlow on SO(3) x R^3, one network evaluation per step.
-
-    Args:
-        net: the endpoint predictor (its forward calls are counted as NFE).
-        config: the variant's config.
-        device: torch device of the network.
-    """
+class GraspMFSampler(TorchSampler):
+    """GraspMF: Riemannian MeanFlow on SO(3) x R^3, one network evaluation per step."""
 
     name: ClassVar[str] = "graspmf"
     description: ClassVar[str] = "GraspMF: Riemannian MeanFlow flow map on SO(3)xR3 (SVD head)"
     native_T: ClassVar[int] = 5
     nfe_per_step: ClassVar[int] = 1
-    needs_checkpoint: ClassVar[bool] = True
     checkpoint_file: ClassVar[str | None] = "graspmf.pt"
+    report_budgets: ClassVar[tuple[int, ...]] = (1, 5)  # the paper's one-step and T = 5 rows
     default_config: ClassVar[GraspMFConfig] = GraspMFConfig()
-
-    def __init__(self, net: GraspMFNet, config: GraspMFConfig, device: str = "cpu") -> None:
-        super().__init__()
-        self.config = config
-        self.device = torch.device(device)
-        self.net = self.nfe.attach(net.to(self.device).eval())
+    config: GraspMFConfig
+    net: GraspMFNet
 
     @classmethod
-    def load(cls, checkpoint: Path | None = None, device: str = "cpu") -> GraspMFSampler:
-        if checkpoint is None:
-            raise CheckpointMissingError(
-                f"{cls.name} needs trained weights (a {cls.checkpoint_file} checkpoint)"
-            )
-        net, data = load_checkpoint(checkpoint, device)
-        config: GraspMFConfig = data["config"]
-        if config.variant != cls.name:
-            raise GraspBenchError(
-                f"{checkpoint} holds a {config.variant!r} model, not {cls.name!r}"
-            )
-        return cls(net, config, device)
+    def build_network(cls, config: GraspMFConfig) -> GraspMFNet:
+        return GraspMFNet(config.model)
 
     @classmethod
-    def train(cls, options: TrainOptions) -> Path:
-        """Algorithm 1 on the dataset's train split with the shipped `TrainConfig`."""
-        from grasp_bench.methods.graspmf.train import TrainConfig, train_graspmf
-
-        train = TrainConfig() if options.steps is None else TrainConfig(steps=options.steps)
-        return train_graspmf(cls.default_config, options.out, options.data, train, options.seed,
-                             options.resume, options.progress)  # fmt: skip
+    def build_loss(cls, config: GraspMFConfig) -> GraspMFLoss:
+        """Algorithm 1: flow-matching anchor + semigroup consistency (+ the SDF term)."""
+        return GraspMFLoss(config)
 
     @classmethod
-    def for_tests(cls) -> GraspMFSampler:
-        """A small untrained network of this variant, with fixed initial weights."""
-        config = cls.default_config.with_changes(**_TEST_SIZES)
-        with torch.random.fork_rng():
-            torch.manual_seed(0)
-            net = GraspMFNet(config.model)
-        return cls(net, config)
+    def test_config(cls) -> GraspMFConfig:
+        return cls.default_config.with_changes(**_TEST_SIZES)
 
     def encode(self, observation: ObjectObservation) -> GraspMFEncoding:
         """Resamples the cloud to `num_points`, re-centres it and runs the encoder once."""
@@ -159,7 +114,7 @@ class GraspMFGSSampler(GraspMFSampler):
     name = "graspmf-gs"
     description = "GraspMF ablation: 6-D Gram-Schmidt rotation head"
     checkpoint_file = "graspmf-gs.pt"
-    default_config = GraspMFConfig(variant="graspmf-gs", model=ModelConfig(rotation_head="gs"))
+    default_config = GraspMFConfig(model=ModelConfig(rotation_head="gs"))
 
 
 class GraspMFNoSDFSampler(GraspMFSampler):
@@ -168,7 +123,7 @@ class GraspMFNoSDFSampler(GraspMFSampler):
     name = "graspmf-nosdf"
     description = "GraspMF ablation: no auxiliary SDF loss"
     checkpoint_file = "graspmf-nosdf.pt"
-    default_config = GraspMFConfig(variant="graspmf-nosdf", loss=LossConfig(use_sdf=False))
+    default_config = GraspMFConfig(loss=LossConfig(use_sdf=False))
 
 
 class GraspMFNoSchedSampler(GraspMFSampler):
@@ -177,6 +132,4 @@ class GraspMFNoSchedSampler(GraspMFSampler):
     name = "graspmf-nosched"
     description = "GraspMF ablation: constant semigroup weight (no annealing)"
     checkpoint_file = "graspmf-nosched.pt"
-    default_config = GraspMFConfig(
-        variant="graspmf-nosched", loss=LossConfig(semi_schedule="constant")
-    )
+    default_config = GraspMFConfig(loss=LossConfig(semi_schedule="constant"))

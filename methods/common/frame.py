@@ -1,10 +1,15 @@
-"""The normalised frame GraspMF works in: re-centred on the cloud centroid and scaled."""
+"""The normalised frame learned samplers work in, and the fixed-size clouds they read.
+
+The frame is re-centred on the cloud centroid and scaled (SE3Dif and EquiGraspFlow use x8, which
+makes an N(0, I) translation prior about 12.5 cm wide in metres).
+"""
 
 from __future__ import annotations
 
+import numpy as np
 from torch import Tensor
 
-__all__ = ["cloud_centroid", "to_frame", "from_frame", "normalise_batch"]
+__all__ = ["cloud_centroid", "to_frame", "from_frame", "normalise_batch", "resample_cloud"]
 
 
 def cloud_centroid(cloud: Tensor) -> Tensor:
@@ -46,3 +51,18 @@ def normalise_batch(batch: dict[str, Tensor], scale: float) -> dict[str, Tensor]
         out["sdf_points"] = to_frame(batch["sdf_points"].to(cloud.dtype), centroid, scale)
         out["sdf_values"] = batch["sdf_values"].to(cloud.dtype) * scale
     return out
+
+
+def resample_cloud(cloud: np.ndarray, num_points: int) -> np.ndarray:
+    """Exactly `num_points` points of an (N, 3) cloud, deterministically.
+
+    A fixed-seed subset without replacement when N >= num_points, else all points plus a
+    fixed-seed draw with replacement.
+    """
+    rng = np.random.default_rng(0)
+    n = len(cloud)
+    if n >= num_points:
+        idx = np.sort(rng.choice(n, num_points, replace=False))
+    else:
+        idx = np.concatenate((np.arange(n), rng.choice(n, num_points - n, replace=True)))
+    return cloud[idx]

@@ -1,0 +1,23 @@
+"""The one canonical-JSON hasher: job keys, manifest hashes and the simulator fingerprint.
+
+Equal content gives equal text (sorted keys, no whitespace, ASCII), so equal content gives
+equal digests on every machine. Standard library only: `sim/` imports it too.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Any
+
+__all__ = ["canonical_json", "sha256_json"]
+
+
+def canonical_json(data: Any) -> str:
+    """JSON with sorted keys and no whitespace; values JSON cannot encode are written as str()."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True, default=str)
+
+
+def sha256_json(data: Any) -> str:
+    """sha256 hex digest of `canonical_json(data)`."""
+    return hashlib.sha256(canonical_json(data).encode()).hexdigest()

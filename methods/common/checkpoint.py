@@ -1,0 +1,137 @@
+"""The one checkpoint format of every learned method, and the safe loader of torch files.
+
+A checkpoint is `torch.save` of a dict:
+
+    format          "grasp-bench-checkpoint/1"
+    method          the registered method name the weights belong to
+    config          the method's config as a plain nested dict (`SerialisableConfig.to_dict`)
+    weights         the network's state_dict (CPU tensors)
+    manifest_hash   sha256 of the training dataset's manifest (None if not trained on one)
+    step            optimisation steps taken
+    train_seconds   wall-clock training time (None if unknown)
+
+Every torch file (checkpoints and `<checkpoint>.state.pt` training states) is read with
+`weights_only=True`, so a file holding other objects is refused, never unpickled, and every
+failure is one `TorchFileError` line. Files are written atomically, with the same bytes for the
+same content (torch names the archive after the file, so the bytes are made in memory first).
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from grasp_bench.bench.atomic import atomic_path
+from grasp_bench.bench.errors import TorchFileError
+
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "Checkpoint",
+    "save_torch_file",
+    "load_torch_file",
+    "save_checkpoint",
+    "read_checkpoint",
+]
+
+CHECKPOINT_FORMAT = "grasp-bench-checkpoint/1"
+_KEYS = frozenset({"format", "method", "config", "weights", "manifest_hash", "step", "train_seconds"})
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A checkpoint's contents (`config` still a plain dict: the method parses it)."""
+
+    method: str
+    config: dict[str, Any]
+    weights: dict[str, Tensor]
+    manifest_hash: str | None
+    step: int
+    train_seconds: float | None
+
+
+def save_torch_file(path: Path | str, data: Any) -> Path:
+    """`torch.save(data)` to `path`, atomically (a killed save leaves the old file or none)."""
+    buffer = io.BytesIO()
+    torch.save(data, buffer)  # in memory: the archive is named "archive", not after a temp file
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            f.write(buffer.getbuffer())
+            f.flush()
+            os.fsync(f.fileno())
+    return Path(path)
+
+
+def load_torch_file(path: Path | str, what: str = "checkpoint", device: str = "cpu") -> Any:
+    """Read a torch file with `weights_only=True`.
+
+    Raises:
+        TorchFileError: the file is missing, unreadable, corrupt or truncated, or holds objects
+            other than tensors and plain containers (a pickle payload is refused, not run).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise TorchFileError(f"{what} {path} does not exist")
+    try:
+        return torch.load(path, map_location=device, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        # torch's multi-line advice (`weights_only=False`) is exactly what must not be done here.
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        if "Weights only load failed" in first or "Unsupported" in str(exc):
+            reason = "it holds objects other than tensors and plain data; refused without running it"
+        else:
+            reason = f"not a torch file ({first[:120]})"
+        raise TorchFileError(f"{what} {path} cannot be read: {reason}") from None
+    except Exception as exc:  # noqa: BLE001 - zip, EOF, OS and torch errors: one line each
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise TorchFileError(
+            f"{what} {path} cannot be read: corrupt, truncated or not a torch file ({first[:120]})"
+        ) from None
+
+
+def save_checkpoint(
+    path: Path | str,
+    *,
+    method: str,
+    config: Any,
+    net: nn.Module,
+    manifest_hash: str | None,
+    step: int,
+    train_seconds: float | None = None,
+) -> Path:
+    """Write the checkpoint format above for `net`; `config` has `to_dict()` or is a dict."""
+    weights = {k: v.detach().cpu() for k, v in net.state_dict().items()}
+    config_dict = config if isinstance(config, dict) else config.to_dict()
+    return save_torch_file(path, {
+        "format": CHECKPOINT_FORMAT, "method": method, "config": config_dict, "weights": weights,
+        "manifest_hash": manifest_hash, "step": int(step),
+        "train_seconds": None if train_seconds is None else float(train_seconds),
+    })  # fmt: skip
+
+
+def read_checkpoint(path: Path | str, device: str = "cpu") -> Checkpoint:
+    """Load and check a checkpoint file (any method's).
+
+    Raises:
+        TorchFileError: unreadable (see `load_torch_file`) or not in the checkpoint format.
+    """
+    data = load_torch_file(path, "checkpoint", device)
+    if not isinstance(data, dict) or data.get("format") != CHECKPOINT_FORMAT or set(data) != _KEYS:
+        keys = sorted(data) if isinstance(data, dict) else type(data).__name__
+        raise TorchFileError(
+            f"{path} is not a grasp-bench checkpoint (expected format {CHECKPOINT_FORMAT!r} with "
+            f"keys {sorted(_KEYS)}, found {keys}); retrain it with `grasp-bench train METHOD`"
+        )
+    weights = data["weights"]
+    if not isinstance(weights, dict) or not all(isinstance(v, Tensor) for v in weights.values()):
+        raise TorchFileError(f"checkpoint {path}: `weights` is not a state dict of tensors")
+    if not isinstance(data["config"], dict) or not isinstance(data["method"], str):
+        raise TorchFileError(f"checkpoint {path}: `config` must be a dict and `method` a name")
+    return Checkpoint(data["method"], data["config"], weights, data["manifest_hash"], int(data["step"]),
+                      data["train_seconds"])  # fmt: skip

@@ -1,0 +1,111 @@
+"""`TorchSampler`: the base of every learned method (a torch network behind `GraspSampler`).
+
+It owns what every learned method would otherwise copy: `load` from the one checkpoint format
+(with its checks), the seeded small `for_tests` instance, NFE counting (the network's forward
+calls), the device, the gradient mode, and `train` through the shared trainer. A method writes
+its config dataclass, `build_network`, `build_loss`, `encode` and `_sample`; nothing else.
+"""
+
+from __future__ import annotations
+
+import abc
+from pathlib import Path
+from typing import Any, ClassVar
+
+import torch
+from torch import nn
+
+from grasp_bench.bench.errors import CheckpointMissingError, GraspBenchError
+from grasp_bench.bench.interface import GraspSampler, TrainOptions
+from grasp_bench.methods.common.checkpoint import read_checkpoint
+from grasp_bench.methods.common.trainer import LossFn, TrainConfig, TrainingRun
+from grasp_bench.methods.common.trainer import train as run_training
+
+__all__ = ["TorchSampler"]
+
+
+class TorchSampler(GraspSampler):
+    """A sampler built around one torch network, trained by the shared trainer.
+
+    Class attributes, besides `GraspSampler`'s:
+        default_config: the shipped config (a frozen dataclass with `to_dict`/`from_dict`,
+            e.g. a `SerialisableConfig`); its class parses checkpoint configs.
+        train_config: the shipped training settings.
+
+    Args:
+        net: the network; its forward calls are counted as NFE, so route every network
+            evaluation of `_sample` through `self.net(...)`.
+        config: the method's config.
+        device: torch device of the network.
+    """
+
+    needs_checkpoint: ClassVar[bool] = True
+    default_config: ClassVar[Any]
+    train_config: ClassVar[TrainConfig] = TrainConfig()
+
+    def __init__(self, net: nn.Module, config: Any, device: str = "cpu") -> None:
+        super().__init__()
+        self.config = config
+        self.device = torch.device(device)
+        self.net = self.nfe.attach(net.to(self.device).eval())
+
+    # -- what a method supplies -----------------------------------------------------------------
+    @classmethod
+    @abc.abstractmethod
+    def build_network(cls, config: Any) -> nn.Module:
+        """The untrained network of `config` (draws its initial weights from torch's RNG)."""
+
+    @classmethod
+    @abc.abstractmethod
+    def build_loss(cls, config: Any) -> LossFn:
+        """The training loss of `config`: `loss(net, batch, step, total_steps)` (see `LossFn`);
+        `batch` is what `grasp_bench.bench.data.make_loader` yields."""
+
+    @classmethod
+    def test_config(cls) -> Any:
+        """The config of `for_tests` (override with small sizes for a fast contract)."""
+        return cls.default_config
+
+    # -- what the base provides -----------------------------------------------------------------
+    @classmethod
+    def load(cls, checkpoint: Path | None = None, device: str = "cpu") -> TorchSampler:
+        """The sampler of a checkpoint written by `train`.
+
+        Raises:
+            CheckpointMissingError: `checkpoint` is None.
+            GraspBenchError: unreadable, another method's, or weights that do not fit the config.
+        """
+        if checkpoint is None:
+            raise CheckpointMissingError(f"{cls.name} needs trained weights (a {cls.checkpoint_file} checkpoint)")
+        ckpt = read_checkpoint(checkpoint, device)
+        if ckpt.method != cls.name:
+            raise GraspBenchError(f"{checkpoint} holds a {ckpt.method!r} model, not {cls.name!r}")
+        try:
+            config = type(cls.default_config).from_dict(ckpt.config)
+            net = cls.build_network(config)
+            net.load_state_dict(ckpt.weights)
+        except (TypeError, ValueError, KeyError, RuntimeError) as exc:
+            message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise GraspBenchError(f"{checkpoint} does not fit {cls.name}'s config and network ({message})") from None
+        return cls(net, config, device)
+
+    @classmethod
+    def for_tests(cls) -> TorchSampler:
+        """An untrained `test_config()` instance with fixed initial weights (seed 0)."""
+        config = cls.test_config()
+        with torch.random.fork_rng():
+            torch.manual_seed(0)
+            net = cls.build_network(config)
+        return cls(net, config)
+
+    @classmethod
+    def training_run(cls, config: Any | None = None) -> TrainingRun:
+        """What the shared trainer needs from this method (default: the shipped config)."""
+        config = cls.default_config if config is None else config
+        return TrainingRun(cls.name, config, lambda: cls.build_network(config), lambda: cls.build_loss(config))
+
+    @classmethod
+    def train(cls, options: TrainOptions, config: Any | None = None, train_config: TrainConfig | None = None) -> Path:
+        """Train on the dataset's train split with the shipped settings (`options` overrides
+        them; `config` and `train_config` replace the shipped ones, e.g. for small tests)."""
+        return run_training(cls.training_run(config), train_config or cls.train_config, options)

@@ -1,0 +1,286 @@
+"""The one training loop of every learned method: Adam on a method's loss, resumable and exact.
+
+A method supplies its network builder and its loss (see `TrainingRun`); this module does the
+rest. Every `save_every` steps the full training state (weights, optimizer, torch RNG, step,
+time spent) is written atomically next to the checkpoint as `<name>.state.pt`; a rerun with the
+same settings continues from it and ends with the same weights as an uninterrupted run. Item i
+of epoch e of the dataset, and the batch order of an epoch, are functions of (seed, e, i) only,
+so resuming skips the batches an epoch already consumed. A non-finite loss or gradient stops
+training with a `NonFiniteLossError` before the bad update, writing the state as of the start
+of that step (the last good state). With `validate_every`, a method's validation metrics are
+appended to `<name>.validation.csv` beside the checkpoint every K steps and at the end.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any, Protocol
+
+import torch
+from torch import Tensor, nn
+
+from grasp_bench.bench.atomic import atomic_path
+from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.interface import TrainOptions
+from grasp_bench.bench.threads import pinned_threads
+from grasp_bench.methods.common.checkpoint import load_torch_file, save_checkpoint, save_torch_file
+
+__all__ = [
+    "TrainConfig",
+    "TrainingRun",
+    "LossFn",
+    "NonFiniteLossError",
+    "train",
+    "state_path",
+    "validation_path",
+]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation settings shared by every method (the shipped values train GraspMF in about
+    20 minutes on 2 cores); `TrainOptions` overrides them per run.
+
+    Attributes:
+        steps: Adam steps.
+        objects_per_batch: objects per batch (the GraspMF paper: 2).
+        grasps_per_object: successful grasps per object per batch (the paper: 200).
+        cloud_points: points per training cloud.
+        sdf_points: SDF samples per object.
+        lr: Adam learning rate, constant (the paper: 1e-4).
+        save_every: steps between saves of the resumable state.
+        threads: torch intra-op threads while training (restored afterwards).
+        validate_every: steps between validation rows (0: no validation).
+        budget_minutes: stop after this much training time, counted across resumes (None: no
+            limit); the checkpoint records the step reached.
+    """
+
+    steps: int = 3000
+    objects_per_batch: int = 2
+    grasps_per_object: int = 64
+    cloud_points: int = 1024
+    sdf_points: int = 512
+    lr: float = 1e-4
+    save_every: int = 100
+    threads: int = 1
+    validate_every: int = 0
+    budget_minutes: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "objects_per_batch", "grasps_per_object", "cloud_points", "sdf_points",
+                     "save_every", "threads"):  # fmt: skip
+            if getattr(self, name) < 1:
+                raise GraspBenchError(f"training setting {name} must be >= 1, got {getattr(self, name)}")
+        if not self.lr > 0 or self.validate_every < 0:
+            raise GraspBenchError("the learning rate must be > 0 and validate_every >= 0")
+        if self.budget_minutes is not None and not self.budget_minutes > 0:
+            raise GraspBenchError(f"the budget must be > 0 minutes, got {self.budget_minutes}")
+
+    def with_options(self, options: TrainOptions) -> TrainConfig:
+        """This config with every override `options` sets (fields left None keep their value)."""
+        names = ("steps", "lr", "objects_per_batch", "grasps_per_object", "threads", "budget_minutes",
+                 "validate_every")  # fmt: skip
+        return replace(self, **{k: getattr(options, k) for k in names if getattr(options, k) is not None})
+
+    def identity(self) -> dict[str, Any]:
+        """The settings that change the weights (validation and the time budget do not)."""
+        out = asdict(self)
+        del out["validate_every"], out["budget_minutes"]
+        return out
+
+
+class LossFn(Protocol):
+    """`loss(net, batch, step, total_steps)`: a scalar tensor, or an object with `total` (the
+    scalar) and `log() -> dict[str, float]` (shown on the progress bar)."""
+
+    def __call__(self, net: nn.Module, batch: dict[str, Any], step: int, total_steps: int) -> Any: ...
+
+
+@dataclass(frozen=True)
+class TrainingRun:
+    """What one method contributes to a training run.
+
+    Attributes:
+        method: registered method name (stored in the checkpoint).
+        config: the method's config (`to_dict()`); part of the resume identity.
+        build_network: builds the untrained network (called after seeding torch).
+        build_loss: builds the loss (called after the network).
+        validate: optional `validate(net) -> {metric: value}`, run every `validate_every`
+            steps in eval mode, without gradients and on a forked RNG (so it never changes
+            the weights).
+    """
+
+    method: str
+    config: Any
+    build_network: Callable[[], nn.Module]
+    build_loss: Callable[[], LossFn]
+    validate: Callable[[nn.Module], dict[str, float]] | None = None
+
+
+class NonFiniteLossError(GraspBenchError):
+    """Training met a NaN or infinite loss or gradient and stopped before applying it."""
+
+
+def state_path(checkpoint: Path) -> Path:
+    """Where the resumable training state of `checkpoint` lives."""
+    return Path(checkpoint).with_suffix(".state.pt")
+
+
+def validation_path(checkpoint: Path) -> Path:
+    """The validation CSV written beside `checkpoint`."""
+    return Path(checkpoint).with_suffix(".validation.csv")
+
+
+_STATE_KEYS = frozenset({"identity", "weights", "optimizer", "rng", "step", "train_seconds"})
+
+
+def _load_state(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
+    state = load_torch_file(path, "training state")
+    if not isinstance(state, dict) or set(state) != _STATE_KEYS:
+        raise GraspBenchError(f"{path} is not a grasp-bench training state; train with --fresh to "
+                              "start over, or choose another --out")  # fmt: skip
+    if state["identity"] != identity:
+        # A schedule may depend on the total steps, so even a longer run of the same model is a
+        # different run: never resume it silently, never overwrite it silently.
+        raise GraspBenchError(
+            f"{path} holds a run with other settings (model, training config, seed or dataset); "
+            "train with --fresh to start over, or choose another --out"
+        )
+    return state
+
+
+def _total_and_log(out: Any) -> tuple[Tensor, dict[str, float]]:
+    if isinstance(out, Tensor):
+        return out, {"loss": float(out.detach())}
+    return out.total, out.log()
+
+
+def _grad_norm(net: nn.Module) -> Tensor:
+    grads = [p.grad.detach() for p in net.parameters() if p.grad is not None]
+    if not grads:
+        return torch.zeros(())
+    return torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
+
+
+class _ValidationLog:
+    """Rows of `<checkpoint>.validation.csv`; rows past a resumed step are dropped."""
+
+    def __init__(self, path: Path, resumed_step: int, fresh: bool) -> None:
+        self.path, self.rows = path, []
+        if not fresh and path.is_file():
+            with open(path, newline="") as f:
+                self.rows = [r for r in csv.DictReader(f) if int(r["step"]) <= resumed_step]
+
+    def add(self, row: dict[str, float]) -> None:
+        self.rows.append(row)
+        columns = list(dict.fromkeys(k for r in self.rows for k in r))
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(self.rows)
+        with atomic_path(self.path) as tmp:
+            tmp.write_text(text.getvalue())
+
+
+def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
+    """Train `run` on the dataset's `train` split and write its checkpoint to `options.out`.
+
+    Raises:
+        GraspBenchError: the dataset has no trainable object, or the saved state belongs to
+            another run.
+        NonFiniteLossError: a NaN or infinite loss or gradient (the last good state is kept).
+    """
+    from grasp_bench.bench.data.torch_dataset import GraspDataset, make_loader
+
+    config = config.with_options(options)
+    out = Path(options.out)
+    with pinned_threads(config.threads):
+        dataset = GraspDataset(options.data, "train", n_grasps=config.grasps_per_object,
+                               n_points=config.cloud_points, n_sdf=config.sdf_points, rotate=True,
+                               seed=options.seed)  # fmt: skip
+        if len(dataset) == 0:
+            raise GraspBenchError("the train split has no object with a successful grasp")
+        identity = {"method": run.method, "config": run.config.to_dict(), "train": config.identity(),
+                    "seed": options.seed, "manifest": dataset.manifest_hash}  # fmt: skip
+        torch.manual_seed(options.seed)
+        net = run.build_network()
+        optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
+        loss_fn = run.build_loss()
+        step, seconds = 0, 0.0
+        state_file = state_path(out)
+        state_file.parent.mkdir(parents=True, exist_ok=True)
+        if options.resume and state_file.is_file():
+            state = _load_state(state_file, identity)
+            net.load_state_dict(state["weights"])
+            optimizer.load_state_dict(state["optimizer"])
+            torch.set_rng_state(state["rng"])
+            step, seconds = int(state["step"]), float(state["train_seconds"])
+        validation = _ValidationLog(validation_path(out), step, fresh=not options.resume)
+
+        def save_state(rng: Tensor) -> None:
+            save_torch_file(state_file, {
+                "identity": identity, "weights": net.state_dict(), "optimizer": optimizer.state_dict(),
+                "rng": rng, "step": step, "train_seconds": seconds,
+            })  # fmt: skip
+
+        def validate() -> None:
+            net.eval()
+            with torch.random.fork_rng(), torch.no_grad():
+                metrics = run.validate(net)
+            net.train()
+            validation.add({"step": step, "train_seconds": round(seconds, 3), **metrics})
+
+        budget = math.inf if config.budget_minutes is None else 60.0 * config.budget_minutes
+        batches_per_epoch = -(-len(dataset) // config.objects_per_batch)
+        bar = None
+        if options.progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=config.steps, initial=step, unit="step", desc=f"train {run.method}")
+        net.train()
+        started = time.perf_counter() - seconds
+        while step < config.steps and seconds < budget:
+            epoch, skip = divmod(step, batches_per_epoch)
+            dataset.set_epoch(epoch)
+            for i, batch in enumerate(make_loader(dataset, batch_size=config.objects_per_batch)):
+                if i < skip:
+                    continue
+                rng_at_start = torch.get_rng_state()
+                total, log = _total_and_log(loss_fn(net, batch, step, config.steps))
+                optimizer.zero_grad(set_to_none=True)
+                if torch.isfinite(total):
+                    total.backward()
+                if not (torch.isfinite(total) and torch.isfinite(_grad_norm(net))):
+                    save_state(rng_at_start)
+                    terms = ", ".join(f"{k}={v:.4g}" for k, v in log.items())
+                    raise NonFiniteLossError(
+                        f"{run.method}: non-finite loss or gradient at step {step + 1} ({terms}); "
+                        f"training stopped before that update, the last good state (step {step}) "
+                        f"is in {state_file}"
+                    )
+                optimizer.step()
+                step += 1
+                seconds = time.perf_counter() - started
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix({k: f"{v:.3f}" for k, v in log.items()}, refresh=False)
+                last = step >= config.steps or seconds >= budget
+                if run.validate is not None and config.validate_every and (
+                    step % config.validate_every == 0 or last
+                ):
+                    validate()
+                if step % config.save_every == 0 or last:
+                    save_state(torch.get_rng_state())
+                if last:
+                    break
+        if bar is not None:
+            bar.close()
+        net.eval()
+        return save_checkpoint(out, method=run.method, config=run.config, net=net,
+                               manifest_hash=dataset.manifest_hash, step=step, train_seconds=seconds)  # fmt: skip
