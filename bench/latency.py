@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
-import torch
 
 from grasp_bench.bench import metrics, registry
 from grasp_bench.bench.interface import ObjectObservation
@@ -44,14 +43,15 @@ def measure_methods(
     rows = []
     for entry, cls, checkpoint in registry.runnable(methods, checkpoints)[0]:
         name, sampler = entry.name, cls.load(checkpoint)
-        with torch.inference_mode():
+        with sampler.grad_mode():  # the sweep samples under the same declared mode
             encoding = sampler.encode(observation)
             encoder = metrics.measure_latency(lambda: sampler.encode(observation), warmup=warmup, repeats=repeats)
-            for T in sorted(set(budgets) | {sampler.native_T}):
-                nfe = sampler.sample(encoding, n=grasps, T=T, seed=0).nfe
-                stats = metrics.sampler_latency(sampler, observation, grasps, T, warmup, repeats)
-                rows.append(LatencyRow(name, T, nfe, stats.median_ms, stats.iqr_ms, stats.torch_threads,
-                                       encoder.median_ms))  # fmt: skip
+            nfes = {T: sampler.sample(encoding, n=grasps, T=T, seed=0).nfe
+                    for T in sorted(set(budgets) | {sampler.native_T})}  # fmt: skip
+        for T, nfe in nfes.items():
+            stats = metrics.sampler_latency(sampler, observation, grasps, T, warmup, repeats)
+            rows.append(LatencyRow(name, T, nfe, stats.median_ms, stats.iqr_ms, stats.torch_threads,
+                                   encoder.median_ms))  # fmt: skip
     return rows
 
 

@@ -140,6 +140,8 @@ def measure_latency(fn: Callable[[], object], warmup: int = 10, repeats: int = 2
 def sampler_latency(sampler: GraspSampler, observation: ObjectObservation, n: int, T: int,
                     warmup: int = 10, repeats: int = 20) -> LatencyStats:
     """The paper's latency: one call that turns an object into n grasps (the encoder once, then
-    T steps), median after warm-up calls."""
-    return measure_latency(lambda: sampler.sample(sampler.encode(observation), n=n, T=T, seed=0),
-                           warmup=warmup, repeats=repeats)
+    T steps), median after warm-up calls, under the sampler's declared `grad_mode()` (the mode
+    the sweep samples in)."""
+    with sampler.grad_mode():
+        return measure_latency(lambda: sampler.sample(sampler.encode(observation), n=n, T=T, seed=0),
+                               warmup=warmup, repeats=repeats)

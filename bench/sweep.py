@@ -140,8 +140,8 @@ def plan_jobs(
 ) -> list[JobSpec]:
     """Every (method, T, split, object, seed), T over the budgets plus the method's native T.
 
-    Samplers without a network (`nfe_per_step == 0`: oracle, prior) ignore T, so they run once,
-    at their native budget, instead of simulating the same grasps at every T.
+    Samplers that declare `ignores_budget` (oracle, prior) run once, at their native budget,
+    instead of simulating the same grasps at every T.
 
     Args:
         objects: split -> [(object_id, content digest of its grasp file and mesh)].
@@ -149,7 +149,7 @@ def plan_jobs(
     jobs = []
     sim_fingerprint = config.sim.fingerprint()
     for m in methods:
-        budgets = {m.cls.native_T} if m.cls.nfe_per_step == 0 else set(config.budgets) | {m.cls.native_T}
+        budgets = {m.cls.native_T} if m.cls.ignores_budget else set(config.budgets) | {m.cls.native_T}
         for T in sorted(budgets):
             for split, members in objects.items():
                 for object_id, sha in members:
@@ -236,6 +236,7 @@ def run_sweep(
         if not todo:
             return result
         described = {**config.describe(), "native_T": {m.name: m.cls.native_T for m in methods},
+                     "method_info": {m.name: m.cls.report_info() for m in methods},
                      "data_dir": str(manifest.root.resolve()), "manifest_hash": manifest.hash}
         run_id = store.start_run(
             described, _versions(),
@@ -329,10 +330,11 @@ def _drive(config, manifest, methods, split_files, todo, store, run_id, executor
         try:
             sampler = sampler_for(job.method)
             ekey = (job.method, *key)
-            if ekey not in encodings:
-                encodings[ekey] = sampler.encode(bench_object(key).observation)
-            poses, sample = _sample_job(sampler, encodings[ekey], objects[key], job, config,
-                                        latencies.get((job.method, job.T)))  # fmt: skip
+            with sampler.grad_mode():  # the mode `bench latency` times it under too
+                if ekey not in encodings:
+                    encodings[ekey] = sampler.encode(bench_object(key).observation)
+                poses, sample = _sample_job(sampler, encodings[ekey], objects[key], job, config,
+                                            latencies.get((job.method, job.T)))  # fmt: skip
         except Exception as exc:  # noqa: BLE001 - a broken method fails its jobs, not the sweep
             message = f"{type(exc).__name__}: {exc}" if not isinstance(exc, GraspBenchError) else str(exc)
             store.write_failure(run_id, job, message)

@@ -22,6 +22,8 @@ class OracleSampler(GraspSampler):
     native_T = 1
     nfe_per_step = 0
     needs_checkpoint = False
+    is_reference = True  # a bound the methods are read against
+    ignores_budget = True  # no network: the same grasps at every T
 
     @classmethod
     def load(cls, checkpoint: Path | None = None, device: str = "cpu") -> OracleSampler:

@@ -11,8 +11,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from grasp_bench.reports.summary import BOUND_METHODS  # noqa: E402
-
 __all__ = ["budget_plot", "pareto_front", "pareto_plot"]
 
 _SPLIT_STYLE = {"id": "-", "ood": "--"}
@@ -68,9 +66,10 @@ def pareto_front(latency: np.ndarray, score: np.ndarray) -> np.ndarray:
     return np.asarray(front, dtype=int)
 
 
-def pareto_plot(budgets: pd.DataFrame, path: Path, grasps: int | str = 100) -> Path:
+def pareto_plot(budgets: pd.DataFrame, path: Path, grasps: int | str = 100,
+                references: set[str] | frozenset[str] = frozenset()) -> Path:
     """Success rate against latency (log x) for every (method, T), one panel per split, with the
-    Pareto frontier drawn."""
+    Pareto frontier of the methods not in `references` (the reference samplers) drawn."""
     splits = sorted(budgets.split.unique())
     fig, axes = plt.subplots(1, len(splits), figsize=(5.6 * len(splits), 4.2), squeeze=False)
     colors = _colors(sorted(budgets.method.unique()))
@@ -82,7 +81,7 @@ def pareto_plot(budgets: pd.DataFrame, path: Path, grasps: int | str = 100) -> P
                 ax.annotate(f"T={r['T']}", (r.latency_ms, 100 * r.sr_mean), fontsize=6,
                             xytext=(3, 3), textcoords="offset points")
         # The reference samplers (ground truth, prior) are bounds, not contenders for the frontier.
-        contenders = rows[~rows.method.isin(BOUND_METHODS)]
+        contenders = rows[~rows.method.isin(references)]
         if len(contenders):
             lat, sr = contenders.latency_ms.to_numpy(float), 100 * contenders.sr_mean.to_numpy(float)
             front = pareto_front(lat, sr)

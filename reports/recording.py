@@ -8,25 +8,12 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from grasp_bench.sim.gripper import CONTROL_POINT_SEGMENTS, CONTROL_POINTS
+from grasp_bench.bench.data.show import marker_strips
 
-__all__ = ["gripper_strips", "open_recording", "log_mesh", "log_grasps", "SUCCESS_RGB", "FAILURE_RGB"]
+__all__ = ["open_recording", "log_mesh", "log_grasps", "SUCCESS_RGB", "FAILURE_RGB"]
 
 SUCCESS_RGB = (40, 180, 70)
 FAILURE_RGB = (220, 50, 40)
-
-
-def gripper_strips(poses: np.ndarray) -> np.ndarray:
-    """Marker segments of grasps in the object frame.
-
-    Args:
-        poses: (n, 4, 4) grasp poses.
-    Returns:
-        (n * 4, 2, 3) line segments (stem, cross-bar, two fingers per grasp).
-    """
-    poses = np.asarray(poses, dtype=np.float64)
-    points = np.einsum("nij,kj->nki", poses[:, :3, :3], CONTROL_POINTS) + poses[:, None, :3, 3]
-    return points[:, CONTROL_POINT_SEGMENTS].reshape(-1, 2, 3)
 
 
 def open_recording(path: Path, application_id: str = "grasp_bench"):
@@ -61,5 +48,6 @@ def log_grasps(rec, entity: str, poses: np.ndarray, success: np.ndarray) -> None
 
     finite = np.isfinite(poses).all(axis=(1, 2))
     poses, success = poses[finite], np.asarray(success, bool)[finite]
-    colors = np.repeat(np.where(success[:, None], SUCCESS_RGB, FAILURE_RGB), 4, axis=0).astype(np.uint8)
-    rec.log(entity, rr.LineStrips3D(gripper_strips(poses).astype(np.float32), colors=colors, radii=0.0008))
+    strips = marker_strips(poses).reshape(-1, 4, 3)  # two polylines per grasp
+    colors = np.repeat(np.where(success[:, None], SUCCESS_RGB, FAILURE_RGB), 2, axis=0).astype(np.uint8)
+    rec.log(entity, rr.LineStrips3D(strips.astype(np.float32), colors=colors, radii=0.0008))

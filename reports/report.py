@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.reports import plots, tables
-from grasp_bench.reports.summary import load_frames, per_budget, per_object
+from grasp_bench.reports.summary import load_frames, method_info, per_budget, per_object, reference_methods
 
 __all__ = ["ReportResult", "write_report"]
 
@@ -75,7 +75,8 @@ def write_report(run_dir: Path, recording: bool = True) -> ReportResult:
     objects = per_object(frames["trials"], frames["samples"])
     budgets = per_budget(objects)
 
-    main = tables.main_table(budgets, config.get("native_T", {}))
+    info = method_info(config)
+    main = tables.main_table(budgets, info)
     latency = tables.latency_table(budgets)
     failures = tables.failure_table(frames["trials"])
     result.files += tables.write_table(main, folder / "main_table")
@@ -100,7 +101,7 @@ def write_report(run_dir: Path, recording: bool = True) -> ReportResult:
             plots.budget_plot(budgets, "emd_mean", "EMD to ground truth", folder / "budget_emd.png", err="emd_std"),
             plots.budget_plot(budgets, "latency_ms", f"latency for {grasps} grasps (ms)",
                               folder / "budget_latency.png", log_y=True),
-            plots.pareto_plot(budgets, folder / "pareto.png", grasps),
+            plots.pareto_plot(budgets, folder / "pareto.png", grasps, reference_methods(info)),
         ]  # fmt: skip
         result.files += figures
     if recording and not frames["trials"].empty:

@@ -13,10 +13,24 @@ import pandas as pd
 
 from grasp_bench.bench.store import ResultsStore
 
-__all__ = ["load_frames", "current_keys", "per_object", "per_budget", "summary_table"]
+__all__ = ["method_info", "reference_methods", "load_frames", "current_keys", "per_object", "per_budget", "summary_table"]
 
 _KEYS = ["method", "T", "split"]
-BOUND_METHODS = ("oracle", "prior")  # reference samplers: the bounds every table is read against
+
+
+def method_info(run_config: dict) -> dict[str, dict]:
+    """Per method, what its sampler class declared when the sweep ran (`report_info`):
+    `native_T`, `is_reference`, `ignores_budget`, `report_budgets`. Stores written before the
+    sweep recorded it give the native budgets only."""
+    info = {m: dict(i) for m, i in run_config.get("method_info", {}).items()}
+    for m, T in run_config.get("native_T", {}).items():
+        info.setdefault(m, {"native_T": T})
+    return info
+
+
+def reference_methods(info: dict[str, dict]) -> set[str]:
+    """The methods declared `is_reference` (the bounds every table is read against)."""
+    return {m for m, i in info.items() if i.get("is_reference")}
 
 
 def current_keys(planned: pd.DataFrame) -> set[str]:

@@ -7,12 +7,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from grasp_bench.reports.summary import BOUND_METHODS
+from grasp_bench.reports.summary import reference_methods
 
 __all__ = ["main_table", "latency_table", "write_table", "failure_table"]
-
-# GraspMF is also reported at these budgets in the main table (the paper's T = 1 and T = 5 rows).
-GRASPMF_ROWS = (1, 5)
 
 
 def _pm(mean: float, std: float, scale: float = 1.0, digits: int = 1) -> str:
@@ -21,23 +18,27 @@ def _pm(mean: float, std: float, scale: float = 1.0, digits: int = 1) -> str:
     return f"{scale * mean:.{digits}f} ± {scale * std:.{digits}f}"
 
 
-def _main_rows(budgets: pd.DataFrame, native_T: dict[str, int]) -> list[tuple[str, int]]:
+def _main_rows(budgets: pd.DataFrame, info: dict[str, dict]) -> list[tuple[str, int]]:
     rows = []
-    for method in sorted(budgets.method.unique(), key=lambda m: (m in BOUND_METHODS, m)):
-        Ts = {native_T.get(method, int(budgets[budgets.method == method]["T"].min()))}
-        if method.startswith("graspmf"):
-            Ts |= set(GRASPMF_ROWS)
+    bounds = reference_methods(info)
+    for method in sorted(budgets.method.unique(), key=lambda m: (m in bounds, m)):
+        declared = info.get(method, {})
+        Ts = {declared.get("native_T", int(budgets[budgets.method == method]["T"].min()))}
+        Ts |= set(declared.get("report_budgets", ()))
         rows += [(method, T) for T in sorted(Ts) if ((budgets.method == method) & (budgets["T"] == T)).any()]
     return rows
 
 
-def main_table(budgets: pd.DataFrame, native_T: dict[str, int]) -> pd.DataFrame:
-    """Each method at its native T (GraspMF also at T = 1 and 5): SR % and EMD, ID and OOD.
+def main_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
+    """Each method at its native T and the `report_budgets` it declares (GraspMF: T = 1 and 5):
+    SR % and EMD, ID and OOD.
 
-    `oracle` and `prior` come last, as the bounds the other rows sit between.
+    Args:
+        info: `summary.method_info` of the run. Reference samplers (`is_reference`: oracle,
+            prior) come last, as the bounds the other rows sit between.
     """
     records = []
-    for method, T in _main_rows(budgets, native_T):
+    for method, T in _main_rows(budgets, info):
         rec: dict[str, object] = {"method": method, "T": T}
         for split in ("id", "ood"):
             row = budgets[(budgets.method == method) & (budgets["T"] == T) & (budgets.split == split)]

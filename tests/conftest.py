@@ -1,4 +1,5 @@
-"""Shared fixtures: a throwaway third-party method package made on disk."""
+"""Shared fixtures: a throwaway third-party method package made on disk, and a tiny training
+dataset (two objects) built once per test session."""
 
 from __future__ import annotations
 
@@ -85,3 +86,15 @@ def plugin_path(tmp_path, monkeypatch):
     importlib.invalidate_caches()
     yield root
     sys.modules.pop("gb_fake_method", None)
+
+
+@pytest.fixture(scope="session")
+def train_data(tmp_path_factory) -> Path:
+    """A two-object dataset (both in `train`) built by the real pipeline at tiny sizes."""
+    from grasp_bench.bench.data.build import BuildConfig, ObjectSpec, build_dataset
+
+    out = tmp_path_factory.mktemp("train_data")
+    config = BuildConfig(seed=3, candidates=16, sdf_points=128, views=1, view_points=32)
+    build_dataset(out, config, progress=False,
+                  specs=[ObjectSpec("CellPhone", 0, "train"), ObjectSpec("Book", 0, "train")])
+    return out

@@ -1,8 +1,11 @@
 """`grasp-bench` command line: one module per subcommand, each exposing `register(subparsers)`.
 
 A subcommand module adds its parser with `subparsers.add_parser(...)` and sets
-`func=<callable(args) -> int>` as a default. Errors derived from `GraspBenchError` (and any
-other exception, unless `--debug`) are printed as one line with a non-zero exit status.
+`func=<callable(args) -> int>` as a default. Only the module of the command being run is
+imported (the simulator and torch take a second to import; `grasp-bench --help` and commands
+that do not simulate should not wait for them); the others appear in `--help` with their
+one-line summary from `COMMANDS`. Errors derived from `GraspBenchError` (and any other
+exception, unless `--debug`) are printed as one line with a non-zero exit status.
 """
 
 from __future__ import annotations
@@ -15,21 +18,28 @@ from collections.abc import Sequence
 from grasp_bench import __version__
 from grasp_bench.bench.errors import GraspBenchError
 
-# Subcommand modules, in the order `--help` lists them. Each arrives with its issue.
-COMMANDS: tuple[str, ...] = (
-    "grasp_bench.bench.cli.methods_cmd",
-    "grasp_bench.bench.cli.evaluate_cmd",
-    "grasp_bench.bench.cli.bench_cmd",
-    "grasp_bench.bench.cli.data_cmd",
-    "grasp_bench.bench.cli.toy_cmd",
-    "grasp_bench.bench.cli.train_cmd",
-    "grasp_bench.bench.cli.sweep_cmd",
-    "grasp_bench.bench.cli.report_cmd",
-)
+# Subcommand modules and their one-line summaries, in the order `--help` lists them (a test
+# checks that each module registers its command with this summary).
+COMMANDS: dict[str, tuple[str, str]] = {
+    "methods": ("grasp_bench.bench.cli.methods_cmd", "list registered methods"),
+    "evaluate": ("grasp_bench.bench.cli.evaluate_cmd", "simulate grasps on an object and report the success rate"),
+    "bench": ("grasp_bench.bench.cli.bench_cmd", "throughput benchmarks"),
+    "data": ("grasp_bench.bench.cli.data_cmd", "build, summarise or show grasp datasets"),
+    "toy": ("grasp_bench.bench.cli.toy_cmd", "run a small toy experiment"),
+    "train": ("grasp_bench.bench.cli.train_cmd", "train a method's checkpoint"),
+    "sweep": ("grasp_bench.bench.cli.sweep_cmd", "run methods x budgets x objects x seeds (resumable)"),
+    "report": ("grasp_bench.bench.cli.report_cmd", "write the tables, plots and recording of a run"),
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser with every registered subcommand."""
+def _requested(argv: Sequence[str]) -> str | None:
+    """The subcommand named on the command line (the first argument that is not an option)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The top-level parser; only the subcommand `argv` names is imported and fully registered
+    (every one of them when `argv` is None)."""
     parser = argparse.ArgumentParser(
         prog="grasp-bench",
         description="Benchmark generative 6-DoF grasp samplers on one protocol.",
@@ -39,14 +49,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--debug", action="store_true", help="show full tracebacks instead of one-line errors"
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module_name in COMMANDS:
-        importlib.import_module(module_name).register(subparsers)
+    wanted = None if argv is None else _requested(argv)
+    for name, (module_name, summary) in COMMANDS.items():
+        if argv is None or name == wanted:
+            importlib.import_module(module_name).register(subparsers)
+        else:
+            subparsers.add_parser(name, help=summary)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `grasp-bench` script; returns the process exit status."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
         parser.print_help()

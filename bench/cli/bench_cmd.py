@@ -12,7 +12,6 @@ from pathlib import Path
 
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.paths import PACKAGE_ROOT
-from grasp_bench.sim.config import SimConfig
 
 _DATA = PACKAGE_ROOT / "tests" / "data" / "acronym"  # present in a clone, not in a wheel
 _MUG_H5 = _DATA / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
@@ -33,9 +32,9 @@ def _configure_sim(parser: argparse.ArgumentParser) -> None:
                         help="the 'all workers' count (default: os.cpu_count())")
     parser.add_argument("--h5", type=Path, default=_MUG_H5, help="ACRONYM file (default: Mug)")
     parser.add_argument("--mesh-root", type=Path, default=_DATA)
-    parser.add_argument("--vhacd-resolution", type=int, default=SimConfig.vhacd_resolution,
-                        help=f"V-HACD resolution of the 'vhacd' column (default "
-                             f"{SimConfig.vhacd_resolution}; 1000000 agreed best with FleX)")
+    parser.add_argument("--vhacd-resolution", type=int, default=None,
+                        help="V-HACD resolution of the 'vhacd' column (default: SimConfig's; "
+                             "1000000 agreed best with FleX)")
 
 
 def _time(obj, grasps, config, workers) -> float:  # noqa: ANN001
@@ -49,7 +48,7 @@ def _time(obj, grasps, config, workers) -> float:  # noqa: ANN001
 def _run_sim(args: argparse.Namespace) -> int:
     """Full-protocol trials per second (pool start-up included), in one run for fair ratios."""
     from grasp_bench.bench.cli.evaluate_cmd import read_h5_input
-    from grasp_bench.sim import SimObject
+    from grasp_bench.sim import SimConfig, SimObject
     from grasp_bench.sim.decomposition import convex_decomposition
     from grasp_bench.sim.engine import full_trial_steps
     from grasp_bench.sim.procedural import cylinder_with_grasps
@@ -65,7 +64,8 @@ def _run_sim(args: argparse.Namespace) -> int:
     objects = [(mug.name, mug, mug_grasps[: args.n]),
                ("cylinder", SimObject.from_mesh(mesh, name="cylinder"), cyl_grasps)]
     with_check, without = SimConfig(), SimConfig().replace(precheck=False)
-    vhacd = with_check.replace(object_collision="vhacd", vhacd_resolution=args.vhacd_resolution)
+    resolution = with_check.vhacd_resolution if args.vhacd_resolution is None else args.vhacd_resolution
+    vhacd = with_check.replace(object_collision="vhacd", vhacd_resolution=resolution)
     steps = full_trial_steps(with_check)
     print(f"trials/s, {args.n} grasps per cell, {workers} workers = all, pool start included")
     print(f"{'object':<40} {'1 worker':>9} {'all':>9} {'all/1':>6} {'no check':>9} "

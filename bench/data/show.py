@@ -20,7 +20,8 @@ RED = (220, 50, 40)
 
 
 def marker_strips(grasps: np.ndarray) -> np.ndarray:
-    """The gripper marker of each grasp as two 4-point polylines.
+    """The gripper marker of each grasp as two 4-point polylines (the one marker writer: data
+    pictures and report recordings both draw it).
 
     Strip 0 is the stem (base -> palm, palm repeated to 4 points), strip 1 the U of
     fingertip +x -> knuckle +x -> knuckle -x -> fingertip -x.
@@ -32,6 +33,7 @@ def marker_strips(grasps: np.ndarray) -> np.ndarray:
     """
     p = CONTROL_POINTS  # base, palm, knuckle+x, knuckle-x, tip+x, tip-x
     local = np.stack([p[[0, 1, 1, 1]], p[[4, 2, 3, 5]]])  # (2, 4, 3)
+    grasps = np.asarray(grasps, dtype=np.float64)
     world = np.einsum("nij,skj->nski", grasps[:, :3, :3], local) + grasps[:, None, None, :3, 3]
     return world
 

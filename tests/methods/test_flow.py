@@ -5,6 +5,7 @@ import torch
 
 from grasp_bench.bench.interface import NFECounter
 from grasp_bench.bench.lie import random_so3, so3_exp, so3_geodesic
+from grasp_bench.methods.common import se3
 from grasp_bench.methods.graspmf import flow
 
 DT = torch.float64
@@ -27,10 +28,10 @@ def _assert_same_pose(a: tuple[torch.Tensor, ...], b: tuple[torch.Tensor, ...], 
 
 def test_interpolant_endpoints_and_rotation_factor():
     (R0, p0), (R1, p1) = _poses(16, 0), _poses(16, 1)
-    _assert_same_pose(flow.interpolate(R0, p0, R1, p1, 0.0), (R0, p0))
-    _assert_same_pose(flow.interpolate(R0, p0, R1, p1, 1.0), (R1, p1), atol=1e-8)
+    _assert_same_pose(se3.interpolate(R0, p0, R1, p1, 0.0), (R0, p0))
+    _assert_same_pose(se3.interpolate(R0, p0, R1, p1, 1.0), (R1, p1), atol=1e-8)
     t = torch.rand(16, dtype=DT)
-    Rt, pt = flow.interpolate(R0, p0, R1, p1, t)
+    Rt, pt = se3.interpolate(R0, p0, R1, p1, t)
     torch.testing.assert_close(Rt, so3_geodesic(R0, R1, t))
     torch.testing.assert_close(pt, (1 - t[:, None]) * p0 + t[:, None] * p1)
 
@@ -54,13 +55,13 @@ def test_average_velocity_times_interval_is_chord_log():
     (R0, p0), (R1, p1) = _poses(32, 6), _poses(32, 7)
     s = torch.rand(32, dtype=DT) * 0.9
     t = s + (1 - s) * torch.rand(32, dtype=DT)
-    Rs, ps = flow.interpolate(R0, p0, R1, p1, s)
+    Rs, ps = se3.interpolate(R0, p0, R1, p1, s)
     u_rot, u_trans = flow.average_velocity(Rs, ps, R1, p1, s)
-    chord = flow.relative_log(Rs, ps, *flow.flow_map(Rs, ps, R1, p1, s, t))
+    chord = se3.relative_log(Rs, ps, *flow.flow_map(Rs, ps, R1, p1, s, t))
     torch.testing.assert_close((t - s)[:, None] * u_rot, chord[0])
     torch.testing.assert_close((t - s)[:, None] * u_trans, chord[1])
     # Along the geodesic from H0 the velocity to the true endpoint is the constant log(H0^-1 H1).
-    v0 = flow.relative_log(R0, p0, R1, p1)
+    v0 = se3.relative_log(R0, p0, R1, p1)
     torch.testing.assert_close(u_rot, v0[0])
     torch.testing.assert_close(u_trans, v0[1])
 
@@ -95,8 +96,8 @@ def test_sampler_loop_T1_is_one_shot_and_passes_partition_times():
 
 
 def test_prior_shapes_and_reproducibility():
-    a = flow.sample_prior(64, generator=torch.Generator().manual_seed(0))
-    b = flow.sample_prior(64, generator=torch.Generator().manual_seed(0))
+    a = se3.sample_prior(64, generator=torch.Generator().manual_seed(0))
+    b = se3.sample_prior(64, generator=torch.Generator().manual_seed(0))
     assert a[0].shape == (64, 3, 3) and a[1].shape == (64, 3)
     _assert_same_pose(a, b, atol=0)
     eye = torch.eye(3).expand(64, 3, 3)

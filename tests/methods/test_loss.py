@@ -5,7 +5,7 @@ import torch
 
 from grasp_bench.bench.lie import random_so3, so3_exp
 from grasp_bench.methods.common import VNEncoderConfig
-from grasp_bench.methods.graspmf import flow
+from grasp_bench.methods.common import se3
 from grasp_bench.methods.graspmf.config import GraspMFConfig, LossConfig, ModelConfig
 from grasp_bench.methods.graspmf.loss import (
     GraspMFLoss,
@@ -44,7 +44,7 @@ def test_anchor_residual_vanishes_for_the_oracle_and_not_for_the_identity_map():
     # Residual = -log(H_t^-1 H1) / max(1 - t, 0.1) = -(1 - t) log(H0^-1 H1) / max(1 - t, 0.1).
     factor = ((1 - t) / (1 - t).clamp_min(0.1))[:, None]
     torch.testing.assert_close(trans, -factor * (p1 - p0))
-    torch.testing.assert_close(rot, -factor * flow.relative_log(R0, p0, R1, p1)[0])
+    torch.testing.assert_close(rot, -factor * se3.relative_log(R0, p0, R1, p1)[0])
 
 
 def test_semigroup_residual_vanishes_for_an_exact_semigroup_predictor():

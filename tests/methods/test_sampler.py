@@ -6,13 +6,13 @@ import torch
 
 from grasp_bench.bench.errors import CheckpointMissingError, GraspBenchError
 from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.methods.graspmf.checkpoint import save_checkpoint
+from grasp_bench.methods.common.checkpoint import CHECKPOINT_FORMAT, save_checkpoint
+from grasp_bench.methods.common.frame import resample_cloud
 from grasp_bench.methods.graspmf.sampler import (
     GraspMFGSSampler,
     GraspMFNoSchedSampler,
     GraspMFNoSDFSampler,
     GraspMFSampler,
-    resample_cloud,
 )
 
 VARIANTS = [GraspMFSampler, GraspMFGSSampler, GraspMFNoSDFSampler, GraspMFNoSchedSampler]
@@ -95,10 +95,12 @@ def test_load_requires_a_checkpoint(cls):
 def test_checkpoint_round_trip_per_variant(cls, tmp_path):
     small = cls.for_tests()
     path = tmp_path / cls.checkpoint_file
-    save_checkpoint(path, small.net, small.config, manifest_hash="abc123", step=17)
+    save_checkpoint(path, method=cls.name, config=small.config, net=small.net, manifest_hash="abc123",
+                    step=17, train_seconds=1.5)  # fmt: skip
     data = torch.load(path, weights_only=True)
-    assert set(data) == {"weights", "config", "manifest_hash", "step"}
-    assert data["config"]["variant"] == cls.name and data["step"] == 17
+    assert set(data) == {"format", "method", "weights", "config", "manifest_hash", "step", "train_seconds"}
+    assert data["format"] == CHECKPOINT_FORMAT
+    assert data["method"] == cls.name and data["step"] == 17
     loaded = cls.load(path)
     assert loaded.config == small.config
     obs = _observation()

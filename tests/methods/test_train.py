@@ -1,18 +1,17 @@
-"""GraspMF training: a short run writes a loadable checkpoint; an interrupted run resumes exactly."""
-
-from pathlib import Path
+"""GraspMF training through the shared trainer: a short run writes a loadable checkpoint; an
+interrupted run resumes exactly; a state from other settings is refused."""
 
 import pytest
 import torch
 
-from grasp_bench.bench.data.build import BuildConfig, ObjectSpec, build_dataset
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.interface import TrainOptions
 from grasp_bench.methods.common import VNEncoderConfig
+from grasp_bench.methods.common.checkpoint import read_checkpoint
+from grasp_bench.methods.common.trainer import TrainConfig, state_path
 from grasp_bench.methods.graspmf import loss as loss_module
-from grasp_bench.methods.graspmf.checkpoint import load_checkpoint
 from grasp_bench.methods.graspmf.config import GraspMFConfig
 from grasp_bench.methods.graspmf.sampler import GraspMFSampler
-from grasp_bench.methods.graspmf.train import TrainConfig, state_path, train_graspmf
 
 SMALL = GraspMFConfig().with_changes(
     num_points=128, encoder=VNEncoderConfig(hidden_channels=8, out_channels=8, k=8, num_blocks=1),
@@ -22,25 +21,26 @@ TRAIN = TrainConfig(steps=6, objects_per_batch=1, grasps_per_object=8, cloud_poi
                     save_every=3, threads=1)
 
 
-@pytest.fixture(scope="module")
-def data(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("train_data")
-    config = BuildConfig(seed=3, candidates=16, sdf_points=128, views=1, view_points=32)
-    build_dataset(out, config, progress=False,
-                  specs=[ObjectSpec("CellPhone", 0, "train"), ObjectSpec("Book", 0, "train")])
-    return out
+def _train(data, out, seed=0, resume=True):
+    options = TrainOptions(out=out, data=data, seed=seed, resume=resume, progress=False)
+    return GraspMFSampler.train(options, config=SMALL, train_config=TRAIN)
 
 
-def test_training_writes_a_checkpoint_the_sampler_loads(data, tmp_path):
-    ckpt = train_graspmf(SMALL, tmp_path / "graspmf.pt", data, TRAIN, seed=0, progress=False)
-    net, meta = load_checkpoint(ckpt)
-    assert meta["step"] == 6 and meta["manifest_hash"] and meta["config"] == SMALL
+def _weights(path):
+    return read_checkpoint(path).weights
+
+
+def test_training_writes_a_checkpoint_the_sampler_loads(train_data, tmp_path):
+    ckpt = _train(train_data, tmp_path / "graspmf.pt")
+    meta = read_checkpoint(ckpt)
+    assert meta.step == 6 and meta.manifest_hash and meta.method == "graspmf"
+    assert GraspMFConfig.from_dict(meta.config) == SMALL and meta.train_seconds > 0
     sampler = GraspMFSampler.load(ckpt)
     assert sampler.config == SMALL
 
 
-def test_interrupted_training_resumes_to_the_same_weights(data, tmp_path, monkeypatch):
-    straight = train_graspmf(SMALL, tmp_path / "a" / "graspmf.pt", data, TRAIN, seed=0, progress=False)
+def test_interrupted_training_resumes_to_the_same_weights(train_data, tmp_path, monkeypatch):
+    straight = _train(train_data, tmp_path / "a" / "graspmf.pt")
 
     calls = {"n": 0}
     original = loss_module.GraspMFLoss.__call__
@@ -54,19 +54,18 @@ def test_interrupted_training_resumes_to_the_same_weights(data, tmp_path, monkey
     out = tmp_path / "b" / "graspmf.pt"
     monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", crash_at_step_5)
     with pytest.raises(KeyboardInterrupt):
-        train_graspmf(SMALL, out, data, TRAIN, seed=0, progress=False)
-    assert torch.load(state_path(out), weights_only=False)["step"] == 3 and not out.exists()
+        _train(train_data, out)
+    assert torch.load(state_path(out), weights_only=True)["step"] == 3 and not out.exists()
     monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", original)
-    resumed = train_graspmf(SMALL, out, data, TRAIN, seed=0, progress=False)
-    a, b = load_checkpoint(straight)[0].state_dict(), load_checkpoint(resumed)[0].state_dict()
+    resumed = _train(train_data, out)
+    a, b = _weights(straight), _weights(resumed)
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
-def test_a_state_from_other_settings_is_refused_unless_fresh(data, tmp_path):
+def test_a_state_from_other_settings_is_refused_unless_fresh(train_data, tmp_path):
     out = tmp_path / "graspmf.pt"
-    first = load_checkpoint(train_graspmf(SMALL, out, data, TRAIN, seed=0, progress=False))[0].state_dict()
+    first = _weights(_train(train_data, out))
     with pytest.raises(GraspBenchError, match="--fresh"):
-        train_graspmf(SMALL, out, data, TRAIN, seed=1, progress=False)
-    other = train_graspmf(SMALL, out, data, TRAIN, seed=1, resume=False, progress=False)
-    other = load_checkpoint(other)[0].state_dict()
+        _train(train_data, out, seed=1)
+    other = _weights(_train(train_data, out, seed=1, resume=False))
     assert not all(torch.equal(first[k], other[k]) for k in first)
