@@ -1,0 +1,302 @@
+"""The shared method layer: config I/O, the checkpoint format and its safe loader, the trainer
+(non-finite loss, validation, budget, threads), a throwaway learned method built on it, and the
+training contract over every trainable registered method."""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+import torch
+from torch import nn
+
+from grasp_bench.bench import cli, registry
+from grasp_bench.bench.contract import CONTRACT_CHECKS, run_contract
+from grasp_bench.bench.errors import GraspBenchError, TorchFileError
+from grasp_bench.bench.interface import ObjectObservation, TrainOptions
+from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
+from grasp_bench.methods.common import MLP
+from grasp_bench.methods.common.checkpoint import load_torch_file, read_checkpoint, save_checkpoint
+from grasp_bench.methods.common.config_io import SerialisableConfig
+from grasp_bench.methods.common.frame import from_frame, normalise_batch, resample_cloud, to_frame
+from grasp_bench.methods.common.se3 import interpolate, lie_euler_step, relative_log, sample_prior
+from grasp_bench.methods.common.torch_sampler import TorchSampler
+from grasp_bench.methods.common.trainer import (
+    NonFiniteLossError,
+    TrainConfig,
+    state_path,
+    validation_path,
+)
+
+
+# -- a throwaway learned method, written only against the shared layer --------------------------
+@dataclass(frozen=True)
+class TinyConfig(SerialisableConfig):
+    num_points: int = 64
+    scale: float = 8.0
+    hidden: tuple[int, ...] = (16,)
+    prior_std: float = 1.0
+
+
+class TinyNet(nn.Module):
+    """Velocity field (omega, v)(H, t | z) with z = the per-axis spread of the normalised cloud."""
+
+    def __init__(self, config: TinyConfig) -> None:
+        super().__init__()
+        self.mlp = MLP(3 + 9 + 3 + 1, config.hidden, 6)
+
+    def describe(self, cloud: torch.Tensor) -> torch.Tensor:
+        """(B, N, 3) -> (B, 3)."""
+        return cloud.pow(2).mean(-2)
+
+    def forward(self, z, R, p, t):
+        out = self.mlp(torch.cat((z.expand(*p.shape[:-1], 3), R.flatten(-2), p, t[..., None]), -1))
+        return out[..., :3], out[..., 3:]
+
+
+class TinyFlowLoss:
+    """Flow matching on the geodesic interpolant: the target body velocity is log(H0^-1 H1)."""
+
+    def __init__(self, config: TinyConfig) -> None:
+        self.config = config
+
+    def __call__(self, net, batch, step, total_steps):
+        nb = normalise_batch({k: batch[k] for k in ("cloud", "grasps")}, self.config.scale)
+        shape = nb["p1"].shape[:-1]
+        R0, p0 = sample_prior(shape.numel(), translation_std=self.config.prior_std)
+        R0, p0 = R0.reshape(*shape, 3, 3), p0.reshape(*shape, 3)
+        t = torch.rand(shape)
+        Rt, pt = interpolate(R0, p0, nb["R1"], nb["p1"], t)
+        omega, v = relative_log(R0, p0, nb["R1"], nb["p1"])
+        w, u = net(net.describe(nb["cloud"])[:, None], Rt, pt, t)
+        return (w - omega).pow(2).mean() + (u - v).pow(2).mean()
+
+
+class TinyFlow(TorchSampler):
+    name = "tiny-flow"
+    description = "test method: flow matching with Lie-Euler steps"
+    native_T = 3
+    nfe_per_step = 1
+    checkpoint_file = "tiny-flow.pt"
+    default_config = TinyConfig()
+
+    @classmethod
+    def build_network(cls, config):
+        return TinyNet(config)
+
+    @classmethod
+    def build_loss(cls, config):
+        return TinyFlowLoss(config)
+
+    def encode(self, observation: ObjectObservation):
+        cloud = torch.as_tensor(resample_cloud(observation.cloud, self.config.num_points))
+        centroid = cloud.mean(0)
+        return self.net.describe(to_frame(cloud, centroid, self.config.scale)), centroid
+
+    def _sample(self, encoding, n, T, seed):
+        z, centroid = encoding
+        R, p = sample_prior(n, generator=torch.Generator().manual_seed(seed),
+                            translation_std=self.config.prior_std)  # fmt: skip
+        with torch.no_grad():
+            for k in range(T):
+                R, p = lie_euler_step(R, p, *self.net(z, R, p, torch.full((n,), k / T)), 1.0 / T)
+        p = from_frame(p, centroid, self.config.scale)
+        return pose_to_matrix(project_to_so3(R.double()), p.double()).numpy()
+
+
+def _options(out: Path, data: Path, **kw) -> TrainOptions:
+    base = dict(out=out, data=data, steps=2, objects_per_batch=1, grasps_per_object=8, progress=False)
+    return TrainOptions(**{**base, **kw})
+
+
+def test_a_throwaway_method_trains_loads_and_passes_the_contract(train_data, tmp_path):
+    ckpt = TinyFlow.train(_options(tmp_path / "tiny-flow.pt", train_data))
+    meta = read_checkpoint(ckpt)
+    assert (meta.method, meta.step, TinyConfig.from_dict(meta.config)) == ("tiny-flow", 2, TinyConfig())
+    run_contract(TinyFlow)  # the seeded untrained instance
+    run_contract(TinyFlow, make=lambda: TinyFlow.load(ckpt))  # the trained checkpoint
+    with pytest.raises(GraspBenchError, match="holds a 'tiny-flow' model"):
+        registry.load_class("graspmf").load(ckpt)
+
+
+# -- the training contract over every trainable registered method ------------------------------
+TRAINABLE = [n for n in registry.names() if registry.load_class(n).is_trainable()]
+
+
+@pytest.mark.parametrize("method", TRAINABLE)
+def test_trainable_method_trains_two_steps_and_its_checkpoint_meets_the_contract(method, train_data, tmp_path):
+    cls = registry.load_class(method)
+    ckpt = cls.train(_options(tmp_path / f"{method}.pt", train_data))
+    assert ckpt.is_file()
+    if issubclass(cls, TorchSampler):  # round trip: re-saving the loaded network changes nothing
+        loaded = cls.load(ckpt)
+        again = save_checkpoint(tmp_path / "again.pt", method=method, config=loaded.config, net=loaded.net,
+                                manifest_hash=None, step=0)  # fmt: skip
+        a, b = read_checkpoint(ckpt).weights, read_checkpoint(again).weights
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    for check in CONTRACT_CHECKS:
+        check(cls, lambda: cls.load(ckpt))
+
+
+def test_the_training_contract_covers_graspmf_and_its_ablations():
+    assert {"graspmf", "graspmf-gs", "graspmf-nosdf", "graspmf-nosched"} <= set(TRAINABLE)
+    assert "oracle" not in TRAINABLE and "prior" not in TRAINABLE
+
+
+# -- the trainer ---------------------------------------------------------------------------------
+class _NaNAtStep2(TinyFlowLoss):
+    def __call__(self, net, batch, step, total_steps):
+        loss = super().__call__(net, batch, step, total_steps)
+        return loss * float("nan") if step == 2 else loss
+
+
+class _Exploding(TinyFlow):
+    name = "exploding"
+
+    @classmethod
+    def build_loss(cls, config):
+        return _NaNAtStep2(config)
+
+
+def test_a_non_finite_loss_stops_training_and_keeps_the_last_good_state(train_data, tmp_path):
+    out = tmp_path / "exploding.pt"
+    with pytest.raises(NonFiniteLossError, match=r"step 3 .*last good state \(step 2\)"):
+        _Exploding.train(_options(out, train_data, steps=5))
+    state = load_torch_file(state_path(out), "training state")
+    assert state["step"] == 2 and not out.exists()
+    assert all(torch.isfinite(v).all() for v in state["weights"].values())
+
+
+def test_validation_rows_budget_and_thread_pinning(train_data, tmp_path, monkeypatch):
+    seen = []
+
+    def training_run(cls, config=None):
+        run = TorchSampler.training_run.__func__(cls, config)
+        return type(run)(**{**run.__dict__, "validate": lambda net: seen.append(net.training) or {"metric": 1.5}})
+
+    monkeypatch.setattr(TinyFlow, "training_run", classmethod(training_run))
+    before = torch.get_num_threads()
+    out = tmp_path / "tiny-flow.pt"
+    TinyFlow.train(_options(out, train_data, steps=4, validate_every=2, threads=1))
+    assert torch.get_num_threads() == before
+    rows = validation_path(out).read_text().splitlines()
+    assert rows[0] == "step,train_seconds,metric" and [r.split(",")[0] for r in rows[1:]] == ["2", "4"]
+    assert seen == [False, False]  # validation runs in eval mode
+    budget = TinyFlow.train(_options(tmp_path / "b.pt", train_data, steps=1000, budget_minutes=1e-9))
+    assert read_checkpoint(budget).step == 1
+
+
+def test_validation_never_changes_the_weights(train_data, tmp_path, monkeypatch):
+    plain = read_checkpoint(TinyFlow.train(_options(tmp_path / "a.pt", train_data, steps=3))).weights
+
+    def training_run(cls, config=None):
+        run = TorchSampler.training_run.__func__(cls, config)
+        return type(run)(**{**run.__dict__, "validate": lambda net: {"draw": float(torch.rand(()))}})
+
+    monkeypatch.setattr(TinyFlow, "training_run", classmethod(training_run))
+    validated = TinyFlow.train(_options(tmp_path / "b.pt", train_data, steps=3, validate_every=1))
+    assert all(torch.equal(plain[k], read_checkpoint(validated).weights[k]) for k in plain)
+
+
+def test_train_config_overrides_and_identity():
+    config = TrainConfig().with_options(TrainOptions(out=Path("x"), lr=3e-4, threads=2, budget_minutes=5))
+    assert (config.lr, config.threads, config.budget_minutes, config.steps) == (3e-4, 2, 5, 3000)
+    assert "budget_minutes" not in config.identity() and config.identity()["lr"] == 3e-4
+    with pytest.raises(GraspBenchError, match="steps"):
+        TrainConfig(steps=0)
+
+
+# -- config I/O ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Inner(SerialisableConfig):
+    pair: tuple[float, float] = (1.0, 2.0)
+
+
+@dataclass(frozen=True)
+class _Outer(SerialisableConfig):
+    inner: _Inner = field(default_factory=_Inner)
+    dims: tuple[int, ...] = (3,)
+    maybe: _Inner | None = None
+    name: str = "x"
+
+
+def test_config_round_trip_restores_tuples_and_nested_dataclasses():
+    config = _Outer(_Inner((3.0, 4.0)), (5, 6), _Inner(), "y")
+    data = config.to_dict()
+    listed = {**data, "dims": list(data["dims"]), "inner": {"pair": [3.0, 4.0]}}
+    assert _Outer.from_dict(listed) == config
+    assert _Outer.from_dict({"name": "z"}) == _Outer(name="z")  # absent fields keep defaults
+    with pytest.raises(ValueError, match="no field"):
+        _Outer.from_dict({**data, "extra": 1})
+
+
+# -- the torch-file loader ------------------------------------------------------------------------
+class _Payload:
+    """Unpickling this runs `Path.touch(marker)`: what a hostile state file would do."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
+
+
+def _saved(tmp_path: Path) -> Path:
+    net = TinyNet(TinyConfig())
+    return save_checkpoint(tmp_path / "ok.pt", method="tiny-flow", config=TinyConfig(), net=net,
+                           manifest_hash=None, step=1)  # fmt: skip
+
+
+def test_checkpoint_bytes_depend_on_content_only(tmp_path):
+    torch.manual_seed(0)
+    a = _saved(tmp_path).read_bytes()
+    torch.manual_seed(0)
+    (tmp_path / "other").mkdir()
+    b = _saved(tmp_path / "other").read_bytes()
+    assert a == b
+
+
+@pytest.mark.parametrize("kind", ["corrupt", "truncated", "empty", "foreign", "old-format"])
+def test_bad_checkpoints_give_one_line_errors(kind, tmp_path):
+    path = tmp_path / "bad.pt"
+    good = _saved(tmp_path).read_bytes()
+    if kind == "corrupt":
+        path.write_bytes(bytes(range(256)) * 8)
+    elif kind == "truncated":
+        path.write_bytes(good[: len(good) // 2])
+    elif kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "foreign":
+        torch.save([torch.zeros(2)], path)
+    else:
+        torch.save({"weights": {}, "config": {}, "manifest_hash": None, "step": 3}, path)
+    with pytest.raises(TorchFileError) as info:
+        TinyFlow.load(path)
+    message = str(info.value)
+    assert "\n" not in message and str(path) in message and "weights_only" not in message
+
+
+def test_a_pickle_payload_is_refused_and_never_runs(train_data, tmp_path, capsys):
+    marker = tmp_path / "payload-ran"
+    payload = {"identity": _Payload(marker)}
+    probe = tmp_path / "probe.pt"
+    torch.save(payload, probe)
+    torch.load(probe, weights_only=False)  # the test is not vacuous: unpickling runs it
+    assert marker.exists()
+    marker.unlink()
+
+    out = tmp_path / "tiny-flow.pt"
+    torch.save(payload, state_path(out))
+    with pytest.raises(TorchFileError, match="refused without running it"):
+        TinyFlow.train(_options(out, train_data))
+    torch.save({"format": "grasp-bench-checkpoint/1", "weights": _Payload(marker)}, out)
+    with pytest.raises(TorchFileError, match="refused"):
+        TinyFlow.load(out)
+    assert not marker.exists()
+
+    # The CLI prints it as one line (GraspMF's state file, through `grasp-bench train`).
+    ckpt = tmp_path / "graspmf.pt"
+    torch.save(payload, state_path(ckpt))
+    assert cli.main(["train", "graspmf", "--data", str(train_data), "--out", str(ckpt), "--steps", "1",
+                     "--no-progress"]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "refused without running it" in err and not marker.exists()
