@@ -47,3 +47,22 @@ def test_unexpected_errors_are_one_line_unless_debug(monkeypatch, capsys):
     assert err.count("\n") == 1 and "RuntimeError: kaput" in err and "--debug" in err
     with pytest.raises(RuntimeError):
         cli.main(["--debug", "methods"])
+
+
+def test_help_imports_neither_the_simulator_nor_torch():
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom grasp_bench.bench.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n"
+            "    pass\nprint(sorted(m for m in ('grasp_bench.sim', 'torch', 'trimesh') if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_each_command_registers_with_its_summary():
+    for name, (_, summary) in cli.COMMANDS.items():
+        parser = cli.build_parser([name])
+        (action,) = [a for a in parser._actions if a.dest == "command"]
+        registered = {c.dest: c.help for c in action._choices_actions}
+        assert registered[name] == summary, name
+        assert set(registered) == set(cli.COMMANDS)

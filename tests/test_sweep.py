@@ -180,3 +180,43 @@ def test_ray_backend_gives_the_same_tables_as_local(tiny_data, tmp_path, monkeyp
         tb = b.frame("trials").sort_values(["object", "grasp"])
     assert ta.reason.tolist() == tb.reason.tolist()
     shutil.rmtree(short, ignore_errors=True)
+
+
+_GRADIENT_VELOCITY = '''    needs_grad = {needs_grad}
+
+    def _velocity(self, p, centroid):
+        import torch  # one gradient step on an energy, as a Langevin sampler takes
+        x = torch.tensor(p, requires_grad=True)
+        energy = 0.5 * ((x - torch.tensor(centroid)) ** 2).sum()
+        (grad,) = torch.autograd.grad(energy, x)
+        return -grad.numpy()
+'''
+
+
+@pytest.mark.parametrize("needs_grad", [True, False])
+def test_the_declared_gradient_mode_is_what_the_sweep_latency_and_contract_run(
+    needs_grad, tiny_data, tmp_path, plugin_factory
+):
+    from grasp_bench.bench.contract import contract_observation, run_contract
+    from grasp_bench.bench.latency import measure_methods
+
+    name = f"gb_grad_{needs_grad}".lower()  # a module of its own: the import cache keeps the other
+    root = plugin_factory(tmp_path / "plug", name, name, "grad-method")
+    module = root / f"{name}.py"
+    text = module.read_text()
+    start, end = text.index("    def _velocity"), text.index("    def _sample")
+    module.write_text(text[:start] + _GRADIENT_VELOCITY.format(needs_grad=needs_grad) + "\n" + text[end:])
+    cfg = _config(tiny_data, tmp_path / "run", methods=("grad-method",), splits=("ood",), budgets=(1,),
+                  grasps=2, workers=1)
+    result = run_sweep(cfg, progress=False)
+    if needs_grad:  # declared: every path runs it with autograd on
+        assert result.failed == [] and result.done == 2
+        run_contract("grad-method")
+        rows = measure_methods(["grad-method"], (1,), contract_observation(), warmup=1, repeats=1)
+        assert {r.T for r in rows} == {1, 4} and all(r.latency_ms_median > 0 for r in rows)
+    else:  # undeclared: inference mode everywhere, so every path fails alike (not only latency)
+        assert len(result.failed) == 2 and "does not require grad" in result.failed[0][1]
+        with pytest.raises(RuntimeError, match="does not require grad"):
+            run_contract("grad-method")
+        with pytest.raises(RuntimeError, match="does not require grad"):
+            measure_methods(["grad-method"], (1,), contract_observation(), warmup=1, repeats=1)

@@ -1,0 +1,38 @@
+"""Reports read what each sampler class declared (stored by the sweep), never method names."""
+
+import pandas as pd
+
+from grasp_bench.bench import registry
+from grasp_bench.reports.summary import method_info, reference_methods
+from grasp_bench.reports.tables import main_table
+
+
+def _budgets(rows):
+    return pd.DataFrame([{"method": m, "T": T, "split": s, "sr_mean": 0.5, "sr_std": 0.1, "emd_mean": 1.0,
+                          "emd_std": 0.1} for m, T in rows for s in ("id", "ood")])  # fmt: skip
+
+
+def test_main_table_rows_come_from_declared_budgets_and_reference_flags():
+    budgets = _budgets([("zeta", 1), ("zeta", 2), ("zeta", 5), ("alpha", 1), ("alpha", 10), ("aaa-bound", 1)])
+    info = {
+        "zeta": {"native_T": 2, "is_reference": False, "report_budgets": [1, 5]},
+        "alpha": {"native_T": 10, "is_reference": False, "report_budgets": []},
+        "aaa-bound": {"native_T": 1, "is_reference": True, "report_budgets": []},
+    }
+    table = main_table(budgets, info)
+    assert list(zip(table.method, table["T"])) == [("alpha", 10), ("zeta", 1), ("zeta", 2), ("zeta", 5),
+                                                   ("aaa-bound", 1)]  # fmt: skip
+    assert reference_methods(info) == {"aaa-bound"}
+
+
+def test_method_info_reads_the_run_config_and_older_stores():
+    assert method_info({"native_T": {"m": 3}}) == {"m": {"native_T": 3}}
+    stored = {"native_T": {"m": 3}, "method_info": {"m": {"native_T": 3, "is_reference": True}}}
+    assert reference_methods(method_info(stored)) == {"m"}
+
+
+def test_builtin_metadata():
+    info = {name: registry.load_class(name).report_info() for name in registry.names()}
+    assert {m for m, i in info.items() if i["is_reference"]} == {"oracle", "prior"}
+    assert {m for m, i in info.items() if i["ignores_budget"]} == {"oracle", "prior"}
+    assert info["graspmf"]["report_budgets"] == [1, 5]
