@@ -20,6 +20,7 @@ from grasp_bench.bench.interface import GraspSampler, TrainOptions
 from grasp_bench.methods.common.checkpoint import read_checkpoint
 from grasp_bench.methods.common.trainer import LossFn, TrainConfig, TrainingRun
 from grasp_bench.methods.common.trainer import train as run_training
+from grasp_bench.methods.common.validation import sampler_validation
 
 __all__ = ["TorchSampler"]
 
@@ -99,13 +100,16 @@ class TorchSampler(GraspSampler):
         return cls(net, config)
 
     @classmethod
-    def training_run(cls, config: Any | None = None) -> TrainingRun:
-        """What the shared trainer needs from this method (default: the shipped config)."""
+    def training_run(cls, config: Any | None = None, data: Path | None = None) -> TrainingRun:
+        """What the shared trainer needs from this method (default: the shipped config), with
+        the common validation curve (`methods.common.validation`) at T = 1 and `native_T`."""
         config = cls.default_config if config is None else config
-        return TrainingRun(cls.name, config, lambda: cls.build_network(config), lambda: cls.build_loss(config))
+        validate = sampler_validation(lambda net: cls(net, config), data, budgets=tuple(sorted({1, cls.native_T})))
+        return TrainingRun(cls.name, config, lambda: cls.build_network(config), lambda: cls.build_loss(config),
+                           validate)  # fmt: skip
 
     @classmethod
     def train(cls, options: TrainOptions, config: Any | None = None, train_config: TrainConfig | None = None) -> Path:
         """Train on the dataset's train split with the shipped settings (`options` overrides
         them; `config` and `train_config` replace the shipped ones, e.g. for small tests)."""
-        return run_training(cls.training_run(config), train_config or cls.train_config, options)
+        return run_training(cls.training_run(config, options.data), train_config or cls.train_config, options)

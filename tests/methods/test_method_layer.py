@@ -5,6 +5,7 @@ training contract over every trainable registered method."""
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
@@ -20,6 +21,7 @@ from grasp_bench.methods.common.config_io import SerialisableConfig
 from grasp_bench.methods.common.frame import from_frame, normalise_batch, resample_cloud, to_frame
 from grasp_bench.methods.common.se3 import interpolate, lie_euler_step, relative_log, sample_prior
 from grasp_bench.methods.common.torch_sampler import TorchSampler
+from grasp_bench.methods.common.validation import nearest_positive_errors
 from grasp_bench.methods.common.trainer import (
     NonFiniteLossError,
     TrainConfig,
@@ -169,8 +171,8 @@ def test_a_non_finite_loss_stops_training_and_keeps_the_last_good_state(train_da
 def test_validation_rows_budget_and_thread_pinning(train_data, tmp_path, monkeypatch):
     seen = []
 
-    def training_run(cls, config=None):
-        run = TorchSampler.training_run.__func__(cls, config)
+    def training_run(cls, config=None, data=None):
+        run = TorchSampler.training_run.__func__(cls, config, data)
         return type(run)(**{**run.__dict__, "validate": lambda net: seen.append(net.training) or {"metric": 1.5}})
 
     monkeypatch.setattr(TinyFlow, "training_run", classmethod(training_run))
@@ -188,13 +190,29 @@ def test_validation_rows_budget_and_thread_pinning(train_data, tmp_path, monkeyp
 def test_validation_never_changes_the_weights(train_data, tmp_path, monkeypatch):
     plain = read_checkpoint(TinyFlow.train(_options(tmp_path / "a.pt", train_data, steps=3))).weights
 
-    def training_run(cls, config=None):
-        run = TorchSampler.training_run.__func__(cls, config)
-        return type(run)(**{**run.__dict__, "validate": lambda net: {"draw": float(torch.rand(()))}})
+    def training_run(cls, config=None, data=None):
+        run = TorchSampler.training_run.__func__(cls, config, data)
+        validate = run.validate  # the shared curve, plus a draw from the global generator
+        return type(run)(**{**run.__dict__, "validate": lambda net: {**validate(net), "draw": float(torch.rand(()))}})
 
     monkeypatch.setattr(TinyFlow, "training_run", classmethod(training_run))
-    validated = TinyFlow.train(_options(tmp_path / "b.pt", train_data, steps=3, validate_every=1))
+    out = tmp_path / "b.pt"
+    validated = TinyFlow.train(_options(out, train_data, steps=3, validate_every=1))
     assert all(torch.equal(plain[k], read_checkpoint(validated).weights[k]) for k in plain)
+    rows = validation_path(out).read_text().splitlines()
+    assert rows[0].split(",")[:5] == ["step", "train_seconds", "T1_rot_deg", "T1_centre_cm", "T1_within"]
+    assert len(rows) == 4 and "T3_within" in rows[0]
+
+
+def test_nearest_positive_errors():
+    pose = np.eye(4)
+    flipped = pose.copy()
+    flipped[:3, :3] = np.diag([-1.0, -1.0, 1.0])
+    shifted = pose.copy()
+    shifted[:3, 3] = (0.0, 0.03, 0.0)
+    errors = nearest_positive_errors(np.stack([flipped, shifted]), pose[None])
+    assert errors["rot_deg"] == pytest.approx(0.0, abs=1e-6)  # the flip is the same grasp
+    assert errors["centre_cm"] == pytest.approx(1.5) and errors["within"] == 0.5
 
 
 def test_train_config_overrides_and_identity():
