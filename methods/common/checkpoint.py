@@ -21,6 +21,7 @@ from __future__ import annotations
 import io
 import os
 import pickle
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -79,20 +80,23 @@ def load_torch_file(path: Path | str, what: str = "checkpoint", device: str = "c
     if not path.is_file():
         raise TorchFileError(f"{what} {path} does not exist")
     try:
-        return torch.load(path, map_location=device, weights_only=True)
-    except pickle.UnpicklingError as exc:
-        # torch's multi-line advice (`weights_only=False`) is exactly what must not be done here.
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        if "Weights only load failed" in first or "Unsupported" in str(exc):
+        with warnings.catch_warnings():  # e.g. torch's multi-line note on a foreign pickle protocol
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location=device, weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - zip, EOF, OS, pickle and torch errors: one line each
+        if isinstance(exc, pickle.UnpicklingError) and "Unsupported global" in str(exc):
+            # Not torch's multi-line advice (`weights_only=False`): that is what must not be done.
             reason = "it holds objects other than tensors and plain data; refused without running it"
         else:
-            reason = f"not a torch file ({first[:120]})"
+            reason = f"corrupt, truncated or not a torch file ({_first_sentence(exc)})"
         raise TorchFileError(f"{what} {path} cannot be read: {reason}") from None
-    except Exception as exc:  # noqa: BLE001 - zip, EOF, OS and torch errors: one line each
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise TorchFileError(
-            f"{what} {path} cannot be read: corrupt, truncated or not a torch file ({first[:120]})"
-        ) from None
+
+
+def _first_sentence(exc: Exception) -> str:
+    lines = str(exc).strip().splitlines()
+    text = lines[0] if lines and isinstance(exc, (RuntimeError, OSError)) else ""
+    text = text.split(". ")[0].rstrip(".")[:100]
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def save_checkpoint(

@@ -124,19 +124,38 @@ def test_a_throwaway_method_trains_loads_and_passes_the_contract(train_data, tmp
 TRAINABLE = [n for n in registry.names() if registry.load_class(n).is_trainable()]
 
 
+@pytest.fixture(scope="module")
+def trained(train_data, tmp_path_factory):
+    """`trained(method)`: its checkpoint after a two-step `train` on the tiny dataset (once)."""
+    cache: dict[str, Path] = {}
+
+    def get(method: str) -> Path:
+        if method not in cache:
+            out = tmp_path_factory.mktemp("trained") / f"{method}.pt"
+            cache[method] = registry.load_class(method).train(_options(out, train_data))
+        return cache[method]
+
+    return get
+
+
+@pytest.mark.parametrize("check", CONTRACT_CHECKS, ids=lambda c: c.__name__)
 @pytest.mark.parametrize("method", TRAINABLE)
-def test_trainable_method_trains_two_steps_and_its_checkpoint_meets_the_contract(method, train_data, tmp_path):
-    cls = registry.load_class(method)
-    ckpt = cls.train(_options(tmp_path / f"{method}.pt", train_data))
+def test_trained_checkpoint_meets_the_contract(method, check, trained):
+    cls, ckpt = registry.load_class(method), trained(method)
+    check(cls, lambda: cls.load(ckpt))
+
+
+@pytest.mark.parametrize("method", TRAINABLE)
+def test_trained_checkpoint_round_trips(method, trained, tmp_path):
+    cls, ckpt = registry.load_class(method), trained(method)
     assert ckpt.is_file()
-    if issubclass(cls, TorchSampler):  # round trip: re-saving the loaded network changes nothing
+    if issubclass(cls, TorchSampler):  # re-saving the loaded network changes nothing
         loaded = cls.load(ckpt)
         again = save_checkpoint(tmp_path / "again.pt", method=method, config=loaded.config, net=loaded.net,
                                 manifest_hash=None, step=0)  # fmt: skip
         a, b = read_checkpoint(ckpt).weights, read_checkpoint(again).weights
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-    for check in CONTRACT_CHECKS:
-        check(cls, lambda: cls.load(ckpt))
+        assert loaded.config == type(cls.default_config).from_dict(read_checkpoint(ckpt).config)
 
 
 def test_the_training_contract_covers_graspmf_and_its_ablations():
@@ -273,7 +292,7 @@ def test_checkpoint_bytes_depend_on_content_only(tmp_path):
     assert a == b
 
 
-@pytest.mark.parametrize("kind", ["corrupt", "truncated", "empty", "foreign", "old-format"])
+@pytest.mark.parametrize("kind", ["corrupt", "truncated", "empty", "text", "foreign", "old-format"])
 def test_bad_checkpoints_give_one_line_errors(kind, tmp_path):
     path = tmp_path / "bad.pt"
     good = _saved(tmp_path).read_bytes()
@@ -283,6 +302,8 @@ def test_bad_checkpoints_give_one_line_errors(kind, tmp_path):
         path.write_bytes(good[: len(good) // 2])
     elif kind == "empty":
         path.write_bytes(b"")
+    elif kind == "text":
+        path.write_text("not a checkpoint\n")
     elif kind == "foreign":
         torch.save([torch.zeros(2)], path)
     else:
