@@ -1,5 +1,14 @@
-"""Network pieces shared by the learned samplers: a Vector-Neuron point-cloud encoder, gripper
-keypoints and their embedding, Fourier time features and MLP blocks."""
+"""What the learned samplers share, so that no method copies (or imports) another.
+
+The method layer (import the modules themselves): `torch_sampler` (the `TorchSampler` base:
+load, seeded `for_tests`, NFE counting, device, gradient mode, `train`), `trainer` (the one
+training loop), `checkpoint` (the one checkpoint format and the safe torch-file loader),
+`config_io` (`SerialisableConfig`), `validation` (the validation curve), `frame` (the x8
+normalised frame, cloud resampling) and `se3` (prior, geodesic interpolant, Lie-Euler step).
+
+Network pieces, re-exported here: a Vector-Neuron point-cloud encoder, gripper keypoints and
+their embedding, Fourier time features and MLP blocks.
+"""
 
 from grasp_bench.methods.common.gripper_keypoints import (
     SE3DIF_KEYPOINTS,
