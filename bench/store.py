@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import hashlib
-import json
 import os
 import random
 import sqlite3
@@ -30,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.hashing import canonical_json, sha256_json
 
 __all__ = [
     "APPLICATION_ID",
@@ -95,14 +94,9 @@ CREATE TABLE IF NOT EXISTS samples (
 """
 
 
-def canonical_json(data: Any) -> str:
-    """JSON with sorted keys and no whitespace: equal content gives equal text."""
-    return json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
-
-
 def job_key(identity: dict[str, Any]) -> str:
     """sha256 of the canonical JSON of everything that changes a job's result."""
-    return hashlib.sha256(canonical_json(identity).encode()).hexdigest()
+    return sha256_json(identity)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,13 @@ from grasp_bench.reports.completeness import (
     mark_partial_rows,
     missing_jobs,
 )
-from grasp_bench.reports.summary import load_frames, per_budget, per_object
+from grasp_bench.reports.summary import (
+    load_frames,
+    method_info,
+    per_budget,
+    per_object,
+    reference_methods,
+)
 
 __all__ = ["ReportResult", "write_report"]
 
@@ -83,8 +89,8 @@ def _write_into(folder: Path, frames: dict[str, pd.DataFrame], recording: bool) 
     objects = per_object(frames["trials"], frames["samples"])
     budgets = per_budget(objects)
 
-    main = mark_partial_rows(tables.main_table(budgets, config.get("native_T", {})), budgets,
-                             frames["planned"])
+    info = method_info(config)
+    main = mark_partial_rows(tables.main_table(budgets, info), budgets, frames["planned"])
     latency = tables.latency_table(budgets)
     failures = tables.failure_table(frames["trials"])
     result.files += tables.write_table(main, folder / "main_table")
@@ -109,7 +115,7 @@ def _write_into(folder: Path, frames: dict[str, pd.DataFrame], recording: bool) 
             plots.budget_plot(budgets, "emd_mean", "EMD to ground truth", folder / "budget_emd.png", err="emd_std"),
             plots.budget_plot(budgets, "latency_ms", f"latency for {grasps} grasps (ms)",
                               folder / "budget_latency.png", log_y=True),
-            plots.pareto_plot(budgets, folder / "pareto.png", grasps),
+            plots.pareto_plot(budgets, folder / "pareto.png", grasps, reference_methods(info)),
         ]  # fmt: skip
         result.files += figures
     if recording and not frames["trials"].empty:
