@@ -5,6 +5,10 @@ object and a batch of 4x4 grasp poses, output is one verdict per grasp.
     obj = SimObject.from_mesh("mug.obj", scale=0.00027, mass=0.013)
     verdicts = evaluate_grasps(obj, grasps)          # grasps: (n, 4, 4) in the mesh frame
     [v.success for v in verdicts], [v.reason.value for v in verdicts]
+    evaluate_objects([(obj, grasps), (other, more)])  # many objects, one worker pool
+
+`sim.flex_agreement` scores the simulator against FleX labels over ACRONYM folders and
+`sim.calibrate` searches its settings jointly over them (sim/CALIBRATION.md).
 
 Scripts that call `evaluate_grasps` with several workers need the usual
 `if __name__ == "__main__":` guard (workers are spawned, not forked).
@@ -12,7 +16,7 @@ Scripts that call `evaluate_grasps` with several workers need the usual
 
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.errors import InvalidGraspsError, InvalidMeshError
-from grasp_bench.sim.evaluate import evaluate_grasps
+from grasp_bench.sim.evaluate import evaluate_grasps, evaluate_objects
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.verdict import Reason, Verdict
 
@@ -22,6 +26,7 @@ __all__ = [
     "Verdict",
     "Reason",
     "evaluate_grasps",
+    "evaluate_objects",
     "InvalidMeshError",
     "InvalidGraspsError",
 ]

@@ -31,10 +31,6 @@ class SimConfig:
     """Gravity in the object (mesh) frame, m/s^2. ACRONYM/FleX simulates without gravity."""
 
     # --- object --------------------------------------------------------------------------
-    default_density: float = 150.0
-    """kg/m^3, used for the mass when the caller gives none (ACRONYM's density)."""
-    default_friction: float = 1.0
-    """Object friction coefficient when the caller gives none (ACRONYM stores 1.0)."""
     spinning_friction: float = 0.01
     """Torsional friction about each contact normal (m), set on the fingers and the object.
     Bullet combines it per contact as s_finger * mu_object + s_object * mu_finger, so the
@@ -115,9 +111,9 @@ class SimConfig:
     close_settle_time: float = 0.02
     """How long (s) the fingers must have been still for the closing phase to end early."""
     lift_distance: float = 0.05
-    lift_time: float = 0.25
-    linear_shake_amplitude: float = 0.05
-    linear_shake_frequency: float = 2.0
+    lift_time: float = 0.15
+    linear_shake_amplitude: float = 0.0125
+    linear_shake_frequency: float = 4.0
     linear_shake_cycles: float = 1.0
     rotation_shake_amplitude: float = 0.65
     """Peak angle of the rotational shake (rad). With torsional friction on, 0.6 / 0.65 / 0.7
@@ -130,7 +126,7 @@ class SimConfig:
     shake_ramp: bool = False
     """False: sines start and stop abruptly (an impulsive shake, which matched FleX); True:
     a smooth (Hann-windowed) sine."""
-    hold_time: float = 0.1
+    hold_time: float = 0.05
     """Rest after the shakes before the success test (s)."""
 
     # --- tests ---------------------------------------------------------------------------
@@ -145,7 +141,7 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         positive = ("time_step", "finger_speed", "finger_mass", "arm_force", "close_time",
-                    "default_density", "collision_margin")
+                    "collision_margin")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise SimConfigError(f"SimConfig.{name} must be > 0, got {getattr(self, name)}")

@@ -61,6 +61,8 @@ def _phase_times(config: SimConfig) -> dict[str, np.ndarray]:
 def full_trial_steps(config: SimConfig) -> int:
     """Physics steps of a trial that runs every phase (a success), as `TrialWorld.trial` runs them.
 
+    With `close_settle_speed` set this is an upper bound: the closing phase may end early.
+
     With contact-rich steps dominating a trial's cost, this bounds the throughput per core:
     trials/s <= 1 / (full_trial_steps * seconds per step in contact).
     """

@@ -86,6 +86,44 @@ def _run_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _configure_labels(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded)")
+    parser.add_argument("--split", default="id", help="split whose objects are simulated (default id)")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
+
+
+def _run_labels(args: argparse.Namespace) -> int:
+    """Re-simulate every labelled candidate of a split in one pool: trials/s, and whether the
+    stored labels come back (they do when the dataset was built with the current defaults)."""
+    import numpy as np
+
+    from grasp_bench.bench.data import load_manifest, read_grasp_file
+    from grasp_bench.sim import SimConfig, SimObject
+    from grasp_bench.sim.evaluate import evaluate_objects
+
+    manifest = load_manifest(args.data)
+    if args.split not in manifest.split_names():
+        raise GraspBenchError(f"no split {args.split!r} (splits: {', '.join(manifest.split_names())})")
+    if args.workers is not None and args.workers < 1:
+        raise GraspBenchError("--workers must be >= 1")
+    files = [read_grasp_file(path, manifest.mesh_root, load_extras=False)
+             for path in manifest.files(args.split)]
+    batches = [(SimObject.from_mesh(f.mesh(), mass=f.mass, friction=f.friction, name=f.object_id),
+                f.transforms) for f in files]
+    config = SimConfig()
+    start = time.perf_counter()
+    verdicts = evaluate_objects(batches, config, workers=args.workers)
+    seconds = time.perf_counter() - start
+    n = sum(len(v) for v in verdicts)
+    same = sum(int((np.array([x.success for x in v]) == f.success).sum())
+               for v, f in zip(verdicts, files))
+    print(f"{len(files)} {args.split} objects, {n} labelled candidates, config "
+          f"{config.fingerprint()[:12]} (dataset labelled with {manifest.data.get('build', {}).get('simulator', '?')[:12]})")
+    print(f"{n / seconds:.1f} trials/s ({seconds:.1f} s, pre-check and pool start included); "
+          f"verdict equals the stored label for {same}/{n} candidates")
+    return 0
+
+
 def _configure_latency(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--methods", default=None,
                         help="comma-separated methods (default: every method with a checkpoint)")
@@ -131,6 +169,8 @@ def _run_latency(args: argparse.Namespace) -> int:
 TARGETS: dict[str, BenchTarget] = {
     "sim": BenchTarget("simulator trials per second (Mug and a procedural cylinder)",
                        _configure_sim, _run_sim),
+    "labels": BenchTarget("re-simulate a split's labelled candidates: trials/s, labels reproduced",
+                          _configure_labels, _run_labels),
     "latency": BenchTarget("sampler latency per method and budget T, with ratios",
                            _configure_latency, _run_latency),
 }

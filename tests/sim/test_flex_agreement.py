@@ -15,7 +15,8 @@ from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim import SimConfig
 from grasp_bench.sim.flex_agreement import (TUNING_PER_CLASS, agreement_table,
                                             load_labelled_objects, pooled_agreement,
-                                            sample_indices, simulate_agreement, tuning_indices)
+                                            sample_indices, simulate_agreement,
+                                            tuning_indices)
 
 from .conftest import DATA
 
@@ -103,3 +104,30 @@ def test_unwritable_out_fails_before_simulating(tmp_path, capsys):
     blocker.write_text("")
     assert main(["evaluate", "--acronym", str(DATA), "--out", str(blocker / "sub")]) == 2
     assert "cannot write" in capsys.readouterr().err
+
+
+# Measured at the calibrated defaults (sim/CALIBRATION.md); each threshold sits a little below.
+SHIPPED_PER_OBJECT = 12  # holdout grasps per shipped object, half positive: 48 trials
+MIN_BALANCED_SHIPPED = 0.75
+MIN_BALANCED_ALL_20 = 0.85
+MIN_CATEGORY_ALL_20 = 0.75
+
+
+def test_agreement_on_the_shipped_flex_objects():
+    objects = load_labelled_objects([FLEX_DATA])
+    assert sorted(o.category for o in objects) == ["Bottle", "Bowl", "Hat", "Knife"]
+    indices = [sample_indices(o.data.labels, SHIPPED_PER_OBJECT, "holdout") for o in objects]
+    trials = simulate_agreement(objects, indices, SimConfig(), workers=2)
+    assert len(trials) == 4 * SHIPPED_PER_OBJECT
+    assert pooled_agreement(trials).balanced_accuracy >= MIN_BALANCED_SHIPPED
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not SHARED_FLEX.is_dir(), reason="shared/data/acronym-flex is not beside the checkout")
+def test_agreement_on_all_20_flex_objects_outside_the_tuning_subset():
+    objects = load_labelled_objects([SHARED_FLEX, DATA])
+    assert len(objects) == 20
+    indices = [sample_indices(o.data.labels, 50, "holdout") for o in objects]
+    trials = simulate_agreement(objects, indices, SimConfig(), workers=2)
+    assert pooled_agreement(trials).balanced_accuracy >= MIN_BALANCED_ALL_20
+    assert agreement_table(trials, "category")["balanced"].min() >= MIN_CATEGORY_ALL_20

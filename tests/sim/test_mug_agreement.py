@@ -34,17 +34,21 @@ def test_mug_agreement_on_400_grasps(mug):
     assert _agreement(mug, 200, SUBSET_SEED).balanced_accuracy >= MIN_BALANCED_400
 
 
-def test_verdicts_carry_over_to_an_8x_heavier_mug(mug):
-    """The grip scales with mass, so the same geometry 8x heavier keeps most verdicts (0.94 on the
-    200-grasp tuning subset; sim/CALIBRATION.md)."""
+@pytest.mark.parametrize("simulated_mass", [SimConfig().simulated_mass, None])
+def test_verdicts_carry_over_to_an_8x_heavier_mug(mug, simulated_mass):
+    """Every object is simulated at one mass by default, so the same geometry 8x heavier keeps
+    every verdict; with its own mass and a grip proportional to it, it keeps most of them (0.94
+    on the 200-grasp tuning subset; sim/CALIBRATION.md)."""
+    config = SimConfig(simulated_mass=simulated_mass)
     subset = stratified_subset(mug.labels, MASS_SUBSET_PER_CLASS, SUBSET_SEED)
     heavy = dataclasses.replace(mug.obj, mass=8 * mug.obj.mass, inertia=8 * mug.obj.inertia)
     verdicts = [
-        np.array([v.success for v in evaluate_grasps(obj, mug.grasps[subset], SimConfig(), workers=2)])
+        np.array([v.success for v in evaluate_grasps(obj, mug.grasps[subset], config, workers=2)])
         for obj in (mug.obj, heavy)
     ]
-    assert SimConfig().finger_force(heavy.mass) < SimConfig().finger_force_max  # not clamped
-    assert (verdicts[0] == verdicts[1]).mean() >= MIN_SAME_VERDICT
+    assert config.finger_force(heavy.mass) < config.finger_force_max  # not clamped
+    same = (verdicts[0] == verdicts[1]).mean()
+    assert same == 1.0 if simulated_mass is not None else same >= MIN_SAME_VERDICT
 
 
 def test_agreement_counts():

@@ -93,6 +93,12 @@ def test_fingerprint_is_stable_and_tracks_every_field():
 def test_config_validates_and_scales_force_with_mass():
     with pytest.raises(ValueError, match="time_step"):
         SimConfig(time_step=0.0)
-    config = SimConfig(finger_force_per_kg=100.0, finger_force_min=1.0, finger_force_max=50.0)
+    config = SimConfig(finger_force_per_kg=100.0, finger_force_min=1.0, finger_force_max=50.0,
+                       simulated_mass=None)
     assert config.finger_force(0.1) == pytest.approx(10.0)
     assert config.finger_force(0.001) == 1.0 and config.finger_force(10.0) == 50.0
+    normalised = config.replace(simulated_mass=0.05)  # every object gripped as a 50 g one
+    assert normalised.finger_force(0.001) == normalised.finger_force(1.0) == pytest.approx(5.0)
+    inertial = normalised.replace(grip_gyration_radius=0.05)
+    assert inertial.finger_force(0.01, 0.03) == pytest.approx(5.0)  # below r0: unchanged
+    assert inertial.finger_force(0.01, 0.1) == pytest.approx(20.0)  # (0.1 / 0.05)^2 = 4x

@@ -31,9 +31,7 @@ def test_fingers_stay_symmetric_while_holding():
         world.close()
 
 
-@pytest.mark.parametrize("time_step", [1 / 240, 1 / 100])
-def test_full_trial_steps_counts_the_steps_of_a_success(time_step):
-    config = SimConfig().replace(time_step=time_step)
+def _steps_of_a_success(config: SimConfig) -> int:
     world = TrialWorld(box(0.04), config)
     client, steps = world._client, []
     real_step = client.stepSimulation
@@ -42,7 +40,21 @@ def test_full_trial_steps_counts_the_steps_of_a_success(time_step):
         assert world.trial(centred_grasp()) is Reason.SUCCESS
     finally:
         world.close()
-    assert len(steps) == full_trial_steps(config)
+    return len(steps)
+
+
+@pytest.mark.parametrize("time_step", [1 / 240, 1 / 100])
+def test_full_trial_steps_counts_the_steps_of_a_success(time_step):
+    config = SimConfig().replace(time_step=time_step, close_settle_speed=None)
+    assert _steps_of_a_success(config) == full_trial_steps(config)
+
+
+def test_settled_fingers_end_the_closing_phase_early_with_the_same_verdict():
+    """A 4 cm box is gripped after 0.2 s of the 0.5 s closing phase; the rest is skipped."""
+    settling = SimConfig().replace(close_settle_speed=0.002)
+    steps = _steps_of_a_success(settling)
+    assert steps <= full_trial_steps(settling) - int(0.2 / settling.time_step)
+    assert steps < _steps_of_a_success(settling.replace(close_settle_speed=None))
 
 
 @pytest.mark.parametrize("precheck", [True, False])
