@@ -73,7 +73,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         with sigterm_as_interrupt():
-            return int(args.func(args) or 0)
+            status = int(args.func(args) or 0)
+            # Flush here, not at exit: output smaller than the pipe's buffer would otherwise
+            # meet a closed reader in the interpreter's final flush (exit status 120).
+            sys.stdout.flush()
+            return status
     except KeyboardInterrupt as exc:
         signum = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
         print(f"grasp-bench: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
