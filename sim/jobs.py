@@ -39,12 +39,6 @@ def world_for(obj: SimObject, config: SimConfig) -> TrialWorld:
     return world
 
 
-def clear_worlds() -> None:
-    """Close every cached world of this process."""
-    while _WORLDS:
-        _WORLDS.popitem()[1].close()
-
-
 def run_trials(payload: dict[str, object], config: dict[str, object], indices: np.ndarray,
                grasps: np.ndarray) -> list[tuple[int, str]]:
     """Simulate pre-checked grasps on one object in this process's cached world.
