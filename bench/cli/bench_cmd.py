@@ -98,7 +98,8 @@ def _run_labels(args: argparse.Namespace) -> int:
     import numpy as np
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
-    from grasp_bench.sim import SimConfig, SimObject
+    from grasp_bench.bench.objects import load_bench_object
+    from grasp_bench.sim import SimConfig
     from grasp_bench.sim.evaluate import evaluate_objects
 
     manifest = load_manifest(args.data)
@@ -106,10 +107,9 @@ def _run_labels(args: argparse.Namespace) -> int:
         raise GraspBenchError(f"no split {args.split!r} (splits: {', '.join(manifest.split_names())})")
     if args.workers is not None and args.workers < 1:
         raise GraspBenchError("--workers must be >= 1")
-    files = [read_grasp_file(path, manifest.mesh_root, load_extras=False)
-             for path in manifest.files(args.split)]
-    batches = [(SimObject.from_mesh(f.mesh(), mass=f.mass, friction=f.friction, name=f.object_id),
-                f.transforms) for f in files]
+    files = [read_grasp_file(path, manifest.mesh_root) for path in manifest.files(args.split)]
+    # The sweep's own object loading, so the trials are those a sweep would simulate.
+    batches = [(load_bench_object(f, args.split).sim_object, f.transforms) for f in files]
     config = SimConfig()
     start = time.perf_counter()
     verdicts = evaluate_objects(batches, config, workers=args.workers)

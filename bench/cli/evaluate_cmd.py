@@ -12,9 +12,9 @@ import numpy as np
 from grasp_bench.bench.atomic import atomic_path, check_writable
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig
+from grasp_bench.sim.flex_agreement import POOLS
 
-_POOLS = ("holdout", "tuning", "all")
-_FOLDER_FILES = ("trials.csv", "per_object.csv", "per_category.csv")  # sim.flex_agreement.POOLS, without importing pybullet
+_FOLDER_FILES = ("trials.csv", "per_object.csv", "per_category.csv")  # what --acronym --out writes
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -42,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     folder = parser.add_argument_group("with --acronym")
     folder.add_argument("--per-object", type=int, default=100,
                         help="grasps drawn per object (default 100; 0 = the whole pool)")
-    folder.add_argument("--pool", choices=_POOLS, default="holdout",
+    folder.add_argument("--pool", choices=POOLS, default="holdout",
                         help="draw from the grasps outside the calibration's tuning subset "
                              "(holdout, default), from the tuning subset, or from all")
     folder.add_argument("--stratify", action=argparse.BooleanOptionalAction, default=True,
