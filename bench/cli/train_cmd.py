@@ -39,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench import registry
     from grasp_bench.bench.interface import TrainOptions
     from grasp_bench.bench.paths import checkpoint_dir
+    from grasp_bench.methods.common.trainer import validation_path
 
     cls = registry.load_class(args.method)
     if not cls.is_trainable():
@@ -59,4 +60,9 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     path = cls.train(options)
     print(f"checkpoint written: {path}")
+    curve = validation_path(path)
+    if curve.is_file():
+        from grasp_bench.reports.learning_curves import plot_validation_curve
+
+        print(f"validation curve: {curve} and {plot_validation_curve(curve, title=f'{cls.name} validation')}")
     return 0

@@ -53,7 +53,10 @@ class TrainConfig:
         grasps_per_object: successful grasps per object per batch (the paper: 200).
         cloud_points: points per training cloud.
         sdf_points: SDF samples per object.
-        lr: Adam learning rate, constant (the paper: 1e-4).
+        lr: Adam learning rate (the paper: 1e-4, constant).
+        warmup_steps: linear ramp of the learning rate from lr / warmup_steps to lr.
+        lr_schedule: "constant", or "cosine" (decay to 0 at `steps` after the warm-up).
+        grad_clip: clip the global gradient norm to this value (None: no clipping).
         save_every: steps between saves of the resumable state.
         threads: torch intra-op threads while training (restored afterwards).
         validate_every: steps between validation rows (0: no validation).
@@ -67,6 +70,9 @@ class TrainConfig:
     cloud_points: int = 1024
     sdf_points: int = 512
     lr: float = 1e-4
+    warmup_steps: int = 0
+    lr_schedule: str = "constant"
+    grad_clip: float | None = None
     save_every: int = 100
     threads: int = 1
     validate_every: int = 0
@@ -77,8 +83,12 @@ class TrainConfig:
                      "save_every", "threads"):  # fmt: skip
             if getattr(self, name) < 1:
                 raise GraspBenchError(f"training setting {name} must be >= 1, got {getattr(self, name)}")
-        if not self.lr > 0 or self.validate_every < 0:
-            raise GraspBenchError("the learning rate must be > 0 and validate_every >= 0")
+        if not self.lr > 0 or self.validate_every < 0 or self.warmup_steps < 0:
+            raise GraspBenchError("the learning rate must be > 0, validate_every and warmup_steps >= 0")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise GraspBenchError(f"lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
+        if self.grad_clip is not None and not self.grad_clip > 0:
+            raise GraspBenchError(f"grad_clip must be > 0 (or None), got {self.grad_clip}")
         if self.budget_minutes is not None and not self.budget_minutes > 0:
             raise GraspBenchError(f"the budget must be > 0 minutes, got {self.budget_minutes}")
 
@@ -87,6 +97,14 @@ class TrainConfig:
         names = ("steps", "lr", "objects_per_batch", "grasps_per_object", "threads", "budget_minutes",
                  "validate_every")  # fmt: skip
         return replace(self, **{k: getattr(options, k) for k in names if getattr(options, k) is not None})
+
+    def lr_at(self, step: int) -> float:
+        """The learning rate of optimisation step `step` (0-based)."""
+        factor = min(1.0, (step + 1) / self.warmup_steps) if self.warmup_steps else 1.0
+        if self.lr_schedule == "cosine":
+            progress = max(0, step - self.warmup_steps) / max(1, self.steps - self.warmup_steps)
+            factor *= 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
+        return self.lr * factor
 
     def identity(self) -> dict[str, Any]:
         """The settings that change the weights (validation and the time budget do not)."""
@@ -137,6 +155,7 @@ def validation_path(checkpoint: Path) -> Path:
     return Path(checkpoint).with_suffix(".validation.csv")
 
 
+LR_SCHEDULES = ("constant", "cosine")
 _STATE_KEYS = frozenset({"identity", "weights", "optimizer", "rng", "step", "train_seconds"})
 
 
@@ -243,6 +262,8 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
             from tqdm import tqdm
 
             bar = tqdm(total=config.steps, initial=step, unit="step", desc=f"train {run.method}")
+        if run.validate is not None and config.validate_every and step == 0:
+            validate()  # where the curve starts: the untrained network
         net.train()
         started = time.perf_counter() - seconds
         while step < config.steps and seconds < budget:
@@ -264,6 +285,10 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                         f"training stopped before that update, the last good state (step {step}) "
                         f"is in {state_file}"
                     )
+                if config.grad_clip is not None:
+                    nn.utils.clip_grad_norm_(net.parameters(), config.grad_clip)
+                for group in optimizer.param_groups:
+                    group["lr"] = config.lr_at(step)
                 optimizer.step()
                 step += 1
                 seconds = time.perf_counter() - started

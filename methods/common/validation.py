@@ -1,14 +1,23 @@
 """The validation curve every learned method's training logs (the trainer's `validate` hook).
 
 Samples grasps with the network being trained, through the method's own sampler, on a few
-objects of a dataset split, and compares them with the objects' successful grasps: per budget
-T, the mean angle to the nearest positive's rotation (the gripper's 180-degree flip about its
-approach axis allowed), the mean distance of the grasp centre (10 cm along the approach) to the
-nearest positive's centre, and the share of samples within 20 degrees and 2 cm of one positive.
+validation objects, each shown in a few seeded random orientations as the sweep shows objects
+(the cloud rotated, the samples mapped back), and compares them with the objects' successful
+grasps: per budget T, the mean angle to the nearest positive's rotation (the gripper's
+180-degree flip about its approach axis allowed), the mean distance of the grasp centre (10 cm
+along the approach) to the nearest positive's centre, and the share of samples within 20 degrees
+and 2 cm of one positive.
+
+The validation objects come from the first of the splits `VALIDATION_SPLITS` that the dataset
+has: a `val` split, else `real` (the embedded default's: in neither the training split nor the
+`id`/`ood` test splits), so the curve never touches the test objects (it only monitors training;
+no checkpoint is ever selected on it). A dataset with neither falls back to its `train` objects,
+with a warning, which then measures fit rather than generalisation.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -16,9 +25,13 @@ from typing import Any
 import numpy as np
 from torch import nn
 
+from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.orientation import object_rotation
 
-__all__ = ["nearest_positive_errors", "sampler_validation"]
+__all__ = ["VALIDATION_SPLITS", "nearest_positive_errors", "sampler_validation", "validation_split"]
+
+VALIDATION_SPLITS = ("val", "real")
 
 _FLIP_Z = np.diag([-1.0, -1.0, 1.0])
 CENTRE_DEPTH = 0.10  # m along the approach axis, between the fingers
@@ -51,37 +64,52 @@ def nearest_positive_errors(poses: np.ndarray, positives: np.ndarray, max_deg: f
             "within": float(within.mean())}  # fmt: skip
 
 
+def validation_split(manifest: Manifest) -> str:
+    """The split the validation curve reads (see the module docstring)."""
+    for split in VALIDATION_SPLITS:
+        if manifest.data["splits"].get(split):
+            return split
+    warnings.warn(f"{manifest.root}: no {' or '.join(VALIDATION_SPLITS)} split; the validation curve "
+                  "uses train objects (fit, not generalisation)", stacklevel=2)  # fmt: skip
+    return "train"
+
+
 def sampler_validation(
     make_sampler: Callable[[nn.Module], GraspSampler],
     data: Path | None,
-    split: str = "train",
-    objects: int = 2,
+    split: str | None = None,
+    objects: int = 3,
     grasps: int = 50,
     budgets: tuple[int, ...] = (1,),
+    orientations: int = 2,
 ) -> Callable[[nn.Module], dict[str, float]]:
     """A `validate(net)` for the trainer: `make_sampler(net)` wraps the network being trained.
 
-    The objects (the first `objects` of `split` with a positive) are read on the first call, and
-    the sampler is built once, so the hook costs only its sampling. Columns are
-    `T{T}_rot_deg`, `T{T}_centre_cm` and `T{T}_within`, averaged over the objects (seed 0).
+    The objects (the first `objects` of `split` with a positive; default `validation_split`) are
+    read on the first call, and
+    the sampler is built once, so the hook costs only its sampling. Each object is shown in
+    `orientations` random orientations (`bench.orientation.object_rotation(object_id, k)`,
+    k = 0, 1, ...). Columns are `T{T}_rot_deg`, `T{T}_centre_cm` and `T{T}_within`, averaged
+    over objects and orientations (sampling seed 0).
     """
     state: dict[str, Any] = {}
 
     def validate(net: nn.Module) -> dict[str, float]:
         if "sampler" not in state:
-            from grasp_bench.bench.data.manifest import load_manifest
-
-            files = [g for g in load_manifest(data).open(split) if g.success.any()][:objects]
-            state["objects"] = [(ObjectObservation(g.object_id, g.extras["cloud/points"]), g.positives)
-                                for g in files]  # fmt: skip
+            manifest = load_manifest(data)
+            files = [g for g in manifest.open(split or validation_split(manifest)) if g.success.any()][:objects]
+            state["views"] = [(g.object_id, g.extras["cloud/points"], object_rotation(g.object_id, k),
+                               g.positives) for g in files for k in range(orientations)]  # fmt: skip
             state["sampler"] = make_sampler(net)
         sampler, rows = state["sampler"], []
         with sampler.grad_mode():
-            for observation, positives in state["objects"]:
-                encoding = sampler.encode(observation)
+            for object_id, cloud, R, positives in state["views"]:
+                encoding = sampler.encode(ObjectObservation(object_id, cloud @ R.T))
+                back = np.eye(4)
+                back[:3, :3] = R.T  # samples in the rotated frame -> the object frame
                 row = {}
                 for T in budgets:
-                    poses = sampler.sample(encoding, n=grasps, T=T, seed=0).poses
+                    poses = back @ sampler.sample(encoding, n=grasps, T=T, seed=0).poses
                     row.update({f"T{T}_{k}": v for k, v in nearest_positive_errors(poses, positives).items()})
                 rows.append(row)
         return {k: round(float(np.mean([r[k] for r in rows])), 4) for k in rows[0]} if rows else {}

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 from grasp_bench.methods.common.config_io import SerialisableConfig
+from grasp_bench.methods.common.object_frame import FRAME_MODES, FrameMode
 from grasp_bench.methods.common.point_encoder import VNEncoderConfig
 
 __all__ = ["ModelConfig", "LossConfig", "GraspMFConfig"]
@@ -28,6 +29,9 @@ class ModelConfig:
         feature_dim: per-point intermediate feature (read by the pose and SDF heads).
         head_dims: hidden sizes of the MLP on the flattened keypoint features.
         rotation_head: "svd" (9-D, nearest rotation) or "gs" (6-D, Gram-Schmidt).
+        frame: backbone mode (`methods.common.object_frame`): "principal" runs the trunk in the
+            cloud's principal frame (SO(3)-equivariant by construction); "none" is the paper's
+            plain configuration, which learns SO(3) from augmentation alone.
     """
 
     num_points: int = 1024
@@ -40,10 +44,13 @@ class ModelConfig:
     feature_dim: int = 16
     head_dims: tuple[int, ...] = (256,)
     rotation_head: Literal["svd", "gs"] = "svd"
+    frame: FrameMode = "principal"
 
     def __post_init__(self) -> None:
         if self.rotation_head not in ("svd", "gs"):
             raise ValueError(f"rotation_head must be 'svd' or 'gs', got {self.rotation_head!r}")
+        if self.frame not in FRAME_MODES:
+            raise ValueError(f"frame must be one of {FRAME_MODES}, got {self.frame!r}")
 
 
 @dataclass(frozen=True)

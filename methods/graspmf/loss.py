@@ -181,11 +181,11 @@ class GraspMFLoss:
         nb = normalise_batch(batch, self.config.model.scale)
         R1, p1 = nb["R1"], nb["p1"]
         shape = p1.shape[:-1]  # (B, G)
-        z = net.encode(nb["cloud"])  # (B, D_z)
-        zg = z[:, None]
+        z, F = net.encode(nb["cloud"])  # (B, D_z), (B, 3, 3) or None
+        zg, Fg = z[:, None], (None if F is None else F[:, None])
 
         def predict(R: Tensor, p: Tensor, s: Tensor, t: Tensor) -> tuple[Tensor, Tensor]:
-            return net(zg, R, p, s, t)
+            return net(zg, Fg, R, p, s, t)
 
         def prior() -> tuple[Tensor, Tensor]:
             std = cfg.prior_translation_std
@@ -209,7 +209,7 @@ class GraspMFLoss:
         sdf = torch.zeros((), dtype=p1.dtype, device=p1.device)
         if cfg.use_sdf:
             ts = torch.rand(shape[0], dtype=p1.dtype, device=p1.device)
-            pred = net.sdf(z, nb["sdf_points"], ts, ts)
+            pred = net.sdf(z, F, nb["sdf_points"], ts, ts)
             sdf = clipped_l1(pred, nb["sdf_values"], cfg.sdf_clip)
 
         lam = semigroup_weight(step, total_steps, cfg)

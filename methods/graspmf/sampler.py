@@ -47,11 +47,13 @@ class GraspMFEncoding:
     Attributes:
         object_id: the observation's name.
         z: (D_z,) point-cloud descriptor (normalised frame).
+        frame: (3, 3) object frame, or None (the plain backbone mode).
         centroid: (3,) cloud centroid in the object frame (metres).
     """
 
     object_id: str
     z: Tensor
+    frame: Tensor | None
     centroid: Tensor
 
 
@@ -88,8 +90,8 @@ class GraspMFSampler(TorchSampler):
         cloud_t = torch.as_tensor(cloud, dtype=torch.float32, device=self.device)
         centroid = cloud_t.mean(0)
         with torch.no_grad():
-            z = self.net.encode(to_frame(cloud_t, centroid, model.scale)[None])[0]
-        return GraspMFEncoding(observation.object_id, z, centroid)
+            z, F = self.net.encode(to_frame(cloud_t, centroid, model.scale)[None])
+        return GraspMFEncoding(observation.object_id, z[0], None if F is None else F[0], centroid)
 
     def _sample(self, encoding: GraspMFEncoding, n: int, T: int, seed: int) -> np.ndarray:
         """Prior draw (seeded) -> T flow-map steps -> poses in the object frame, (n, 4, 4)."""
@@ -98,7 +100,7 @@ class GraspMFSampler(TorchSampler):
         R0, p0 = sample_prior(n, generator=generator, translation_std=std)
         with torch.no_grad():
             R, p = sample_flow_map(
-                lambda R, p, s, t: self.net(encoding.z, R, p, s, t),
+                lambda R, p, s, t: self.net(encoding.z, encoding.frame, R, p, s, t),
                 R0.to(self.device),
                 p0.to(self.device),
                 T,

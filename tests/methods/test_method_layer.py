@@ -200,8 +200,8 @@ def test_validation_rows_budget_and_thread_pinning(train_data, tmp_path, monkeyp
     TinyFlow.train(_options(out, train_data, steps=4, validate_every=2, threads=1))
     assert torch.get_num_threads() == before
     rows = validation_path(out).read_text().splitlines()
-    assert rows[0] == "step,train_seconds,metric" and [r.split(",")[0] for r in rows[1:]] == ["2", "4"]
-    assert seen == [False, False]  # validation runs in eval mode
+    assert rows[0] == "step,train_seconds,metric" and [r.split(",")[0] for r in rows[1:]] == ["0", "2", "4"]
+    assert seen == [False, False, False]  # validation runs in eval mode (step 0 included)
     budget = TinyFlow.train(_options(tmp_path / "b.pt", train_data, steps=1000, budget_minutes=1e-9))
     assert read_checkpoint(budget).step == 1
 
@@ -220,7 +220,7 @@ def test_validation_never_changes_the_weights(train_data, tmp_path, monkeypatch)
     assert all(torch.equal(plain[k], read_checkpoint(validated).weights[k]) for k in plain)
     rows = validation_path(out).read_text().splitlines()
     assert rows[0].split(",")[:5] == ["step", "train_seconds", "T1_rot_deg", "T1_centre_cm", "T1_within"]
-    assert len(rows) == 4 and "T3_within" in rows[0]
+    assert len(rows) == 5 and "T3_within" in rows[0]  # steps 0 (untrained), 1, 2, 3
 
 
 def test_nearest_positive_errors():
