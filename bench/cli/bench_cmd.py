@@ -166,6 +166,63 @@ def _run_latency(args: argparse.Namespace) -> int:
     return 0
 
 
+def _configure_encoder(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--points", type=int, default=1024, help="points per cloud (default 1024)")
+    parser.add_argument("--batch", type=int, default=2, help="clouds in the forward+backward batch (default 2)")
+    parser.add_argument("--repeats", type=int, default=20, help="timed calls after 3 warm-ups (default 20)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads, pinned (default 1)")
+
+
+def _run_encoder(args: argparse.Namespace) -> int:
+    """The VN encoder at GraspMF's shipped sizes against its plain reference, in one run: the
+    forward of one cloud without gradients and forward+backward of a batch, median ms."""
+    import torch
+
+    from grasp_bench.bench.metrics import measure_latency
+    from grasp_bench.bench.threads import pinned_threads
+    from grasp_bench.methods.common.point_encoder import VNPointEncoder
+    from grasp_bench.methods.common.vn_reference import reference_encoder
+    from grasp_bench.methods.graspmf.config import ModelConfig
+
+    if min(args.points, args.batch, args.repeats, args.threads) < 1:
+        raise GraspBenchError("--points, --batch, --repeats and --threads must be positive")
+    config = ModelConfig().encoder
+    torch.manual_seed(0)
+    encoder = VNPointEncoder(config)
+    params = dict(encoder.named_parameters())
+    clouds = torch.randn(args.batch, args.points, 3)
+    variants = {"fast": encoder, "reference": lambda x: reference_encoder(params, x, config)}
+
+    def forward(fn: Callable) -> Callable[[], object]:
+        def call() -> None:
+            with torch.no_grad():
+                fn(clouds[:1])
+        return call
+
+    def forward_backward(fn: Callable) -> Callable[[], object]:
+        def call() -> None:
+            encoder.zero_grad(set_to_none=True)
+            fn(clouds).square().sum().backward()
+        return call
+
+    with pinned_threads(args.threads) as threads, torch.no_grad():
+        difference = (encoder(clouds) - variants["reference"](clouds)).abs().max().item()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"VN encoder {config}, torch threads {threads}, load average {load:.2f}, "
+          f"median of {args.repeats} after 3 warm-ups")
+    if load > 0.5:
+        print("warning: the machine is busy; timings and ratios may be off")
+    print(f"max |fast - reference| output: {difference:.2e}")
+    print(f"{'':<34} {'fast ms':>9} {'reference ms':>13} {'speed-up':>9}")
+    with pinned_threads(args.threads):
+        for label, make in ((f"forward, 1 x {args.points} points, no grad", forward),
+                            (f"forward+backward, batch {args.batch}", forward_backward)):
+            fast, ref = (measure_latency(make(fn), warmup=3, repeats=args.repeats).median_ms
+                         for fn in variants.values())  # fmt: skip
+            print(f"{label:<34} {fast:9.2f} {ref:13.2f} {ref / fast:8.2f}x")
+    return 0
+
+
 TARGETS: dict[str, BenchTarget] = {
     "sim": BenchTarget("simulator trials per second (Mug and a procedural cylinder)",
                        _configure_sim, _run_sim),
@@ -173,6 +230,8 @@ TARGETS: dict[str, BenchTarget] = {
                           _configure_labels, _run_labels),
     "latency": BenchTarget("sampler latency per method and budget T, with ratios",
                            _configure_latency, _run_latency),
+    "encoder": BenchTarget("VN point encoder vs its reference formulation: ms and speed-up",
+                           _configure_encoder, _run_encoder),
 }
 
 

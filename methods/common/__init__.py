@@ -19,7 +19,7 @@ from grasp_bench.methods.common.mlp import MLP
 from grasp_bench.methods.common.point_encoder import (
     VNEncoderConfig,
     VNPointEncoder,
-    knn_edge_features,
+    knn_indices,
 )
 from grasp_bench.methods.common.time_embedding import GaussianFourierFeatures, TimeEmbedding
 from grasp_bench.methods.common.vn_layers import (
@@ -42,7 +42,7 @@ __all__ = [
     "VNLinearLeakyReLU",
     "VNPointEncoder",
     "VNResnetBlock",
-    "knn_edge_features",
+    "knn_indices",
     "transform_keypoints",
     "vn_mean_pool",
 ]

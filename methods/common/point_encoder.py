@@ -2,6 +2,10 @@
 
 Maps a cloud (B, N, 3) to C equivariant 3-vectors (B, C, 3): rotating the cloud by R rotates
 every output vector by R. `descriptor` flattens them to (B, 3C) numbers for plain MLPs.
+
+Features are channels-last, (B, N, 3, C), so that every VNLinear is one contiguous matmul, and
+the first (edge) layer is fused analytically (see `VNPointEncoder.edge_layer`): no per-edge
+VN feature is ever materialised. `vn_reference` holds the same function written out plainly.
 """
 
 from __future__ import annotations
@@ -17,9 +21,10 @@ from grasp_bench.methods.common.vn_layers import (
     VNLinearLeakyReLU,
     VNResnetBlock,
     vn_mean_pool,
+    vn_relu_ratio,
 )
 
-__all__ = ["VNEncoderConfig", "knn_edge_features", "VNPointEncoder"]
+__all__ = ["VNEncoderConfig", "knn_indices", "VNPointEncoder"]
 
 
 @dataclass(frozen=True)
@@ -39,29 +44,18 @@ class VNEncoderConfig:
     num_blocks: int = 3
 
 
-def knn_edge_features(points: Tensor, k: int) -> Tensor:
-    """kNN edge features [x_j - x_i, x_i, x_j x x_i] of every point and its k nearest neighbours.
-
-    Neighbours include the point itself (its own edge has x_j - x_i = 0).
+def knn_indices(points: Tensor, k: int) -> Tensor:
+    """Indices of every point's k nearest neighbours, the point itself included.
 
     Args:
         points: (B, N, 3).
         k: neighbours per point (clamped to N).
     Returns:
-        (B, 3, 3, N, k) VN features: 3 vector channels per edge.
+        (B, N, k) indices into N.
     """
     k = min(k, points.shape[1])
-    idx = torch.cdist(points, points).topk(k, dim=-1, largest=False).indices  # (B, N, k)
-    neighbours = torch.gather(
-        points[:, None].expand(-1, points.shape[1], -1, -1),
-        2,
-        idx[..., None].expand(-1, -1, -1, 3),
-    )  # (B, N, k, 3)
-    centre = points[:, :, None].expand_as(neighbours)
-    edges = torch.stack(
-        (neighbours - centre, centre, torch.linalg.cross(neighbours, centre, dim=-1)), dim=1
-    )  # (B, 3, N, k, 3)
-    return edges.permute(0, 1, 4, 2, 3)
+    with torch.no_grad():  # indices carry no gradient; skip recording the (B, N, N) distances
+        return torch.cdist(points, points).topk(k, dim=-1, largest=False).indices
 
 
 class VNPointEncoder(nn.Module):
@@ -87,6 +81,55 @@ class VNPointEncoder(nn.Module):
         """Length 3C of the flattened descriptor."""
         return 3 * self.config.out_channels
 
+    def edge_layer(self, points: Tensor) -> Tensor:
+        """The first layer, VNLinear + VN leaky ReLU on every kNN edge, averaged over neighbours.
+
+        Edge (i, j) has the three vector channels E = [x_j - x_i, x_i, x_j x x_i]; the layer
+        computes q = W E and d = U q = V E per channel (W: h x 3, U: h x h, V = U W), then
+        out_i = mean_j (q - (1 - slope) s d) with s = vn_relu_ratio(<q, d>, |d|^2). Rather than
+        materialising q and d (h vectors per edge), it uses that both are 3-term mixes of E:
+          - <q, d> and |d|^2 are quadratic forms in the Gram matrix of E, and the cross product
+            is orthogonal to x_i and x_j, so 4 numbers per edge give all 2h of them (matmuls);
+          - mean_j q = W mean_j E, as the cross product is linear in x_j: mean_j (x_j x x_i) =
+            (mean_j x_j) x x_i;
+          - likewise mean_j s E needs only S = mean_j s x_j and sigma = mean_j s per point
+            (both scaled by 1 - slope here):
+            mean_j s E = [S - sigma x_i, sigma x_i, S x x_i], and mean_j s d = V (mean_j s E).
+        Only the scalars s (B, N, k, h) exist per edge and channel.
+
+        Args:
+            points: (B, N, 3).
+        Returns:
+            (B, N, 3, h).
+        """
+        w = self.edge.linear.map.weight  # (h, 3)
+        v = self.edge.act.direction.map.weight @ w  # (h, 3)
+        idx = knn_indices(points, self.config.k)  # (B, N, k)
+        b, n, k = idx.shape
+        x_j = points.gather(1, idx.reshape(b, n * k, 1).expand(-1, -1, 3)).view(b, n, k, 3)
+        x_i = points[:, :, None]  # (B, N, 1, 3)
+        diff, cross = x_j - x_i, torch.linalg.cross(x_j, x_i.expand_as(x_j), dim=-1)
+        # The nonzero Gram entries <E_0,E_0>, <E_0,E_1>, <E_1,E_1>, <E_2,E_2>: (B, N, k, 4).
+        gram = torch.stack(((diff * diff).sum(-1), (diff * x_i).sum(-1),
+                            (x_i * x_i).sum(-1).expand(-1, -1, k), (cross * cross).sum(-1)),
+                           dim=-1)  # fmt: skip
+        # <q_c, d_c> = sum_ab w_ca v_cb G_ab and |d_c|^2 = sum_ab v_ca v_cb G_ab, G symmetric.
+        (w0, w1, w2), (v0, v1, v2) = w.T, v.T
+        dot = gram @ torch.stack((w0 * v0, w0 * v1 + w1 * v0, w1 * v1, w2 * v2))
+        d_sq = gram @ torch.stack((v0 * v0, 2 * v0 * v1, v1 * v1, v2 * v2))
+        s = vn_relu_ratio(dot, d_sq)  # (B, N, k, h); the leak's (1 - slope) is applied per point
+        share = (1.0 - self.edge.act.negative_slope) / k
+        s_x = torch.matmul(s.transpose(-1, -2), x_j) * share  # S: (B, N, h, 3)
+        sigma = s.sum(2)[..., None] * share  # (B, N, h, 1)
+        x_i = points[:, :, None].expand(-1, -1, s.shape[-1], -1)  # (B, N, h, 3)
+        s_d = (v0[:, None] * (s_x - sigma * x_i) + v1[:, None] * (sigma * x_i)
+               + v2[:, None] * torch.linalg.cross(s_x, x_i, dim=-1))  # fmt: skip
+        mean_j, centre = x_j.mean(2), points
+        mean_e = torch.stack(
+            (mean_j - centre, centre, torch.linalg.cross(mean_j, centre, dim=-1)), dim=-1
+        )  # (B, N, 3 xyz, 3 channels)
+        return mean_e @ w.T - s_d.transpose(-1, -2)
+
     def forward(self, points: Tensor) -> Tensor:
         """Equivariant vectors of a batch of clouds.
 
@@ -95,13 +138,12 @@ class VNPointEncoder(nn.Module):
         Returns:
             (B, C, 3).
         """
-        net = vn_mean_pool(self.edge(knn_edge_features(points, self.config.k)))  # (B, h, 3, N)
-        net = self.lift(net)
+        net = self.lift(self.edge_layer(points))  # (B, N, 3, 2h)
         for i, block in enumerate(self.blocks):
             if i > 0:  # SE3Dif concatenates each point's features with their mean over the cloud
-                net = torch.cat((net, vn_mean_pool(net, keepdim=True).expand_as(net)), dim=1)
+                net = torch.cat((net, vn_mean_pool(net, 1, keepdim=True).expand_as(net)), dim=-1)
             net = block(net)
-        return self.out(self.out_act(vn_mean_pool(net)))
+        return self.out(self.out_act(vn_mean_pool(net, 1))).transpose(1, 2)
 
     def descriptor(self, points: Tensor) -> Tensor:
         """Flattened output vectors z.
@@ -112,3 +154,4 @@ class VNPointEncoder(nn.Module):
             (B, 3C), channel-major (c0x, c0y, c0z, c1x, ...).
         """
         return self.forward(points).flatten(1)
+

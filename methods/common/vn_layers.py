@@ -1,18 +1,28 @@
 """Vector-Neuron layers (Deng et al. 2021): linear maps and nonlinearities on lists of 3-vectors.
 
-A VN feature is a tensor of shape (B, C, 3, ...): C vector channels, each a 3-vector, over any
-trailing point/neighbour axes. Every layer here commutes with a rotation acting on the 3-axis
-(SO(3)-equivariance), because it mixes channels linearly and only uses dot products otherwise.
+A VN feature is a channels-last tensor of shape (..., 3, C): C vector channels, each a 3-vector
+along axis -2, over any leading batch/point axes. Channels last makes every channel mixing one
+contiguous matmul over the last axis. Every layer here commutes with a rotation acting on the
+3-axis (SO(3)-equivariance), because it mixes channels linearly and only uses dot products
+otherwise. `grasp_bench.methods.common.vn_reference` holds the same layers written channel-first.
 """
 
 from __future__ import annotations
 
 import torch
 from torch import Tensor, nn
+from torch.autograd.function import once_differentiable
 
-__all__ = ["VNLinear", "VNLeakyReLU", "VNLinearLeakyReLU", "VNResnetBlock", "vn_mean_pool"]
+__all__ = [
+    "VNLinear",
+    "VNLeakyReLU",
+    "VNLinearLeakyReLU",
+    "VNResnetBlock",
+    "vn_mean_pool",
+    "vn_relu_ratio",
+]
 
-_EPS = 1e-6
+EPS = 1e-6  # keeps the projection finite when a direction vanishes
 
 
 class VNLinear(nn.Module):
@@ -28,8 +38,76 @@ class VNLinear(nn.Module):
         self.map = nn.Linear(in_channels, out_channels, bias=False)
 
     def forward(self, x: Tensor) -> Tensor:
-        """(B, C_in, 3, ...) -> (B, C_out, 3, ...)."""
-        return self.map(x.movedim(1, -1)).movedim(-1, 1)
+        """(..., 3, C_in) -> (..., 3, C_out)."""
+        return self.map(x)
+
+
+class _ReLURatio(torch.autograd.Function):
+    """min(dot, 0) / (d_sq + eps), elementwise, with a hand-written backward.
+
+    Autograd's backward of the same expression runs about twice as many full-size kernels
+    (the clamp's mask, the division's two terms); this one reuses the saved mask / (d_sq + eps).
+    """
+
+    @staticmethod
+    def forward(ctx, dot: Tensor, d_sq: Tensor) -> Tensor:  # noqa: ANN001
+        inv = (d_sq + EPS).reciprocal_().mul_(dot < 0)  # [dot < 0] / (|d|^2 + eps)
+        ratio = dot * inv
+        ctx.save_for_backward(inv, ratio)
+        return ratio
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, grad: Tensor) -> tuple[Tensor, Tensor]:  # noqa: ANN001
+        inv, ratio = ctx.saved_tensors
+        grad_dot = grad * inv
+        return grad_dot, (grad_dot * ratio).neg_()  # d ratio / d d_sq = -ratio * inv
+
+
+def vn_relu_ratio(dot: Tensor, d_sq: Tensor) -> Tensor:
+    """The share of the direction d that the VN-ReLU subtracts from a feature q.
+
+    With dot = <q, d> and d_sq = |d|^2, the VN-ReLU is q where dot >= 0 and q - dot / |d|^2 d
+    otherwise, i.e. q - ratio d with ratio = min(dot, 0) / (|d|^2 + eps). The leaky version
+    slope q + (1 - slope) relu is q - (1 - slope) ratio d.
+
+    Args:
+        dot, d_sq: the same shape (any).
+    Returns:
+        ratio, that shape.
+    """
+    return _ReLURatio.apply(dot, d_sq)
+
+
+class _VNLeakyReLUFunction(torch.autograd.Function):
+    """x - (1 - slope) vn_relu_ratio(<x, d>, |d|^2) d over the 3-axis -2, hand-differentiated.
+
+    With c the subtracted share and g the output gradient: dL/dc = -<g, d>; the gradient then
+    flows through dot (to x and d) and |d|^2 (to d) as in `_ReLURatio`. Four full-size kernels
+    replace the dozen that autograd runs for the broadcast (..., 1, C) coefficient.
+    """
+
+    @staticmethod
+    def forward(ctx, x: Tensor, d: Tensor, negative_slope: float) -> Tensor:  # noqa: ANN001
+        dot = (x * d).sum(-2, keepdim=True)
+        d_sq = (d * d).sum(-2, keepdim=True)
+        inv = (d_sq + EPS).reciprocal_().mul_(dot < 0)  # [dot < 0] / (|d|^2 + eps)
+        share = 1.0 - negative_slope
+        c = dot * inv * share  # (..., 1, C)
+        ctx.save_for_backward(x, d, c, inv)
+        ctx.share = share
+        return torch.addcmul(x, c, d, value=-1.0)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, grad: Tensor) -> tuple[Tensor, Tensor, None]:  # noqa: ANN001
+        x, d, c, inv = ctx.saved_tensors
+        grad_c = (grad * d).sum(-2, keepdim=True).neg_()
+        grad_dot = grad_c * inv * ctx.share
+        grad_d_sq2 = grad_c * c * inv * -2.0  # twice dL/d|d|^2 (d|d|^2/dd = 2d), dc/d|d|^2 = -c inv
+        grad_x = torch.addcmul(grad, grad_dot, d)
+        grad_d = torch.addcmul(torch.addcmul(-c * grad, grad_dot, x), grad_d_sq2, d)
+        return grad_x, grad_d, None
 
 
 class VNLeakyReLU(nn.Module):
@@ -50,12 +128,8 @@ class VNLeakyReLU(nn.Module):
         self.negative_slope = negative_slope
 
     def forward(self, x: Tensor) -> Tensor:
-        """(B, C, 3, ...) -> (B, C, 3, ...)."""
-        d = self.direction(x)
-        dot = (x * d).sum(2, keepdim=True)
-        projected = x - (dot / ((d * d).sum(2, keepdim=True) + _EPS)) * d
-        relu = torch.where(dot >= 0, x, projected)
-        return self.negative_slope * x + (1.0 - self.negative_slope) * relu
+        """(..., 3, C) -> (..., 3, C)."""
+        return _VNLeakyReLUFunction.apply(x, self.direction(x), self.negative_slope)
 
 
 class VNLinearLeakyReLU(nn.Module):
@@ -73,7 +147,7 @@ class VNLinearLeakyReLU(nn.Module):
         self.act = VNLeakyReLU(out_channels, negative_slope)
 
     def forward(self, x: Tensor) -> Tensor:
-        """(B, C_in, 3, ...) -> (B, C_out, 3, ...)."""
+        """(..., 3, C_in) -> (..., 3, C_out)."""
         return self.act(self.linear(x))
 
 
@@ -106,10 +180,10 @@ class VNResnetBlock(nn.Module):
         self.shortcut = VNLinear(in_channels, out_channels)
 
     def forward(self, x: Tensor) -> Tensor:
-        """(B, C_in, 3, N) -> (B, C_out, 3, N)."""
+        """(..., 3, C_in) -> (..., 3, C_out)."""
         return self.shortcut(x) + self.fc1(self.act1(self.fc0(self.act0(x))))
 
 
-def vn_mean_pool(x: Tensor, dim: int = -1, keepdim: bool = False) -> Tensor:
-    """Mean over a point/neighbour axis (equivariant, permutation invariant)."""
+def vn_mean_pool(x: Tensor, dim: int, keepdim: bool = False) -> Tensor:
+    """Mean over a point/neighbour axis `dim` (equivariant, permutation invariant)."""
     return x.mean(dim=dim, keepdim=keepdim)
