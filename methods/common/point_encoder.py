@@ -107,28 +107,26 @@ class VNPointEncoder(nn.Module):
         idx = knn_indices(points, self.config.k)  # (B, N, k)
         b, n, k = idx.shape
         x_j = points.gather(1, idx.reshape(b, n * k, 1).expand(-1, -1, 3)).view(b, n, k, 3)
-        x_i = points[:, :, None]  # (B, N, 1, 3)
-        diff, cross = x_j - x_i, torch.linalg.cross(x_j, x_i.expand_as(x_j), dim=-1)
-        # The nonzero Gram entries <E_0,E_0>, <E_0,E_1>, <E_1,E_1>, <E_2,E_2>: (B, N, k, 4).
-        gram = torch.stack(((diff * diff).sum(-1), (diff * x_i).sum(-1),
-                            (x_i * x_i).sum(-1).expand(-1, -1, k), (cross * cross).sum(-1)),
-                           dim=-1)  # fmt: skip
+        diff = x_j - points[:, :, None]  # (B, N, k, 3)
+        # The nonzero Gram entries <E_0,E_0>, <E_0,E_1>, <E_1,E_1>, <E_2,E_2>: (B, N, k, 4);
+        # |x_j x x_i|^2 = |(x_j - x_i) x x_i|^2 by Lagrange's identity (exactly 0 on the self edge).
+        g00, g01 = (diff * diff).sum(-1), (diff * points[:, :, None]).sum(-1)
+        g11 = (points * points).sum(-1, keepdim=True).expand_as(g00)
+        gram = torch.stack((g00, g01, g11, (g00 * g11 - g01 * g01).clamp(min=0.0)), dim=-1)
         # <q_c, d_c> = sum_ab w_ca v_cb G_ab and |d_c|^2 = sum_ab v_ca v_cb G_ab, G symmetric.
         (w0, w1, w2), (v0, v1, v2) = w.T, v.T
         dot = gram @ torch.stack((w0 * v0, w0 * v1 + w1 * v0, w1 * v1, w2 * v2))
         d_sq = gram @ torch.stack((v0 * v0, 2 * v0 * v1, v1 * v1, v2 * v2))
         s = vn_relu_ratio(dot, d_sq)  # (B, N, k, h); the leak's (1 - slope) is applied per point
         share = (1.0 - self.edge.act.negative_slope) / k
-        s_x = torch.matmul(s.transpose(-1, -2), x_j) * share  # S: (B, N, h, 3)
-        sigma = s.sum(2)[..., None] * share  # (B, N, h, 1)
-        x_i = points[:, :, None].expand(-1, -1, s.shape[-1], -1)  # (B, N, h, 3)
-        s_d = (v0[:, None] * (s_x - sigma * x_i) + v1[:, None] * (sigma * x_i)
-               + v2[:, None] * torch.linalg.cross(s_x, x_i, dim=-1))  # fmt: skip
-        mean_j, centre = x_j.mean(2), points
-        mean_e = torch.stack(
-            (mean_j - centre, centre, torch.linalg.cross(mean_j, centre, dim=-1)), dim=-1
-        )  # (B, N, 3 xyz, 3 channels)
-        return mean_e @ w.T - s_d.transpose(-1, -2)
+        s_x = x_j.transpose(-1, -2) @ s * share  # S: (B, N, 3, h)
+        sigma = s.sum(2, keepdim=True) * share  # (B, N, 1, h)
+        x_i, mean_j = points[..., None], x_j.mean(2)[..., None]  # (B, N, 3, 1)
+        # mean_j q - mean_j (1 - slope) s d, each W or V applied to [E_0, E_1, E_2] means.
+        mean_q = w0 * (mean_j - x_i) + w1 * x_i + w2 * torch.linalg.cross(mean_j, x_i, dim=-2)
+        mean_sd = (v0 * s_x + (v1 - v0) * sigma * x_i
+                   + v2 * torch.linalg.cross(s_x, x_i.expand_as(s_x), dim=-2))  # fmt: skip
+        return mean_q - mean_sd
 
     def forward(self, points: Tensor) -> Tensor:
         """Equivariant vectors of a batch of clouds.

@@ -14,7 +14,6 @@ from grasp_bench.methods.common import (
     VNLinearLeakyReLU,
     VNPointEncoder,
     VNResnetBlock,
-    knn_edge_features,
     transform_keypoints,
 )
 
@@ -59,32 +58,22 @@ def test_encoder_is_deterministic_for_seed():
 
 
 def test_vn_layers_are_equivariant():
-    x = torch.randn(4, 6, 3, 10, dtype=torch.float64)
+    x = torch.randn(4, 10, 3, 6, dtype=torch.float64)  # channels last: (..., 3, C)
     R = random_so3(1, dtype=torch.float64)[0]
     torch.manual_seed(0)
     for layer in (VNLeakyReLU(6, 0.2), VNLinearLeakyReLU(6, 7, 0.0), VNResnetBlock(6, 4, 5)):
         layer = layer.double()
-        rot = lambda v: torch.einsum("ij,bcj...->bci...", R, v)  # noqa: E731
+        rot = lambda v: torch.einsum("ij,...jc->...ic", R, v)  # noqa: E731
         torch.testing.assert_close(layer(rot(x)), rot(layer(x)))
 
 
 def test_vn_relu_removes_the_negative_component():
     layer = VNLeakyReLU(1, negative_slope=0.0).double()
     torch.nn.init.ones_(layer.direction.map.weight)
-    x = torch.tensor([1.0, 2.0, 0.0], dtype=torch.float64).view(1, 1, 3, 1)  # d = q
+    x = torch.tensor([1.0, 2.0, 0.0], dtype=torch.float64).view(1, 3, 1)  # d = q
     torch.testing.assert_close(layer(x), x)
     torch.nn.init.constant_(layer.direction.map.weight, -1.0)  # d = -q: q projects to zero
     torch.testing.assert_close(layer(x), torch.zeros_like(x), atol=1e-5, rtol=0)
-
-
-def test_knn_edge_features():
-    pts = torch.tensor([[[0.0, 0, 0], [1, 0, 0], [0, 3, 0]]])
-    edges = knn_edge_features(pts, k=2)
-    assert edges.shape == (1, 3, 3, 3, 2)
-    # Nearest neighbour of point 0 is itself, the next one is point 1.
-    torch.testing.assert_close(edges[0, 0, :, 0, 1], torch.tensor([1.0, 0, 0]))
-    torch.testing.assert_close(edges[0, 1, :, 0, 1], torch.zeros(3))
-    assert knn_edge_features(pts, k=10).shape[-1] == 3
 
 
 def test_keypoints_in_metres_and_rigid_transform():
