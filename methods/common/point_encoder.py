@@ -94,7 +94,8 @@ class VNPointEncoder(nn.Module):
             (mean_j x_j) x x_i;
           - likewise mean_j s E needs only S = mean_j s x_j and sigma = mean_j s per point
             (both scaled by 1 - slope here):
-            mean_j s E = [S - sigma x_i, sigma x_i, S x x_i], and mean_j s d = V (mean_j s E).
+            mean_j s E = [S - sigma x_i, sigma x_i, S x x_i], and mean_j s d = V (mean_j s E);
+            S x x_i is taken as mean_j s (x_j x x_i), in the same matmul as S and sigma.
         Only the scalars s (B, N, k, h) exist per edge and channel.
 
         Args:
@@ -118,14 +119,15 @@ class VNPointEncoder(nn.Module):
         dot = gram @ torch.stack((w0 * v0, w0 * v1 + w1 * v0, w1 * v1, w2 * v2))
         d_sq = gram @ torch.stack((v0 * v0, 2 * v0 * v1, v1 * v1, v2 * v2))
         s = vn_relu_ratio(dot, d_sq)  # (B, N, k, h); the leak's (1 - slope) is applied per point
+        # One batched (7 x k) @ (k x h) per point gives S, S x x_i = mean_j s (x_j x x_i) and sigma.
+        rows = torch.cat((x_j, torch.linalg.cross(x_j, points[:, :, None].expand_as(x_j), dim=-1),
+                          torch.ones_like(x_j[..., :1])), dim=-1)  # fmt: skip  # (B, N, k, 7)
         share = (1.0 - self.edge.act.negative_slope) / k
-        s_x = x_j.transpose(-1, -2) @ s * share  # S: (B, N, 3, h)
-        sigma = s.sum(2, keepdim=True) * share  # (B, N, 1, h)
+        s_x, s_cross, sigma = (rows.transpose(-1, -2) @ s * share).split((3, 3, 1), dim=-2)
         x_i, mean_j = points[..., None], x_j.mean(2)[..., None]  # (B, N, 3, 1)
         # mean_j q - mean_j (1 - slope) s d, each W or V applied to [E_0, E_1, E_2] means.
         mean_q = w0 * (mean_j - x_i) + w1 * x_i + w2 * torch.linalg.cross(mean_j, x_i, dim=-2)
-        mean_sd = (v0 * s_x + (v1 - v0) * sigma * x_i
-                   + v2 * torch.linalg.cross(s_x, x_i.expand_as(s_x), dim=-2))  # fmt: skip
+        mean_sd = v0 * s_x + (v1 - v0) * sigma * x_i + v2 * s_cross
         return mean_q - mean_sd
 
     def forward(self, points: Tensor) -> Tensor:

@@ -42,26 +42,40 @@ class VNLinear(nn.Module):
         return self.map(x)
 
 
+def _ratio_and_derivative(dot: Tensor, d_sq: Tensor, derivative: bool) -> tuple[Tensor, Tensor]:
+    """ratio = min(dot, 0) / (d_sq + eps) and, if `derivative`, n = [dot < 0] / (d_sq + eps) =
+    d ratio / d dot (else n is 1 / (d_sq + eps)).
+
+    The mask comes from a sign, not a comparison: boolean masks are slow on CPU.
+    """
+    numerator = dot.clamp(max=0.0)
+    n = (d_sq + EPS).reciprocal_()
+    ratio = numerator * n
+    if derivative:
+        n.mul_(numerator.sign_()).neg_()  # sign(min(dot, 0)) = -[dot < 0]
+    return ratio, n
+
+
 class _ReLURatio(torch.autograd.Function):
     """min(dot, 0) / (d_sq + eps), elementwise, with a hand-written backward.
 
-    Autograd's backward of the same expression runs about twice as many full-size kernels
-    (the clamp's mask, the division's two terms); this one reuses the saved mask / (d_sq + eps).
+    Autograd's backward of the same expression runs about twice as many full-size kernels (the
+    clamp's mask, the division's two terms); this one keeps n = [dot < 0] / (d_sq + eps):
+    d ratio / d dot = n and d ratio / d d_sq = -ratio n.
     """
 
     @staticmethod
     def forward(ctx, dot: Tensor, d_sq: Tensor) -> Tensor:  # noqa: ANN001
-        inv = (d_sq + EPS).reciprocal_().mul_(dot < 0)  # [dot < 0] / (|d|^2 + eps)
-        ratio = dot * inv
-        ctx.save_for_backward(inv, ratio)
+        ratio, n = _ratio_and_derivative(dot, d_sq, any(ctx.needs_input_grad))
+        ctx.save_for_backward(n, ratio)
         return ratio
 
     @staticmethod
     @once_differentiable
     def backward(ctx, grad: Tensor) -> tuple[Tensor, Tensor]:  # noqa: ANN001
-        inv, ratio = ctx.saved_tensors
-        grad_dot = grad * inv
-        return grad_dot, (grad_dot * ratio).neg_()  # d ratio / d d_sq = -ratio * inv
+        n, ratio = ctx.saved_tensors
+        grad_dot = grad * n
+        return grad_dot, (grad_dot * ratio).neg_()
 
 
 def vn_relu_ratio(dot: Tensor, d_sq: Tensor) -> Tensor:
@@ -91,9 +105,9 @@ class _VNLeakyReLUFunction(torch.autograd.Function):
     def forward(ctx, x: Tensor, d: Tensor, negative_slope: float) -> Tensor:  # noqa: ANN001
         dot = (x * d).sum(-2, keepdim=True)
         d_sq = (d * d).sum(-2, keepdim=True)
-        inv = (d_sq + EPS).reciprocal_().mul_(dot < 0)  # [dot < 0] / (|d|^2 + eps)
+        ratio, inv = _ratio_and_derivative(dot, d_sq, any(ctx.needs_input_grad))
         share = 1.0 - negative_slope
-        c = dot * inv * share  # (..., 1, C)
+        c = ratio * share  # (..., 1, C)
         ctx.save_for_backward(x, d, c, inv)
         ctx.share = share
         return torch.addcmul(x, c, d, value=-1.0)
