@@ -92,17 +92,19 @@ class VNPointEncoder(nn.Module):
             is orthogonal to x_i and x_j, so 4 numbers per edge give all 2h of them (matmuls);
           - mean_j q = W mean_j E, as the cross product is linear in x_j: mean_j (x_j x x_i) =
             (mean_j x_j) x x_i;
-          - likewise mean_j s E needs only S = mean_j s x_j and sigma = mean_j s per point
-            (both scaled by 1 - slope here):
-            mean_j s E = [S - sigma x_i, sigma x_i, S x x_i], and mean_j s d = V (mean_j s E);
-            S x x_i is taken as mean_j s (x_j x x_i), in the same matmul as S and sigma.
-        Only the scalars s (B, N, k, h) exist per edge and channel.
+          - likewise, with S = mean_j s x_j and sigma = mean_j s per point and channel,
+            mean_j s E = [S - sigma x_i, sigma x_i, S x x_i] and mean_j s d = V (mean_j s E);
+            one small matmul per point gives S, sigma and S x x_i = mean_j s (x_j x x_i).
+        Only the scalars s (B, N, k, h) exist per edge and channel. The mean over neighbours is
+        taken after the nonlinearity, as in the definition; these identities keep it exact.
 
         Args:
             points: (B, N, 3).
         Returns:
             (B, N, 3, h).
         """
+        if points.dim() != 3 or points.shape[-1] != 3:
+            raise ValueError(f"points must be (B, N, 3), got shape {tuple(points.shape)}")
         w = self.edge.linear.map.weight  # (h, 3)
         v = self.edge.act.direction.map.weight @ w  # (h, 3)
         idx = knn_indices(points, self.config.k)  # (B, N, k)

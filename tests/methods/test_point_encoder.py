@@ -127,6 +127,11 @@ def test_equivariant_under_scipy_rotation_and_permutation_invariant():
     assert (out @ R.T - out).abs().max() > 1e-3  # not trivially invariant
 
 
+def test_bad_cloud_shape_is_one_clear_error():
+    with pytest.raises(ValueError, match=r"points must be \(B, N, 3\), got shape \(5, 3\)"):
+        _encoder()(torch.zeros(5, 3, dtype=torch.float64))
+
+
 def test_knn_and_edge_features():
     pts = torch.tensor([[[0.0, 0, 0], [1, 0, 0], [0, 3, 0]]])
     assert sorted(knn_indices(pts, 2)[0, 0].tolist()) == [0, 1]  # itself, then point 1
