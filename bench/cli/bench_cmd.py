@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -166,6 +167,21 @@ def _run_latency(args: argparse.Namespace) -> int:
     return 0
 
 
+def _interleaved_medians(calls: list[Callable[[], object]], warmup: int, repeats: int) -> list[float]:
+    """Median ms of each call, timed in turn within every repeat so that a change in the
+    machine's load affects them alike."""
+    for _ in range(warmup):
+        for call in calls:
+            call()
+    times: list[list[float]] = [[] for _ in calls]
+    for _ in range(repeats):
+        for call, out in zip(calls, times):
+            start = time.perf_counter()
+            call()
+            out.append((time.perf_counter() - start) * 1e3)
+    return [statistics.median(t) for t in times]
+
+
 def _configure_encoder(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--points", type=int, default=1024, help="points per cloud (default 1024)")
     parser.add_argument("--batch", type=int, default=2, help="clouds in the forward+backward batch (default 2)")
@@ -178,8 +194,9 @@ def _run_encoder(args: argparse.Namespace) -> int:
     forward of one cloud without gradients and forward+backward of a batch, median ms."""
     import torch
 
-    from grasp_bench.bench.metrics import measure_latency
+    from grasp_bench.bench.paths import checkpoint_dir
     from grasp_bench.bench.threads import pinned_threads
+    from grasp_bench.methods.common.checkpoint import read_checkpoint
     from grasp_bench.methods.common.point_encoder import VNPointEncoder
     from grasp_bench.methods.common.vn_reference import reference_encoder
     from grasp_bench.methods.graspmf.config import ModelConfig
@@ -189,6 +206,11 @@ def _run_encoder(args: argparse.Namespace) -> int:
     config = ModelConfig().encoder
     torch.manual_seed(0)
     encoder = VNPointEncoder(config)
+    shipped = checkpoint_dir() / "graspmf.pt"
+    if shipped.exists():  # trained weights give outputs of a realistic size for the difference
+        weights = read_checkpoint(shipped).weights
+        encoder.load_state_dict({k.removeprefix("encoder."): v for k, v in weights.items()
+                                 if k.startswith("encoder.")})  # fmt: skip
     params = dict(encoder.named_parameters())
     clouds = torch.randn(args.batch, args.points, 3)
     variants = {"fast": encoder, "reference": lambda x: reference_encoder(params, x, config)}
@@ -206,19 +228,20 @@ def _run_encoder(args: argparse.Namespace) -> int:
         return call
 
     with pinned_threads(args.threads) as threads, torch.no_grad():
-        difference = (encoder(clouds) - variants["reference"](clouds)).abs().max().item()
+        reference = variants["reference"](clouds)
+        difference = (encoder(clouds) - reference).abs().max().item()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"VN encoder {config}, torch threads {threads}, load average {load:.2f}, "
-          f"median of {args.repeats} after 3 warm-ups")
+    print(f"VN encoder {config} ({'shipped' if shipped.exists() else 'random'} weights), "
+          f"torch threads {threads}, load average {load:.2f}, "
+          f"median of {args.repeats} interleaved calls after 3 warm-ups")
     if load > 0.5:
         print("warning: the machine is busy; timings and ratios may be off")
-    print(f"max |fast - reference| output: {difference:.2e}")
+    print(f"max |fast - reference| output: {difference:.2e} (outputs up to {reference.abs().max():.2e})")
     print(f"{'':<34} {'fast ms':>9} {'reference ms':>13} {'speed-up':>9}")
     with pinned_threads(args.threads):
         for label, make in ((f"forward, 1 x {args.points} points, no grad", forward),
                             (f"forward+backward, batch {args.batch}", forward_backward)):
-            fast, ref = (measure_latency(make(fn), warmup=3, repeats=args.repeats).median_ms
-                         for fn in variants.values())  # fmt: skip
+            fast, ref = _interleaved_medians([make(fn) for fn in variants.values()], 3, args.repeats)
             print(f"{label:<34} {fast:9.2f} {ref:13.2f} {ref / fast:8.2f}x")
     return 0
 

@@ -9,6 +9,7 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
+from grasp_bench.bench.cli import main
 from grasp_bench.bench.paths import checkpoint_dir
 from grasp_bench.methods.common import VNEncoderConfig, VNLeakyReLU, VNPointEncoder, knn_indices
 from grasp_bench.methods.common.checkpoint import read_checkpoint
@@ -156,3 +157,12 @@ def test_shipped_checkpoint_loads_strictly_and_gives_the_reference_descriptor():
         weights64 = {k: v.double() for k, v in weights.items()}
         ref = reference_encoder(weights64, cloud.double(), enc.config).flatten(1)
     torch.testing.assert_close(got.double(), ref, rtol=0, atol=1e-5 * ref.abs().max().item())
+
+
+def test_bench_encoder_reports_both_timings_and_the_speed_up(capsys):
+    assert main(["bench", "encoder", "--points", "48", "--batch", "2", "--repeats", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "torch threads 1" in out and "max |fast - reference| output" in out
+    rows = [line.split() for line in out.splitlines() if line.startswith(("forward,", "forward+"))]
+    assert len(rows) == 2 and all(row[-1].endswith("x") and float(row[-1][:-1]) > 0 for row in rows)
+    assert main(["bench", "encoder", "--repeats", "0"]) == 2
