@@ -86,16 +86,17 @@ def test_vn_leaky_relu_matches_its_definition_and_gradcheck():
 @pytest.mark.parametrize("b, n, k", [(1, 40, 6), (3, 17, 6), (2, 4, 6), (2, 1, 3)])
 def test_fast_encoder_matches_the_reference_with_gradients(b, n, k):
     config = VNEncoderConfig(hidden_channels=8, out_channels=5, k=k, num_blocks=3)
-    enc, cloud = _encoder(config), _cloud(b, n, seed=n)
+    enc, cloud = _encoder(config), _cloud(b, n, seed=n).requires_grad_()
     params = dict(enc.named_parameters())
+    inputs = [*params.values(), cloud]  # the cloud's gradient too
     weights = torch.randn(b, 5, 3, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
     fast = enc(cloud)
-    fast_grads = torch.autograd.grad((fast * weights).sum(), list(params.values()))
+    fast_grads = torch.autograd.grad((fast * weights).sum(), inputs)
     ref = reference_encoder(params, cloud, config)
-    ref_grads = torch.autograd.grad((ref * weights).sum(), list(params.values()))
+    ref_grads = torch.autograd.grad((ref * weights).sum(), inputs)
     assert fast.shape == (b, 5, 3) and ref.abs().max() > 1e-2
     torch.testing.assert_close(fast, ref, rtol=1e-10, atol=1e-12)
-    for name, got, expected in zip(params, fast_grads, ref_grads):
+    for name, got, expected in zip([*params, "cloud"], fast_grads, ref_grads):
         torch.testing.assert_close(got, expected, rtol=1e-9, atol=1e-11, msg=name)
     torch.testing.assert_close(enc.descriptor(cloud), ref.flatten(1))
 
