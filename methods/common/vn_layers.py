@@ -5,6 +5,8 @@ along axis -2, over any leading batch/point axes. Channels last makes every chan
 contiguous matmul over the last axis. Every layer here commutes with a rotation acting on the
 3-axis (SO(3)-equivariance), because it mixes channels linearly and only uses dot products
 otherwise. `grasp_bench.methods.common.vn_reference` holds the same layers written channel-first.
+The VN leaky ReLU has a hand-written backward (about 2.5x faster than autograd's on CPU); it is
+differentiable once: a second derivative through it raises instead of being silently wrong.
 """
 
 from __future__ import annotations
