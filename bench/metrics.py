@@ -7,6 +7,7 @@ exactly (POT) on d((R, p), (R', p')) = |log(R^T R')| + lam |p - p'| with lam = 0
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -17,6 +18,8 @@ import torch
 
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.lie import pose_distance
+from grasp_bench.bench.machine_load import LoadMonitor, LoadReading, is_busy
+from grasp_bench.bench.threads import pinned_threads
 
 __all__ = [
     "SuccessSummary",
@@ -116,32 +119,56 @@ def gt_emd_floor(
 
 @dataclass(frozen=True)
 class LatencyStats:
-    """Wall-clock latency of one call, over repeats after warm-up (milliseconds)."""
+    """Wall-clock latency of one call, over repeats after warm-up (milliseconds).
+
+    Attributes:
+        torch_threads: torch's intra-op thread count while timing.
+        load: other processes' CPU use while timing (None: not measured).
+        busy: `machine_load.is_busy` said the figures may be inflated.
+    """
 
     median_ms: float
     iqr_ms: float
     repeats: int
     torch_threads: int
+    load: LoadReading | None = None
+    busy: bool = False
+
+    @property
+    def other_load(self) -> float | None:
+        """Other processes' load while timing, in cores (None: not measured)."""
+        return self.load.others if self.load is not None else None
 
 
-def measure_latency(fn: Callable[[], object], warmup: int = 10, repeats: int = 20) -> LatencyStats:
-    """Median and inter-quartile range of `fn()`'s wall-clock time after `warmup` calls."""
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - start) * 1e3)
+def measure_latency(fn: Callable[[], object], warmup: int = 10, repeats: int = 20,
+                    threads: int | None = None) -> LatencyStats:
+    """Median and inter-quartile range of `fn()`'s wall-clock time after `warmup` calls.
+
+    Args:
+        threads: pin torch to this many threads while timing (restored after) and watch the
+            machine's load meanwhile (`machine_load.LoadMonitor`); None: time as things are.
+    """
+    pinned = pinned_threads(threads) if threads is not None else contextlib.nullcontext()
+    monitor = LoadMonitor() if threads is not None else None
+    with pinned, monitor or contextlib.nullcontext():
+        for _ in range(warmup):
+            fn()
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            fn()
+            times.append((time.perf_counter() - start) * 1e3)
+        used = torch.get_num_threads()
     q1, median, q3 = np.percentile(times, [25, 50, 75])
-    return LatencyStats(float(median), float(q3 - q1), repeats, torch.get_num_threads())
+    reading = monitor.reading if monitor is not None else None
+    return LatencyStats(float(median), float(q3 - q1), repeats, used, reading, is_busy(reading, used))
 
 
 def sampler_latency(sampler: GraspSampler, observation: ObjectObservation, n: int, T: int,
-                    warmup: int = 10, repeats: int = 20) -> LatencyStats:
+                    warmup: int = 10, repeats: int = 20, threads: int | None = None) -> LatencyStats:
     """The paper's latency: one call that turns an object into n grasps (the encoder once, then
     T steps), median after warm-up calls, under the sampler's declared `grad_mode()` (the mode
-    the sweep samples in)."""
+    the sweep samples in), with torch pinned to `threads` (see `measure_latency`)."""
     with sampler.grad_mode():
         return measure_latency(lambda: sampler.sample(sampler.encode(observation), n=n, T=T, seed=0),
-                               warmup=warmup, repeats=repeats)
+                               warmup=warmup, repeats=repeats, threads=threads)

@@ -9,6 +9,13 @@ The file carries its format in the SQLite header (`PRAGMA application_id` = "GBR
 `user_version` = the format version). Any other SQLite file is refused before anything is
 written to it. A store made before the marker existed (application id 0 and exactly this
 project's tables) is recognised and stamped on first open.
+
+Format 2 added two `samples` columns that qualify a latency: `other_load` (other processes' CPU
+use while timing, in cores) and `latency_busy` (1: the machine was busy, the figure may be
+inflated). A format-1 store is upgraded in place on first open (the columns are added, empty for
+its old rows); a grasp-bench that reads only format 1 then refuses it with "upgrade grasp-bench".
+Job keys did not change: a key made before `--orientation` existed is a canonical-orientation
+key (see `bench.sweep.plan_jobs`).
 """
 
 from __future__ import annotations
@@ -44,7 +51,7 @@ __all__ = [
 ]
 
 APPLICATION_ID = int.from_bytes(b"GBRS", "big")  # grasp-bench results store
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 _TABLES = frozenset({"runs", "planned", "jobs", "trials", "samples"})
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _LOCKED_RETRY_S = 60.0  # how long opening retries while another process holds the file
@@ -89,9 +96,15 @@ CREATE TABLE IF NOT EXISTS samples (
     method TEXT NOT NULL, T INTEGER NOT NULL, split TEXT NOT NULL,
     object TEXT NOT NULL, seed INTEGER NOT NULL,
     latency_ms REAL, latency_iqr_ms REAL, nfe INTEGER,
-    emd REAL, emd_floor REAL, torch_threads INTEGER
+    emd REAL, emd_floor REAL, torch_threads INTEGER,
+    other_load REAL, latency_busy INTEGER
 );
 """
+# Columns added after format 1: (table, column, type), added to an older store on first open.
+_ADDED_COLUMNS = (("samples", "other_load", "REAL"), ("samples", "latency_busy", "INTEGER"))
+_LATENCY_COLUMNS = ("latency_ms", "latency_iqr_ms", "torch_threads", "other_load", "latency_busy")
+_SAMPLE_COLUMNS = ("job_key", "method", "T", "split", "object", "seed", "nfe", "emd", "emd_floor",
+                   *_LATENCY_COLUMNS)
 
 
 def job_key(identity: dict[str, Any]) -> str:
@@ -101,7 +114,11 @@ def job_key(identity: dict[str, Any]) -> str:
 
 @dataclass(frozen=True)
 class JobSpec:
-    """One unit of sweep work and the key that identifies its result."""
+    """One unit of sweep work and the key that identifies its result.
+
+    `orientation` is how the object is presented (`bench.orientation`: "random" or
+    "canonical"); it is part of `key`, so runs of the two modes never share results.
+    """
 
     method: str
     T: int
@@ -109,6 +126,7 @@ class JobSpec:
     object: str
     seed: int
     key: str
+    orientation: str = "canonical"
 
 
 @dataclass(frozen=True)
@@ -171,6 +189,13 @@ def _retry_while_locked(action: Any) -> Any:
             if "locked" not in str(exc) or time.monotonic() > deadline:
                 raise
             time.sleep(random.uniform(0.005, 0.05))
+
+
+def _sql_value(value: Any) -> Any:
+    """A sample value as SQLite stores it (booleans as 0/1, numpy scalars as Python numbers)."""
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _check_header(path: Path) -> None:
@@ -243,6 +268,10 @@ class ResultsStore:
             for statement in _SCHEMA.split(";"):
                 if statement.strip():
                     self._db.execute(statement)
+            for table, column, kind in _ADDED_COLUMNS:  # an older store's tables predate them
+                present = {r[1] for r in self._db.execute(f"PRAGMA table_info({table})")}
+                if column not in present:
+                    self._db.execute(f"ALTER TABLE {table} ADD COLUMN {column} {kind}")
             self._db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
             self._db.execute(f"PRAGMA user_version = {FORMAT_VERSION}")
 
@@ -304,11 +333,11 @@ class ResultsStore:
                     for t in trials
                 ],
             )
+            values = {"job_key": job.key, **dict(zip(("method", "T", "split", "object", "seed"), ident))}
             self._db.execute(
-                "INSERT OR REPLACE INTO samples VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (job.key, *ident, sample.get("latency_ms"), sample.get("latency_iqr_ms"),
-                 sample.get("nfe"), sample.get("emd"), sample.get("emd_floor"),
-                 sample.get("torch_threads")),
+                f"INSERT OR REPLACE INTO samples ({', '.join(_SAMPLE_COLUMNS)})"
+                f" VALUES ({', '.join('?' * len(_SAMPLE_COLUMNS))})",
+                [values[c] if c in values else _sql_value(sample.get(c)) for c in _SAMPLE_COLUMNS],
             )
             self._mark(run_id, job, "done", None)
 
@@ -318,11 +347,12 @@ class ResultsStore:
         return {r[0] for r in rows} & set(keys)
 
     def set_latency(self, key: str, latency: dict[str, Any]) -> None:
-        """Fill in a finished job's latency columns (`latency_ms`, `latency_iqr_ms`, `torch_threads`)."""
+        """Fill in a finished job's latency columns (`latency_ms`, `latency_iqr_ms`, `torch_threads`,
+        `other_load`, `latency_busy`; a missing one is left empty)."""
         with self._transaction():
             self._db.execute(
-                "UPDATE samples SET latency_ms=?, latency_iqr_ms=?, torch_threads=? WHERE job_key=?",
-                (latency["latency_ms"], latency["latency_iqr_ms"], latency["torch_threads"], key),
+                f"UPDATE samples SET {', '.join(f'{c}=?' for c in _LATENCY_COLUMNS)} WHERE job_key=?",
+                [*(_sql_value(latency.get(c)) for c in _LATENCY_COLUMNS), key],
             )
 
     def write_failure(self, run_id: int, job: JobSpec, message: str) -> None:

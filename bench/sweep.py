@@ -1,8 +1,21 @@
 """The sweep: methods x budgets x objects x seeds, every trial stored, resumable at any moment.
 
-Sampling runs in this process (each object encoded once per method), simulation in worker
-processes (or Ray tasks), overlapping: while the workers simulate one job's grasps, the next job
-is sampled. A job is written to the store in one transaction when all its chunks are back.
+Each (object, seed) is shown to every method in one orientation (`--orientation`, see
+`bench.orientation`): under `random` the method sees the cloud rotated by a seeded R, and the
+grasps it returns are mapped back to the object frame before they are simulated and scored.
+
+Sampling runs in this process (each presented object encoded once per method), simulation in
+worker processes (or Ray tasks), in alternating phases: the sweep samples a batch of jobs while
+the workers are idle, then hands all their chunks to the workers and waits for them (writing
+each job to the store, in one transaction, as soon as its chunks are back) before sampling the
+next batch. So torch in this process and the simulation workers never compete for the cores:
+the default is one worker per core, and sampling gets every core while the workers wait. The
+overlap this gives up costs little, because sampling a job takes a few percent of the time
+its simulation does; overlapping instead would have needed a core kept back for sampling (half
+the simulation throughput of a 2-core machine), or would oversubscribe. Latency is timed
+before the first chunk is submitted, so before the worker processes even start, with torch
+pinned to `latency_threads` (default 1) and the machine's other load recorded beside it
+(`bench.machine_load`).
 """
 
 from __future__ import annotations
@@ -27,8 +40,15 @@ from grasp_bench.bench.data.acronym import read_grasp_file
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.executors import Executor, make_executor
-from grasp_bench.bench.interface import GraspSampler
+from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.machine_load import busy_warning
 from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
+from grasp_bench.bench.orientation import (
+    ORIENTATIONS,
+    grasps_to_object_frame,
+    presentation_rotation,
+    rotate_observation,
+)
 from grasp_bench.bench.paths import PACKAGE_ROOT
 from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key, one_sweep_at_a_time
 from grasp_bench.sim.config import SimConfig
@@ -40,6 +60,7 @@ __all__ = ["SweepConfig", "SweepResult", "run_sweep", "plan_jobs", "simulate_chu
 
 _EMD_STREAM, _EMD_FLOOR_STREAM = 0x454D44, 0x464C52  # seed-sequence keys of the EMD draws
 _VERSIONED = ("numpy", "torch", "pybullet", "trimesh", "python-fcl", "pot", "scipy")
+_PHASE_CHUNKS_PER_WORKER = 8  # chunks sampled per phase: the workers' idle tail is ~1/16 of it
 
 
 @dataclass(frozen=True)
@@ -60,6 +81,8 @@ class SweepConfig:
     checkpoints: Path | None = None
     latency_warmup: int = 10
     latency_repeats: int = 5
+    latency_threads: int = 1  # torch threads while latency is timed
+    orientation: str = "random"  # how each (object, seed) is presented: bench.orientation
     chunk: int = 25  # grasps per simulation task
     sim: SimConfig = field(default_factory=SimConfig)
 
@@ -72,7 +95,14 @@ class SweepConfig:
         if not self.budgets or not self.splits or not self.seeds or self.methods == ():
             raise GraspBenchError("--methods, --T, --split and --seeds need at least one value each")
         _at_least(1, grasps=self.grasps, T=min(self.budgets), latency_repeats=self.latency_repeats,
-                  chunk=self.chunk)
+                  latency_threads=self.latency_threads, chunk=self.chunk)
+        if self.orientation not in ORIENTATIONS:
+            raise GraspBenchError(f"--orientation must be one of {', '.join(ORIENTATIONS)}, "
+                                  f"got {self.orientation!r}")
+        if self.orientation != "canonical" and any(self.sim.gravity):
+            # Mapping the grasps back is exact only when nothing in the trial points a way.
+            raise GraspBenchError(f"--orientation {self.orientation} needs a gravity-free simulator "
+                                  f"(gravity is {self.sim.gravity}); use --orientation canonical")
         _at_least(0, seeds=min(self.seeds), latency_warmup=self.latency_warmup)
         if self.objects is not None:
             _at_least(1, objects=self.objects)
@@ -104,6 +134,15 @@ class SweepResult:
     failed: list[tuple[JobSpec, str]] = field(default_factory=list)
     skipped_methods: list[str] = field(default_factory=list)  # registered, but no checkpoint
     untimed: dict[tuple[str, int], str] = field(default_factory=dict)  # (method, T) -> timing error
+    busy: dict[tuple[str, int], metrics.LatencyStats] = field(default_factory=dict)  # timed while busy
+
+    def busy_warning(self) -> str | None:
+        """One warning line when some latency was timed on a busy machine, else None."""
+        if not self.busy:
+            return None
+        worst = max(self.busy.values(), key=lambda s: s.other_load or 0.0)
+        timed = ", ".join(f"{m} T={T}" for m, T in self.busy)
+        return busy_warning(worst.load, worst.torch_threads, timed)
 
 
 def simulate_chunk(payload: dict[str, Any], sim_config: dict[str, Any], grasps: np.ndarray) -> list[str]:
@@ -168,7 +207,9 @@ def plan_jobs(
     """Every (method, T, split, object, seed), T over the budgets plus the method's native T.
 
     Samplers that declare `ignores_budget` (oracle, prior) run once, at their native budget,
-    instead of simulating the same grasps at every T.
+    instead of simulating the same grasps at every T. The orientation enters the key only when
+    it is not `canonical`, so the keys of a canonical run are those every sweep made before
+    `--orientation` existed (those stores were canonical) and an old store resumes as is.
 
     Args:
         objects: split -> [(object_id, content digest of its grasp file and mesh)].
@@ -186,7 +227,10 @@ def plan_jobs(
                             "T": T, "split": split, "object": object_id, "object_digest": sha,
                             "seed": seed, "grasps": config.grasps, "sim": sim_fingerprint,
                         }  # fmt: skip
-                        jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity)))
+                        if config.orientation != "canonical":
+                            identity["orientation"] = config.orientation
+                        jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity),
+                                            config.orientation))
     return jobs
 
 
@@ -206,13 +250,18 @@ class _Pending:
 
 def _sample_job(
     sampler: GraspSampler, encoding: Any, obj: BenchObject, job: JobSpec, config: SweepConfig,
-    latency: metrics.LatencyStats | None,
+    latency: metrics.LatencyStats | None, rotation: np.ndarray,
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    """Sample the job's grasps and score the set against the ground truth."""
+    """Sample the job's grasps from the encoding of the object presented rotated by `rotation`,
+    map them back to the object frame, and score the set against the ground truth.
+
+    Returns:
+        (grasps, 4, 4) float64 poses in the object frame, and the job's `samples` columns.
+    """
     result = sampler.sample(encoding, n=config.grasps, T=job.T, seed=job.seed)
-    poses = result.poses
-    if poses.shape != (config.grasps, 4, 4):
-        raise GraspBenchError(f"returned poses of shape {poses.shape}, expected ({config.grasps}, 4, 4)")
+    if result.poses.shape != (config.grasps, 4, 4):
+        raise GraspBenchError(f"returned poses of shape {result.poses.shape}, expected ({config.grasps}, 4, 4)")
+    poses = grasps_to_object_frame(result.poses, rotation)
     sample: dict[str, Any] = {"nfe": result.nfe, "emd": None, "emd_floor": None, **_latency_columns(latency)}
     finite = np.isfinite(poses).all(axis=(1, 2))
     if len(obj.positives) and finite.any():
@@ -233,6 +282,8 @@ def _latency_columns(latency: metrics.LatencyStats | None) -> dict[str, Any]:
         "latency_ms": latency.median_ms if latency else None,
         "latency_iqr_ms": latency.iqr_ms if latency else None,
         "torch_threads": latency.torch_threads if latency else None,
+        "other_load": latency.other_load if latency else None,
+        "latency_busy": latency.busy if latency else None,
     }
 
 
@@ -294,16 +345,15 @@ def run_sweep(
 
 def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, executor: Executor, result,
            bar, on_job):
-    """The overlapped sample -> simulate -> write loop."""
+    """Time the latencies, then alternate: sample a batch of jobs, simulate it, write each job."""
     by_name = {m.name: m for m in methods}
     paths = {(s, p.stem): p for s, files in split_files.items() for p in files}
     objects: dict[tuple[str, str], BenchObject] = {}
     payloads: dict[tuple[str, str], dict[str, Any]] = {}
     sim_cfg = config.sim.to_dict()
     samplers: dict[str, GraspSampler] = {}
-    encodings: dict[tuple[str, str, str], Any] = {}
-    pending: deque[_Pending] = deque()
-    max_in_flight = 3 * executor.workers
+    encodings: dict[tuple[str, str, str, int | None], Any] = {}
+    phase_chunks = _PHASE_CHUNKS_PER_WORKER * executor.workers
     trials_done, started = 0, time.perf_counter()
 
     def finish(p: _Pending) -> None:
@@ -324,9 +374,17 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
         if on_job is not None:
             on_job(p.job)
 
-    def drain(block_until: int) -> None:
-        while pending and (pending[0].ready() or sum(len(p.futures) for p in pending) > block_until):
-            finish(pending.popleft())  # blocks on the oldest job when too much is in flight
+    def simulate(batch: list[tuple[JobSpec, np.ndarray, dict[str, Any]]]) -> None:
+        """Hand the batch's chunks to the workers and write each job, oldest first, when it is back."""
+        pending = deque()
+        for job, poses, sample in batch:
+            chunks = [poses[i : i + config.chunk] for i in range(0, len(poses), config.chunk)]
+            futures = [executor.submit(simulate_chunk, payloads[(job.split, job.object)], sim_cfg, c)
+                       for c in chunks]  # fmt: skip
+            pending.append(_Pending(job, poses, sample, futures))
+        while pending:
+            finish(pending.popleft())
+        batch.clear()
 
     load_errors: dict[str, str] = {}
 
@@ -336,6 +394,11 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
             check_mesh_limits(obj.sim_object, config.sim)  # here, not in every worker
             objects[key], payloads[key] = obj, obj.sim_object.to_payload()
         return objects[key]
+
+    def presented(job: JobSpec) -> tuple[np.ndarray, ObjectObservation]:
+        """The job's rotation R and the observation rotated by it (the method's view)."""
+        R = presentation_rotation(job.orientation, job.object, job.seed)
+        return R, rotate_observation(bench_object((job.split, job.object)).observation, R)
 
     def sampler_for(name: str) -> GraspSampler:
         if name in load_errors:  # a fresh error per job, not one instance raised again and again
@@ -349,35 +412,41 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
                 raise GraspBenchError(load_errors[name]) from exc
         return samplers[name]
 
-    # Latency is timed once per (method, T) before any simulation starts, so no worker process
-    # competes with the sampler for the cores while it is measured (and no other sweep: the
-    # store is held by this one). A job stored without a latency is timed again by the next run.
+    # Latency is timed once per (method, T) before the first chunk is submitted (the worker
+    # processes start with it), so nothing of this sweep competes with the sampler for the
+    # cores while it is measured (and no other sweep: the store is held by this one). A job
+    # stored without a latency is timed again by the next run.
     latencies: dict[tuple[str, int], metrics.LatencyStats] = {}
     for job in [*todo, *retime]:
         if (job.method, job.T) in latencies or (job.method, job.T) in result.untimed:
             continue
         try:
-            latencies[(job.method, job.T)] = metrics.sampler_latency(
-                sampler_for(job.method), bench_object((job.split, job.object)).observation, config.grasps,
-                job.T, config.latency_warmup, config.latency_repeats,
+            latencies[(job.method, job.T)] = stats = metrics.sampler_latency(
+                sampler_for(job.method), presented(job)[1], config.grasps, job.T,
+                config.latency_warmup, config.latency_repeats, threads=config.latency_threads,
             )
         except Exception as exc:  # noqa: BLE001 - reported; the jobs still run and are re-timed later
             message = str(exc) if isinstance(exc, GraspBenchError) else f"{type(exc).__name__}: {exc}"
             result.untimed[(job.method, job.T)] = message
+            continue
+        if stats.busy:
+            result.busy[(job.method, job.T)] = stats
     for job in retime:
         if (job.method, job.T) in latencies:
             store.set_latency(job.key, _latency_columns(latencies[(job.method, job.T)]))
 
+    batch: list[tuple[JobSpec, np.ndarray, dict[str, Any]]] = []
     for job in todo:
-        key = (job.split, job.object)
         try:
             sampler = sampler_for(job.method)
-            ekey = (job.method, *key)
+            R, observation = presented(job)
+            # Under `random` the view differs per seed; a canonical object is encoded once.
+            ekey = (job.method, job.split, job.object, job.seed if job.orientation != "canonical" else None)
             with sampler.grad_mode():  # the mode `bench latency` times it under too
                 if ekey not in encodings:
-                    encodings[ekey] = sampler.encode(bench_object(key).observation)
-                poses, sample = _sample_job(sampler, encodings[ekey], objects[key], job, config,
-                                            latencies.get((job.method, job.T)))  # fmt: skip
+                    encodings[ekey] = sampler.encode(observation)
+                poses, sample = _sample_job(sampler, encodings[ekey], objects[(job.split, job.object)],
+                                            job, config, latencies.get((job.method, job.T)), R)  # fmt: skip
         except Exception as exc:  # noqa: BLE001 - a broken method fails its jobs, not the sweep
             message = f"{type(exc).__name__}: {exc}" if not isinstance(exc, GraspBenchError) else str(exc)
             store.write_failure(run_id, job, message)
@@ -385,11 +454,10 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
             if bar is not None:
                 bar.update(1)
             continue
-        chunks = [poses[i : i + config.chunk] for i in range(0, len(poses), config.chunk)]
-        futures = [executor.submit(simulate_chunk, payloads[key], sim_cfg, c) for c in chunks]
-        pending.append(_Pending(job, poses, sample, futures))
-        drain(block_until=max_in_flight)
-    drain(block_until=-1)
+        batch.append((job, poses, sample))
+        if sum(-(-len(p) // config.chunk) for _, p, _ in batch) >= phase_chunks:
+            simulate(batch)
+    simulate(batch)
 
 
 def iter_failures(result: SweepResult) -> Iterator[str]:

@@ -30,7 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Sample grasps with each method at each budget T on each object and seed, "
         "simulate every grasp, and store every trial in OUT/results.sqlite. Rerunning the same "
         "command skips finished jobs, so an interrupted sweep resumes where it stopped. Each "
-        "method also runs once at its native budget.",
+        "method also runs once at its native budget. By default every object is presented in a "
+        "seeded random orientation per seed (--orientation).",
     )
     parser.add_argument("--methods", type=_names, default=None,
                         help="comma-separated method names (default: every method with a checkpoint)")
@@ -51,6 +52,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/default"), help="run folder (default: runs/default)")
     parser.add_argument("--latency-repeats", type=int, default=5,
                         help="timed sampler calls per (method, T) after 10 warm-up calls, >= 1 (default: 5)")
+    parser.add_argument("--latency-threads", type=int, default=1,
+                        help="torch threads while latency is timed, >= 1 (default: 1)")
+    parser.add_argument("--orientation", default="random", metavar="{random,canonical}",
+                        help="random: each (object, seed) is shown to every method in one seeded "
+                             "random rotation and the grasps are mapped back before simulation; "
+                             "canonical: objects as stored (default: random)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
@@ -67,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
         out=args.out, methods=args.methods, budgets=args.budgets, splits=args.splits,
         objects=args.objects, grasps=args.grasps, seeds=args.seeds, workers=args.workers,
         backend=args.backend, address=args.address, data=args.data, checkpoints=args.checkpoints,
-        latency_repeats=args.latency_repeats,
+        latency_repeats=args.latency_repeats, latency_threads=args.latency_threads,
+        orientation=args.orientation,
     )  # fmt: skip
     try:
         result = run_sweep(config, progress=not args.no_progress)
@@ -80,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"jobs: {result.planned} planned, {result.skipped} already done, "
           f"{result.done} run now, {len(result.failed)} failed  ->  {result.store}")
     print(summary_table(result.store))
+    if (warning := result.busy_warning()) is not None:
+        print(warning, file=sys.stderr)
     for (method, T), message in result.untimed.items():
         print(f"latency of {method} T={T} not measured ({message}); the next run times it again")
     if result.failed:
