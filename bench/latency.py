@@ -3,7 +3,10 @@
 The paper's protocol: one object, a batch of 100 grasps, 10 warm-up calls, then the median over
 repeats. A timed call is what a robot would wait for: encode the object once, then T steps, so
 latency(T) / latency(1) is about (encoder + T step) / (encoder + step). Ratios are taken within
-one run, on one machine, so they compare like with like.
+one run, on one machine, so they compare like with like. Every timing runs with torch pinned to
+one thread count (`--threads`, default 1: with a second thread on a 2-core machine with one core
+busy, the encoder timed 13x slower), recorded with each figure beside the other processes' load
+while timing. The encoder and the T steps are also timed apart, to show the encoder's share.
 """
 
 from __future__ import annotations
@@ -16,18 +19,34 @@ import pandas as pd
 from grasp_bench.bench import metrics, registry
 from grasp_bench.bench.interface import ObjectObservation
 
-__all__ = ["LatencyRow", "CSV_COLUMNS", "measure_methods", "latency_frame", "format_ratios"]
+__all__ = ["LatencyRow", "CSV_COLUMNS", "measure_methods", "latency_frame", "format_ratios", "format_shares"]
 
 
 @dataclass(frozen=True)
 class LatencyRow:
+    """One (method, T) of `bench latency`; times in milliseconds, medians over the repeats.
+
+    Attributes:
+        latency_ms_median, latency_ms_iqr: the timed call (encode once, then T steps).
+        torch_threads: torch's thread count while timing (`threads` of `measure_methods`).
+        encoder_ms: `encode` alone, once per method (the same for each T).
+        sample_ms: `sample` alone from a ready encoding, at this T.
+        encoder_share: encoder_ms / (encoder_ms + sample_ms), the encoder's part of a call.
+        other_load: other processes' CPU use, in cores, while this T was timed (None: unknown).
+        busy: the machine was busy while timing (`machine_load.is_busy`): figures may be inflated.
+    """
+
     method: str
     T: int
     nfe: int
     latency_ms_median: float
     latency_ms_iqr: float
     torch_threads: int
-    encoder_ms: float  # median of `encode` alone, for the bound on latency ratios
+    encoder_ms: float
+    sample_ms: float
+    encoder_share: float
+    other_load: float | None
+    busy: bool
 
 
 def measure_methods(
@@ -38,29 +57,48 @@ def measure_methods(
     grasps: int = 100,
     warmup: int = 10,
     repeats: int = 20,
+    threads: int = 1,
 ) -> list[LatencyRow]:
-    """Time every method (None: every one with a checkpoint) at each budget and its native one."""
+    """Time every method (None: every one with a checkpoint) at each budget and its native one,
+    with torch pinned to `threads` for every timing (restored after)."""
     rows = []
     for entry, cls, checkpoint in registry.runnable(methods, checkpoints)[0]:
         name, sampler = entry.name, cls.load(checkpoint)
         with sampler.grad_mode():  # the sweep samples under the same declared mode
             encoding = sampler.encode(observation)
-            encoder = metrics.measure_latency(lambda: sampler.encode(observation), warmup=warmup, repeats=repeats)
-            nfes = {T: sampler.sample(encoding, n=grasps, T=T, seed=0).nfe
-                    for T in sorted(set(budgets) | {sampler.native_T})}  # fmt: skip
+            encoder = metrics.measure_latency(lambda: sampler.encode(observation), warmup=warmup,
+                                              repeats=repeats, threads=threads)  # fmt: skip
+            Ts = sorted(set(budgets) | {sampler.native_T})
+            nfes = {T: sampler.sample(encoding, n=grasps, T=T, seed=0).nfe for T in Ts}
+            steps = {T: metrics.measure_latency(lambda T=T: sampler.sample(encoding, n=grasps, T=T, seed=0),
+                                                warmup=warmup, repeats=repeats, threads=threads)
+                     for T in Ts}  # fmt: skip
         for T, nfe in nfes.items():
-            stats = metrics.sampler_latency(sampler, observation, grasps, T, warmup, repeats)
-            rows.append(LatencyRow(name, T, nfe, stats.median_ms, stats.iqr_ms, stats.torch_threads,
-                                   encoder.median_ms))  # fmt: skip
+            stats = metrics.sampler_latency(sampler, observation, grasps, T, warmup, repeats, threads=threads)
+            loads = [s.other_load for s in (encoder, steps[T], stats) if s.other_load is not None]
+            parts = encoder.median_ms + steps[T].median_ms
+            rows.append(LatencyRow(
+                name, T, nfe, stats.median_ms, stats.iqr_ms, stats.torch_threads, encoder.median_ms,
+                steps[T].median_ms, encoder.median_ms / parts if parts > 0 else float("nan"),
+                max(loads) if loads else None, encoder.busy or steps[T].busy or stats.busy,
+            ))  # fmt: skip
     return rows
 
 
-CSV_COLUMNS = ["method", "T", "nfe", "latency_ms_median", "latency_ms_iqr"]
+CSV_COLUMNS = ["method", "T", "nfe", "latency_ms_median", "latency_ms_iqr", "torch_threads", "encoder_ms",
+               "sample_ms", "encoder_share", "other_load", "busy"]
 
 
 def latency_frame(rows: list[LatencyRow]) -> pd.DataFrame:
-    """All measured columns (the CSV keeps `CSV_COLUMNS`)."""
-    return pd.DataFrame([r.__dict__ for r in rows])
+    """One row per (method, T), the columns of `LatencyRow` (= `CSV_COLUMNS`)."""
+    return pd.DataFrame([r.__dict__ for r in rows], columns=CSV_COLUMNS)
+
+
+def format_shares(frame: pd.DataFrame) -> list[str]:
+    """Per (method, T) with a network: how the call splits between the encoder and the T steps."""
+    return [f"{r.method} T={r.T}: encoder {r.encoder_ms:.2f} ms + sampling {r.sample_ms:.2f} ms; "
+            f"the encoder is {100 * r.encoder_share:.0f}% of it"
+            for r in frame.itertuples() if r.nfe > 0]
 
 
 def format_ratios(frame: pd.DataFrame) -> list[str]:

@@ -261,7 +261,8 @@ def _sample_job(
     result = sampler.sample(encoding, n=config.grasps, T=job.T, seed=job.seed)
     if result.poses.shape != (config.grasps, 4, 4):
         raise GraspBenchError(f"returned poses of shape {result.poses.shape}, expected ({config.grasps}, 4, 4)")
-    poses = grasps_to_object_frame(result.poses, rotation)
+    # canonical: the poses exactly as returned (a product with the identity would turn inf into NaN)
+    poses = result.poses if job.orientation == "canonical" else grasps_to_object_frame(result.poses, rotation)
     sample: dict[str, Any] = {"nfe": result.nfe, "emd": None, "emd_floor": None, **_latency_columns(latency)}
     finite = np.isfinite(poses).all(axis=(1, 2))
     if len(obj.positives) and finite.any():
@@ -398,7 +399,8 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
     def presented(job: JobSpec) -> tuple[np.ndarray, ObjectObservation]:
         """The job's rotation R and the observation rotated by it (the method's view)."""
         R = presentation_rotation(job.orientation, job.object, job.seed)
-        return R, rotate_observation(bench_object((job.split, job.object)).observation, R)
+        observation = bench_object((job.split, job.object)).observation
+        return R, observation if job.orientation == "canonical" else rotate_observation(observation, R)
 
     def sampler_for(name: str) -> GraspSampler:
         if name in load_errors:  # a fresh error per job, not one instance raised again and again

@@ -20,6 +20,7 @@ from grasp_bench.reports.completeness import (
 from grasp_bench.reports.summary import (
     load_frames,
     method_info,
+    orientations,
     per_budget,
     per_object,
     reference_methods,
@@ -124,12 +125,29 @@ def _write_into(folder: Path, frames: dict[str, pd.DataFrame], recording: bool) 
     missing = missing_jobs(frames["planned"], frames["jobs"])
     result.missing_jobs, result.failed_jobs = len(missing), len(failed)
     result.notes += completeness_notes(missing, failed)
-    _write_markdown(folder, main, latency, failures, figures, result.notes, config)
+    modes = orientations(frames["runs"], frames["planned"])
+    _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes)
     result.files.append(folder / "report.md")
     return result
 
 
-def _write_markdown(folder: Path, main, latency, failures, figures, notes, config) -> None:
+_ORIENTATION_TEXT = {
+    "random": "random (each object and seed shown to every method in one seeded random rotation; "
+              "grasps mapped back to the object frame before simulation)",
+    "canonical": "canonical (objects as stored)",
+}
+
+
+def orientation_line(modes: list[str]) -> str:
+    """The report's line on how objects were presented (`--orientation` of the current jobs)."""
+    if not modes:
+        return "Orientation: - (no jobs)."
+    if len(modes) > 1:
+        return f"Orientation: mixed ({', '.join(modes)}): the current jobs come from runs of both modes."
+    return f"Orientation: {_ORIENTATION_TEXT.get(modes[0], modes[0])}."
+
+
+def _write_markdown(folder: Path, main, latency, failures, figures, notes, config, modes) -> None:
     lines = ["# grasp-bench report", ""]
     if notes:
         lines += ["**Incomplete:**", "", *[f"- {n.strip()}" for n in notes], ""]
@@ -137,11 +155,15 @@ def _write_markdown(folder: Path, main, latency, failures, figures, notes, confi
         f"Grasps per job: {config.get('grasps', '?')}; seeds: {config.get('seeds', '?')}; "
         f"data: `{config.get('data_dir', '?')}`.",
         "",
-        "## Main table (SR over sampled grasps per object, mean ± std across objects)",
+        orientation_line(modes),
+        "",
+        f"## Main table (SR over sampled grasps per object, mean ± std across objects; orientation: "
+        f"{'/'.join(modes) or '-'})",
         "",
         main.to_markdown(index=False),
         "",
-        f"## Latency ({config.get('grasps', '?')} grasps per call, median after warm-up)",
+        f"## Latency ({config.get('grasps', '?')} grasps per call, median after warm-up; `threads`: "
+        "torch threads while timing; `busy`: other processes loaded the machine meanwhile)",
         "",
         latency.to_markdown(index=False),
         "",

@@ -6,6 +6,7 @@ seeds), then mean ± std across the objects of a split.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +14,14 @@ import pandas as pd
 
 from grasp_bench.bench.store import ResultsStore
 
-__all__ = ["method_info", "reference_methods", "load_frames", "current_keys", "per_object", "per_budget", "summary_table"]
+__all__ = ["method_info", "reference_methods", "load_frames", "current_keys", "per_object", "per_budget",
+           "orientations", "summary_table"]
 
 _KEYS = ["method", "T", "split"]
+# What qualifies a latency figure (store format 2): the torch threads it was timed with, and the
+# other processes' load (cores) and busy flag while it was. The worst of them is kept.
+_LATENCY_QUALIFIERS = ["torch_threads", "other_load", "latency_busy"]
+_QUALIFIER_AGG = {c: (c, "max") for c in _LATENCY_QUALIFIERS}
 
 
 def method_info(run_config: dict) -> dict[str, dict]:
@@ -26,6 +32,16 @@ def method_info(run_config: dict) -> dict[str, dict]:
     for m, T in run_config.get("native_T", {}).items():
         info.setdefault(m, {"native_T": T})
     return info
+
+
+def orientations(runs: pd.DataFrame, planned: pd.DataFrame) -> list[str]:
+    """The `--orientation` modes of the runs that planned the current jobs (sorted; one when the
+    store is not mixed). A run recorded before the option existed presented objects canonically."""
+    if planned.empty or runs.empty:
+        return []
+    configs = runs.set_index("run_id").config
+    used = {json.loads(configs[r]).get("orientation", "canonical") for r in set(planned.run_id) if r in configs}
+    return sorted(used)
 
 
 def reference_methods(info: dict[str, dict]) -> set[str]:
@@ -65,19 +81,20 @@ def per_object(trials: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
     if trials.empty:
         return pd.DataFrame(columns=[*_KEYS, "object", "seeds", "grasps", "success_rate",
                                      "collision_rate", "emd", "emd_floor", "latency_ms", "latency_iqr_ms",
-                                     "nfe"])
+                                     "nfe", *_LATENCY_QUALIFIERS])
     t = trials.assign(collision=trials.reason.eq("collision_at_start"))
     by_job = t.groupby(["job_key", *_KEYS, "object", "seed"]).agg(
         grasps=("success", "size"), success_rate=("success", "mean"), collision_rate=("collision", "mean")
     )
-    s = samples.set_index("job_key")[["emd", "emd_floor", "latency_ms", "latency_iqr_ms", "nfe"]]
+    s = samples.set_index("job_key")[["emd", "emd_floor", "latency_ms", "latency_iqr_ms", "nfe",
+                                      *_LATENCY_QUALIFIERS]]
     joined = by_job.reset_index().join(s, on="job_key", how="left")
     return (
         joined.groupby([*_KEYS, "object"])
         .agg(seeds=("seed", "nunique"), grasps=("grasps", "sum"), success_rate=("success_rate", "mean"),
              collision_rate=("collision_rate", "mean"), emd=("emd", "mean"), emd_floor=("emd_floor", "mean"),
              latency_ms=("latency_ms", "median"), latency_iqr_ms=("latency_iqr_ms", "median"),
-             nfe=("nfe", "max"))
+             nfe=("nfe", "max"), **_QUALIFIER_AGG)
         .reset_index()
     )  # fmt: skip
 
@@ -86,7 +103,8 @@ def per_budget(objects: pd.DataFrame) -> pd.DataFrame:
     """One row per (method, T, split): SR and EMD mean ± std across objects, latency, NFE."""
     if objects.empty:
         return pd.DataFrame(columns=[*_KEYS, "objects", "sr_mean", "sr_std", "emd_mean", "emd_std",
-                                     "emd_floor", "latency_ms", "latency_iqr_ms", "nfe", "collision_rate"])
+                                     "emd_floor", "latency_ms", "latency_iqr_ms", "nfe", "collision_rate",
+                                     *_LATENCY_QUALIFIERS])
     grouped = objects.groupby(_KEYS)
     return grouped.agg(
         objects=("object", "nunique"),
@@ -99,6 +117,7 @@ def per_budget(objects: pd.DataFrame) -> pd.DataFrame:
         latency_iqr_ms=("latency_iqr_ms", "median"),  # spread over the timed repeats
         nfe=("nfe", "max"),
         collision_rate=("collision_rate", "mean"),
+        **_QUALIFIER_AGG,
     ).reset_index()
 
 

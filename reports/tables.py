@@ -50,14 +50,20 @@ def main_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
 
 
 def latency_table(budgets: pd.DataFrame) -> pd.DataFrame:
-    """Per method and T: NFE per step, NFE total, latency median and spread (IQR of the repeats)."""
+    """Per method and T: NFE per step, NFE total, latency median and spread (IQR of the repeats),
+    the torch threads it was timed with, and `busy` (yes: other processes loaded the machine
+    while it was timed, so the figure may be inflated; - : not recorded, a store before format 2)."""
+    columns = ["method", "T", "NFE/step", "NFE", "latency_ms", "latency_iqr_ms", "threads", "busy"]
     if budgets.empty:
-        return pd.DataFrame(columns=["method", "T", "NFE/step", "NFE", "latency_ms", "latency_iqr_ms"])
+        return pd.DataFrame(columns=columns)
     grouped = budgets.groupby(["method", "T"], as_index=False).agg(
-        NFE=("nfe", "max"), latency_ms=("latency_ms", "median"), latency_iqr_ms=("latency_iqr_ms", "median")
+        NFE=("nfe", "max"), latency_ms=("latency_ms", "median"), latency_iqr_ms=("latency_iqr_ms", "median"),
+        threads=("torch_threads", "max"), busy=("latency_busy", "max"),
     )
     grouped.insert(2, "NFE/step", grouped.NFE / grouped["T"])
-    return grouped.round({"latency_ms": 2, "latency_iqr_ms": 2, "NFE/step": 2})
+    grouped["threads"] = grouped.threads.astype("Int64")
+    grouped["busy"] = [("yes" if b else "no") if pd.notna(b) else "-" for b in grouped.busy]
+    return grouped[columns].round({"latency_ms": 2, "latency_iqr_ms": 2, "NFE/step": 2})
 
 
 def failure_table(trials: pd.DataFrame) -> pd.DataFrame:

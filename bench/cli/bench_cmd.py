@@ -132,37 +132,49 @@ def _configure_latency(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=20, help="timed calls after 10 warm-ups (default 20)")
     parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded); its first id object")
     parser.add_argument("--checkpoints", type=Path, default=None, help="checkpoint folder (default: shipped)")
-    parser.add_argument("--out", type=Path, default=None, help="CSV: method,T,nfe,latency_ms_median,latency_ms_iqr")
+    parser.add_argument("--latency-threads", dest="threads", type=int, default=1,
+                        help="torch threads for every timing, restored after (default 1)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="CSV: method,T,nfe,latency_ms_median,latency_ms_iqr,torch_threads,"
+                             "encoder_ms,sample_ms,encoder_share,other_load,busy")
 
 
 def _run_latency(args: argparse.Namespace) -> int:
-    """Median latency of one batch per (method, T), native T included, with ratios from this run."""
-    import torch
+    """Median latency of one batch per (method, T), native T included, with the encoder's share
+    and ratios from this run, and a warning when the machine was busy while timing."""
+    import sys
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
-    from grasp_bench.bench.latency import CSV_COLUMNS, format_ratios, latency_frame, measure_methods
+    from grasp_bench.bench.latency import format_ratios, format_shares, latency_frame, measure_methods
+    from grasp_bench.bench.machine_load import LoadReading, busy_warning, machine_cores
     from grasp_bench.bench.objects import load_bench_object
 
     try:
         budgets = tuple(int(t) for t in args.budgets.split(","))
     except ValueError:
         raise GraspBenchError(f"--T must be comma-separated integers, got {args.budgets!r}") from None
-    if args.grasps < 1 or args.repeats < 1 or min(budgets) < 1:
-        raise GraspBenchError("--grasps, --repeats and --T must be positive")
+    if args.grasps < 1 or args.repeats < 1 or min(budgets) < 1 or args.threads < 1:
+        raise GraspBenchError("--grasps, --repeats, --T and --latency-threads must be positive")
     manifest = load_manifest(args.data)
     split = "id" if manifest.files("id") else manifest.split_names()[0]
     obj = load_bench_object(read_grasp_file(manifest.files(split)[0], manifest.mesh_root), split)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()] if args.methods else None
     rows = measure_methods(methods, budgets, obj.observation, args.checkpoints, args.grasps,
-                           warmup=10, repeats=args.repeats)  # fmt: skip
+                           warmup=10, repeats=args.repeats, threads=args.threads)  # fmt: skip
     frame = latency_frame(rows)
-    print(f"object {obj.object_id}, {args.grasps} grasps per call, torch threads {torch.get_num_threads()}")
-    print(frame[[*CSV_COLUMNS, "encoder_ms"]].to_string(index=False))
-    for line in format_ratios(frame):
+    print(f"object {obj.object_id}, {args.grasps} grasps per call, torch pinned to {args.threads} "
+          f"thread(s) while timing")
+    print(frame.to_string(index=False))
+    for line in [*format_shares(frame), *format_ratios(frame)]:
         print(line)
+    busy = frame[frame.busy]
+    if len(busy):
+        worst = LoadReading(float(busy.other_load.max()), machine_cores(), "")
+        timed = ", ".join(f"{r.method} T={r.T}" for r in busy.itertuples())
+        print(busy_warning(worst, args.threads, timed), file=sys.stderr)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        frame[CSV_COLUMNS].to_csv(args.out, index=False)
+        frame.to_csv(args.out, index=False)
     return 0
 
 
