@@ -8,6 +8,7 @@ import json
 import shutil
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import h5py
@@ -103,6 +104,18 @@ def _box_grasps() -> tuple[np.ndarray, np.ndarray]:
         poses[i, :3, :3] = R
         poses[i, :3, 3] = (0.10 if i < 8 else 0.30, 0.0, z)
     return poses, np.arange(12) < 8
+
+
+@pytest.fixture
+def fake_load():
+    """`make(others, cores=2)`: a `/proc/stat` reader (`LoadMonitor(read_stat=...)`) for a machine
+    on which other processes use `others` cores besides this one."""
+
+    def make(others: float, cores: int = 2):
+        start = time.perf_counter()
+        return lambda: (others * (time.perf_counter() - start) + time.process_time(), cores)
+
+    return make
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,7 @@ import pandas as pd
 
 from grasp_bench.bench.cli import main
 from grasp_bench.bench.contract import contract_observation
-from grasp_bench.bench.latency import format_ratios, latency_frame, measure_methods
+from grasp_bench.bench.latency import CSV_COLUMNS, format_ratios, format_shares, latency_frame, measure_methods
 
 
 def test_measure_methods_times_each_budget_and_the_native_one(plugin_path):
@@ -17,9 +17,32 @@ def test_measure_methods_times_each_budget_and_the_native_one(plugin_path):
     assert any(line.startswith("towards-centroid: latency(T=4) / latency(T=1)") and "predicts" in line
                for line in lines)
     assert not any(line.startswith("prior: encoder") for line in lines)
+    assert (frame.torch_threads == 1).all() and frame.other_load.notna().all()
+    row = frame.set_index(["method", "T"]).loc[("towards-centroid", 4)]
+    assert row.encoder_share == row.encoder_ms / (row.encoder_ms + row.sample_ms)
+    shares = format_shares(frame)
+    assert len(shares) == 3 and all(line.startswith("towards-centroid T=") and "% of it" in line for line in shares)
 
 
-def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch):
+def test_every_timing_runs_on_the_pinned_thread_count(plugin_path, monkeypatch):
+    import torch
+
+    from grasp_bench.bench import metrics
+
+    seen, real = [], metrics.measure_latency
+
+    def spy(fn, **kwargs):
+        return real(lambda: (seen.append(torch.get_num_threads()), fn()), **kwargs)
+
+    monkeypatch.setattr(metrics, "measure_latency", spy)
+    before = torch.get_num_threads()
+    rows = measure_methods(["towards-centroid"], (1,), contract_observation(), warmup=1, repeats=2, threads=1)
+    # encoder once, then for T in {1, 4} the sampling alone and the whole call; 1 + 2 calls each
+    assert len(seen) == 3 * (1 + 2 * 2) and set(seen) == {1}
+    assert {r.torch_threads for r in rows} == {1} and torch.get_num_threads() == before
+
+
+def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch, fake_load):
     import grasp_bench.bench.cli.bench_cmd as bench_cmd
     from grasp_bench.bench import objects
 
@@ -29,14 +52,27 @@ def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(objects, "load_bench_object", lambda *a, **k: _Obj())
     monkeypatch.setattr("grasp_bench.bench.data.load_manifest", lambda data: _Manifest())
     monkeypatch.setattr("grasp_bench.bench.data.read_grasp_file", lambda *a, **k: None)
+    from grasp_bench.bench import metrics
+    from grasp_bench.bench.machine_load import LoadMonitor
+
     out = tmp_path / "lat.csv"
     assert main(["bench", "latency", "--methods", "towards-centroid", "--T", "1,2", "--repeats", "2",
                  "--out", str(out)]) == 0
     frame = pd.read_csv(out)
-    assert list(frame.columns) == ["method", "T", "nfe", "latency_ms_median", "latency_ms_iqr"]
-    assert frame["T"].tolist() == [1, 2, 4]
-    assert "latency(T=2) / latency(T=1)" in capsys.readouterr().out
+    assert list(frame.columns) == CSV_COLUMNS and CSV_COLUMNS[:5] == ["method", "T", "nfe", "latency_ms_median",
+                                                                      "latency_ms_iqr"]
+    assert frame["T"].tolist() == [1, 2, 4] and (frame.torch_threads == 1).all()
+    printed = capsys.readouterr()
+    assert "latency(T=2) / latency(T=1)" in printed.out and "towards-centroid T=1: encoder" in printed.out
     assert bench_cmd.TARGETS["latency"].help
+    # On a busy machine (injected reading): one warning line, and the rows say so.
+    monkeypatch.setattr(metrics, "LoadMonitor", lambda: LoadMonitor(pre_look_s=0.03, read_stat=fake_load(1.9)))
+    assert main(["bench", "latency", "--methods", "towards-centroid", "--T", "1", "--repeats", "1",
+                 "--latency-threads", "1", "--out", str(out)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("warning: the machine is busy (other processes' load 1.9 on")
+    assert pd.read_csv(out).busy.all()
+    assert main(["bench", "latency", "--latency-threads", "0"]) == 2
 
 
 class _Manifest:

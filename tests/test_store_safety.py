@@ -7,6 +7,7 @@ import sys
 import textwrap
 import time
 
+import numpy as np
 import pytest
 
 from grasp_bench.bench import cli
@@ -14,9 +15,11 @@ from grasp_bench.bench.store import (
     _SCHEMA,
     APPLICATION_ID,
     FORMAT_VERSION,
+    JobSpec,
     ResultsStore,
     StoreBusyError,
     StoreFormatError,
+    TrialRow,
     one_sweep_at_a_time,
 )
 
@@ -103,3 +106,30 @@ def test_a_second_sweep_on_a_busy_store_stops_before_doing_anything(tmp_path, ti
     assert not store.exists()
     with one_sweep_at_a_time(store):  # released by its holder
         pass
+
+
+def test_a_format_1_store_is_upgraded_in_place_and_keeps_its_rows(tmp_path):
+    path = tmp_path / "results.sqlite"
+    v1_samples = _SCHEMA[_SCHEMA.index("CREATE TABLE IF NOT EXISTS samples"):].replace(
+        ",\n    other_load REAL, latency_busy INTEGER", "")
+    assert "other_load" not in v1_samples  # the format-1 table, as a format-1 grasp-bench made it
+    with sqlite3.connect(path) as db:
+        db.executescript(_SCHEMA[:_SCHEMA.index("CREATE TABLE IF NOT EXISTS samples")] + v1_samples)
+        db.execute("INSERT INTO samples VALUES ('old', 'prior', 1, 'id', 'o', 0, 2.5, 0.1, 0, 0.9, 0.4, 1)")
+        db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+        db.execute("PRAGMA user_version = 1")
+    db.close()
+    with ResultsStore(path) as store:
+        old = store.frame("samples").set_index("job_key").loc["old"]
+        assert old.latency_ms == 2.5 and old.torch_threads == 1 and old.isna()[["other_load", "latency_busy"]].all()
+        run = store.start_run({}, {}, {}, {}, None)
+        job = JobSpec("prior", 1, "id", "o2", 0, "new")
+        store.write_job(run, job, [TrialRow(0, True, "success", np.eye(4))],
+                        {"latency_ms": 1.0, "torch_threads": 1, "other_load": 1.8, "latency_busy": True})
+        store.set_latency("old", {"latency_ms": 3.0, "latency_iqr_ms": 0.2, "torch_threads": 1,
+                                  "other_load": 0.1, "latency_busy": False})
+        samples = store.frame("samples").set_index("job_key")
+    assert samples.loc["new", "latency_busy"] == 1 and samples.loc["new", "other_load"] == 1.8
+    assert samples.loc["old", "latency_busy"] == 0 and samples.loc["old", "latency_ms"] == 3.0
+    with sqlite3.connect(path) as db:
+        assert db.execute("PRAGMA user_version").fetchone()[0] == FORMAT_VERSION == 2

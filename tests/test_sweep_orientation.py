@@ -1,0 +1,233 @@
+"""The sweep's evaluation protocol: each (object, seed) shown to every method in one seeded random
+orientation, the grasps mapped back before simulation; and latency timed apart from simulation."""
+
+import json
+import multiprocessing
+import textwrap
+
+import numpy as np
+import pytest
+
+from grasp_bench.bench import cli, metrics, sweep
+from grasp_bench.bench.data import load_manifest, read_grasp_file
+from grasp_bench.bench.machine_load import LoadMonitor
+from grasp_bench.bench.objects import load_bench_object
+from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation
+from grasp_bench.bench.store import ResultsStore
+from grasp_bench.bench.sweep import SweepConfig, run_sweep
+from grasp_bench.reports.report import write_report
+
+RECORDER = '''
+"""Throwaway methods that record the cloud they were shown and return one fixed grasp."""
+import numpy as np
+from grasp_bench.bench.interface import GraspSampler
+
+SEEN = []  # (method, T, seed, object id, cloud) per sampled batch
+POSE = np.eye(4)
+POSE[:3, 3] = (0.01, 0.02, 0.13)  # in the frame the method is shown
+
+
+class Recorder(GraspSampler):
+    name = "recorder-a"
+    description = "test: records its view"
+    native_T = 1
+    nfe_per_step = 0
+    needs_checkpoint = False
+
+    @classmethod
+    def load(cls, checkpoint=None, device="cpu"):
+        return cls()
+
+    def encode(self, observation):
+        return observation.object_id, observation.cloud.copy()
+
+    def _sample(self, encoding, n, T, seed):
+        SEEN.append((self.name, T, seed, *encoding))
+        return np.tile(POSE, (n, 1, 1))
+
+
+class RecorderB(Recorder):
+    name = "recorder-b"
+    native_T = 2
+'''
+
+
+@pytest.fixture
+def recorders(tmp_path, monkeypatch):
+    root = tmp_path / "recorders"
+    info = root / "gb_recorders-0.1.dist-info"
+    info.mkdir(parents=True)
+    (root / "gb_recorders.py").write_text(RECORDER)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: gb-recorders\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(textwrap.dedent("""\
+        [grasp_bench.methods]
+        recorder-a = gb_recorders:Recorder
+        recorder-b = gb_recorders:RecorderB
+        """))
+    monkeypatch.syspath_prepend(str(root))
+    import gb_recorders
+
+    gb_recorders.SEEN.clear()
+    yield gb_recorders
+    monkeypatch.delitem(__import__("sys").modules, "gb_recorders")
+
+
+def _config(data, out, **kw):
+    base = dict(out=out, budgets=(1,), splits=("ood",), grasps=4, workers=1, data=data,
+                latency_warmup=0, latency_repeats=1, seeds=(0, 1))
+    return SweepConfig(**{**base, **kw})
+
+
+def _canonical_cloud(data, object_id):
+    manifest = load_manifest(data)
+    path = next(p for s in manifest.split_names() for p in manifest.files(s) if p.stem == object_id)
+    return load_bench_object(read_grasp_file(path, manifest.mesh_root), "ood").observation.cloud
+
+
+def test_every_method_sees_the_same_seeded_rotation_and_its_grasps_are_mapped_back(tiny_data, tmp_path,
+                                                                                     recorders):
+    out = tmp_path / "run"
+    result = run_sweep(_config(tiny_data, out, methods=("recorder-a", "recorder-b"), budgets=(1, 2)),
+                       progress=False)
+    assert result.failed == [] and result.done == 2 * 2 * 2  # 2 methods x T in {1, 2} x 2 seeds
+    box = "Box_test_1.0"
+    cloud = _canonical_cloud(tiny_data, box).astype(np.float64)
+    views: dict[int, list[np.ndarray]] = {0: [], 1: []}
+    for method, T, seed, object_id, seen in recorders.SEEN:
+        assert object_id == box
+        views[seed].append(seen)
+    for seed, seen in views.items():
+        R = object_rotation(box, seed)
+        assert len(seen) >= 4  # both methods, both budgets (and latency calls, seed 0)
+        for view in seen:  # every method at every T saw exactly this view
+            assert np.array_equal(view, seen[0])
+        np.testing.assert_allclose(seen[0], cloud @ R.T, atol=1e-6)
+    assert not np.allclose(views[0][0], views[1][0], atol=1e-3)  # another seed, another rotation
+    with ResultsStore(out / "results.sqlite") as store:
+        trials, planned, runs = store.frame("trials"), store.frame("planned"), store.frame("runs")
+    for row in trials.itertuples():
+        expected = grasps_to_object_frame(recorders.POSE[None], object_rotation(box, row.seed))[0]
+        np.testing.assert_allclose(row.pose, expected, atol=1e-15)  # the object-frame grasp is stored
+    assert json.loads(runs.config.iloc[0])["orientation"] == "random"
+
+    # Canonical on the same store: new keys (nothing shared), the object as stored, poses as returned.
+    recorders.SEEN.clear()
+    again = run_sweep(_config(tiny_data, out, methods=("recorder-a",), orientation="canonical"),
+                      progress=False)
+    assert (again.skipped, again.done) == (0, 2)
+    assert all(np.array_equal(seen, cloud.astype(np.float32)) for *_, seen in recorders.SEEN)
+    with ResultsStore(out / "results.sqlite") as store:
+        new = store.frame("planned")
+        trials = store.frame("trials")
+    assert set(planned.job_key) <= set(new.job_key)  # the random run's plan is still there
+    canonical = set(new.job_key) - set(planned.job_key)
+    assert len(canonical) == 2
+    for row in trials[trials.job_key.isin(canonical)].itertuples():
+        assert np.array_equal(row.pose, recorders.POSE)
+    report = (write_report(out, recording=False).folder / "report.md").read_text()
+    assert "Orientation: mixed (canonical, random)" in report  # recorder-b's current jobs are random
+
+
+def test_the_oracle_still_returns_positives_in_random_orientations(tiny_data, tmp_path):
+    """The oracle draws the rotated positives: mapped back they are the canonical ones, verdicts too."""
+    runs = {}
+    for mode in ("canonical", "random"):
+        out = tmp_path / mode
+        result = run_sweep(_config(tiny_data, out, methods=("oracle",), orientation=mode, grasps=6),
+                           progress=False)
+        assert result.failed == []
+        with ResultsStore(out / "results.sqlite") as store:
+            runs[mode] = store.frame("trials").sort_values(["seed", "grasp"]).reset_index(drop=True)
+    canonical, rotated = runs["canonical"], runs["random"]
+    assert list(canonical.reason) == list(rotated.reason)
+    for a, b in zip(canonical.pose, rotated.pose):
+        np.testing.assert_allclose(b, a, atol=1e-12)
+    assert set(canonical.job_key).isdisjoint(rotated.job_key)
+
+
+def test_oracle_success_is_100_percent_under_random_orientation_on_the_embedded_data(tmp_path):
+    out = tmp_path / "run"
+    config = SweepConfig(out=out, methods=("oracle",), splits=("id",), objects=1, grasps=8, seeds=(3,),
+                         workers=1, latency_warmup=0, latency_repeats=1)
+    assert config.orientation == "random"  # the default
+    assert run_sweep(config, progress=False).done == 1
+    with ResultsStore(out / "results.sqlite") as store:
+        trials = store.frame("trials")
+    assert len(trials) == 8 and trials.success.all()
+
+
+def test_latency_is_timed_before_any_worker_and_sampling_never_overlaps_simulation(
+    tiny_data, tmp_path, monkeypatch
+):
+    children_while_timing, in_flight_while_sampling, submitted_before = [], [], []
+    executors = []
+
+    class Counting:  # the real executor, counting the chunks still being simulated
+        def __init__(self, inner):
+            self.inner, self.workers, self.futures = inner, inner.workers, []
+            executors.append(self)
+
+        def submit(self, fn, *args):
+            self.futures.append(self.inner.submit(fn, *args))
+            return self.futures[-1]
+
+        def shutdown(self, abort=False):
+            self.inner.shutdown(abort)
+
+    real_make, real_latency, real_sample = sweep.make_executor, metrics.sampler_latency, sweep._sample_job
+    monkeypatch.setattr(sweep, "make_executor", lambda *a: Counting(real_make(*a)))
+
+    def timed(*args, **kwargs):
+        children_while_timing.append((len(multiprocessing.active_children()), len(executors[0].futures)))
+        return real_latency(*args, **kwargs)
+
+    def sampled(*args):
+        ex = executors[0]
+        in_flight_while_sampling.append(sum(not f.done() for f in ex.futures))
+        submitted_before.append(len(ex.futures))
+        return real_sample(*args)
+
+    monkeypatch.setattr(metrics, "sampler_latency", timed)
+    monkeypatch.setattr(sweep, "_sample_job", sampled)
+    # 1 grasp per chunk and one worker: 8 chunks per phase, so 6-grasp jobs make several phases.
+    cfg = _config(tiny_data, tmp_path / "run", methods=("oracle", "prior"), grasps=6, chunk=1,
+                  splits=("id", "ood"), seeds=(0, 1), latency_threads=1)
+    result = run_sweep(cfg, progress=False)
+    assert result.failed == [] and result.done == 8
+    assert children_while_timing == [(0, 0), (0, 0)]  # oracle and prior, each timed before the pool started
+    assert in_flight_while_sampling == [0] * 8
+    assert max(submitted_before) > 0  # phases: later jobs are sampled after earlier ones simulated
+    with ResultsStore(tmp_path / "run" / "results.sqlite") as store:
+        samples = store.frame("samples")
+    assert (samples.torch_threads == 1).all() and samples.other_load.notna().all()
+    assert set(samples.latency_busy) <= {0, 1}
+
+
+def test_a_busy_machine_is_flagged_in_the_store_the_report_and_one_warning_line(tiny_data, tmp_path,
+                                                                                  monkeypatch, capsys,
+                                                                                  fake_load):
+    monkeypatch.setattr(metrics, "LoadMonitor", lambda: LoadMonitor(pre_look_s=0.03, read_stat=fake_load(1.8)))
+    out = tmp_path / "run"
+    code = cli.main(["sweep", "--methods", "prior", "--split", "ood", "--grasps", "2", "--workers", "1",
+                     "--data", str(tiny_data), "--out", str(out), "--latency-repeats", "1", "--no-progress"])
+    assert code == 0
+    err = capsys.readouterr().err
+    warnings = [line for line in err.splitlines() if line.startswith("warning: the machine is busy")]
+    assert len(warnings) == 1 and "load 1.8 on 2 cores" in warnings[0] and "prior T=1" in warnings[0]
+    with ResultsStore(out / "results.sqlite") as store:
+        assert store.frame("samples").latency_busy.tolist() == [1]
+    latency = (write_report(out, recording=False).folder / "latency_table.csv").read_text()
+    assert latency.splitlines()[0].endswith("threads,busy") and latency.splitlines()[1].endswith(",1,yes")
+
+
+def test_bad_orientation_and_gravity_are_refused_in_one_line(tiny_data, tmp_path, capsys):
+    code = cli.main(["sweep", "--orientation", "upright", "--data", str(tiny_data), "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "--orientation must be one of random, canonical, got 'upright'" in err
+    falling = SweepConfig().sim.replace(gravity=(0.0, 0.0, -9.81))
+    with pytest.raises(Exception, match="gravity-free"):
+        SweepConfig(sim=falling)
+    SweepConfig(sim=falling, orientation="canonical")  # canonical needs no mapping
+    with pytest.raises(Exception, match="--latency-threads must be an integer >= 1"):
+        SweepConfig(latency_threads=0)
