@@ -60,7 +60,7 @@ __all__ = ["SweepConfig", "SweepResult", "run_sweep", "plan_jobs", "simulate_chu
 
 _EMD_STREAM, _EMD_FLOOR_STREAM = 0x454D44, 0x464C52  # seed-sequence keys of the EMD draws
 _VERSIONED = ("numpy", "torch", "pybullet", "trimesh", "python-fcl", "pot", "scipy")
-_PHASE_CHUNKS_PER_WORKER = 8  # chunks sampled per phase: the workers' idle tail is ~1/16 of it
+_PHASE_CHUNKS_PER_WORKER = 8  # chunks per worker sampled into one phase (its idle tail: < 1 chunk each)
 
 
 @dataclass(frozen=True)
@@ -100,7 +100,7 @@ class SweepConfig:
             raise GraspBenchError(f"--orientation must be one of {', '.join(ORIENTATIONS)}, "
                                   f"got {self.orientation!r}")
         if self.orientation != "canonical" and any(self.sim.gravity):
-            # Mapping the grasps back is exact only when nothing in the trial points a way.
+            # Mapping the grasps back is exact only when no force of the trial has a world direction.
             raise GraspBenchError(f"--orientation {self.orientation} needs a gravity-free simulator "
                                   f"(gravity is {self.sim.gravity}); use --orientation canonical")
         _at_least(0, seeds=min(self.seeds), latency_warmup=self.latency_warmup)

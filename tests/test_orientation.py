@@ -15,6 +15,7 @@ from grasp_bench.bench.orientation import (
     presentation_rotation,
     rotate_observation,
 )
+from grasp_bench.methods.prior import PriorSampler
 
 
 def test_the_rotation_depends_on_object_and_seed_only_and_is_the_same_in_another_process():
@@ -45,19 +46,11 @@ def test_distinct_objects_and_seeds_give_distinct_rotations_spread_over_so3():
         presentation_rotation("upright", "a", 0)
 
 
-def _grasps(n, seed):
-    rng = np.random.default_rng(seed)
-    G = np.tile(np.eye(4), (n, 1, 1))
-    G[:, :3, :3] = Rotation.random(n, random_state=rng).as_matrix()
-    G[:, :3, 3] = rng.normal(scale=0.1, size=(n, 3))
-    return G
-
-
 def test_rotated_view_matches_scipy_and_grasps_map_back_exactly():
     R = object_rotation("box", 7)
     rot = Rotation.from_matrix(R)
     cloud = np.random.default_rng(0).normal(scale=0.05, size=(64, 3)).astype(np.float32)
-    positives = _grasps(9, 1)
+    positives = PriorSampler.load().sample(np.zeros(3), n=9, seed=1).poses  # random poses
     seen = rotate_observation(ObjectObservation("box", cloud, positives), R)
     assert seen.cloud.dtype == np.float32 and seen.object_id == "box"
     np.testing.assert_allclose(seen.cloud, rot.apply(cloud.astype(np.float64)), atol=1e-7)

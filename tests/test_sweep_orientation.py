@@ -20,23 +20,18 @@ from grasp_bench.reports.report import write_report
 RECORDER = '''
 """Throwaway methods that record the cloud they were shown and return one fixed grasp."""
 import numpy as np
-from grasp_bench.bench.interface import GraspSampler
+from grasp_bench.methods.prior import PriorSampler
 
 SEEN = []  # (method, T, seed, object id, cloud) per sampled batch
 POSE = np.eye(4)
 POSE[:3, 3] = (0.01, 0.02, 0.13)  # in the frame the method is shown
 
 
-class Recorder(GraspSampler):
+class Recorder(PriorSampler):  # no checkpoint, no network; unlike the prior, it runs at every T
     name = "recorder-a"
     description = "test: records its view"
-    native_T = 1
-    nfe_per_step = 0
-    needs_checkpoint = False
-
-    @classmethod
-    def load(cls, checkpoint=None, device="cpu"):
-        return cls()
+    is_reference = False
+    ignores_budget = False
 
     def encode(self, observation):
         return observation.object_id, observation.cloud.copy()
