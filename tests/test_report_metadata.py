@@ -36,3 +36,16 @@ def test_builtin_metadata():
     assert {m for m, i in info.items() if i["is_reference"]} == {"oracle", "prior"}
     assert {m for m, i in info.items() if i["ignores_budget"]} == {"oracle", "prior"}
     assert info["graspmf"]["report_budgets"] == [1, 5]
+
+
+def test_the_report_says_which_orientation_the_current_jobs_used():
+    from grasp_bench.reports.report import orientation_line
+    from grasp_bench.reports.summary import orientations
+
+    runs = pd.DataFrame({"run_id": [1, 2], "config": ['{"grasps": 4}', '{"orientation": "random"}']})
+    assert orientations(runs, pd.DataFrame({"run_id": [1, 1]})) == ["canonical"]  # before the option
+    assert orientations(runs, pd.DataFrame({"run_id": [2]})) == ["random"]
+    assert orientations(runs, pd.DataFrame({"run_id": [1, 2]})) == ["canonical", "random"]
+    assert orientation_line(["random"]).startswith("Orientation: random (each object and seed")
+    assert orientation_line(["canonical", "random"]).startswith("Orientation: mixed (canonical, random)")
+    assert orientation_line([]) == "Orientation: - (no jobs)."
