@@ -123,20 +123,30 @@ def test_every_method_sees_the_same_seeded_rotation_and_its_grasps_are_mapped_ba
     assert "Orientation: mixed (canonical, random)" in report  # recorder-b's current jobs are random
 
 
-def test_the_oracle_still_returns_positives_in_random_orientations(tiny_data, tmp_path):
-    """The oracle draws the rotated positives: mapped back they are the canonical ones, verdicts too."""
+def test_the_oracle_still_returns_positives_and_the_prior_its_centroid_in_random_orientations(
+    tiny_data, tmp_path
+):
+    """The oracle draws the rotated positives: mapped back they are the canonical ones, verdicts
+    too. The prior draws around the rotated cloud's centroid: mapped back, its grasps lie as far
+    from the object's centroid as the canonical draws of the same seed."""
     runs = {}
     for mode in ("canonical", "random"):
         out = tmp_path / mode
-        result = run_sweep(_config(tiny_data, out, methods=("oracle",), orientation=mode, grasps=6),
+        result = run_sweep(_config(tiny_data, out, methods=("oracle", "prior"), orientation=mode, grasps=6),
                            progress=False)
         assert result.failed == []
         with ResultsStore(out / "results.sqlite") as store:
-            runs[mode] = store.frame("trials").sort_values(["seed", "grasp"]).reset_index(drop=True)
+            runs[mode] = store.frame("trials").sort_values(["method", "seed", "grasp"]).reset_index(drop=True)
     canonical, rotated = runs["canonical"], runs["random"]
-    assert list(canonical.reason) == list(rotated.reason)
-    for a, b in zip(canonical.pose, rotated.pose):
+    oracle = canonical.method == "oracle"
+    assert list(canonical[oracle].reason) == list(rotated[oracle].reason)
+    for a, b in zip(canonical[oracle].pose, rotated[oracle].pose):
         np.testing.assert_allclose(b, a, atol=1e-12)
+    centroid = _canonical_cloud(tiny_data, "Box_test_1.0").mean(axis=0, dtype=np.float64)
+    for a, b, seed in zip(canonical[~oracle].pose, rotated[~oracle].pose, canonical[~oracle].seed):
+        assert np.linalg.norm(b[:3, 3] - centroid) == pytest.approx(np.linalg.norm(a[:3, 3] - centroid), abs=1e-6)
+        R = object_rotation("Box_test_1.0", seed)  # the same draw, seen from the rotated frame
+        np.testing.assert_allclose(R @ (b[:3, 3] - centroid), a[:3, 3] - centroid, atol=1e-6)
     assert set(canonical.job_key).isdisjoint(rotated.job_key)
 
 
