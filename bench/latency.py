@@ -103,13 +103,14 @@ def format_shares(frame: pd.DataFrame) -> list[str]:
 
 def format_ratios(frame: pd.DataFrame) -> list[str]:
     """Each method's latency at T relative to its own smallest budget, measured in this run, next
-    to the bound (encoder + T step) / (encoder + step) implied by its encoder time."""
+    to the bound (encoder + T step) / (encoder + step) implied by its encoder time and the
+    sampling time of that smallest budget (both timed alone)."""
     lines = []
     for method, rows in frame.groupby("method", sort=False):
         rows = rows.sort_values("T")
         base = rows.iloc[0]
         encoder = float(base.encoder_ms)
-        step = max((base.latency_ms_median - encoder) / int(base["T"]), 0.0)
+        step = float(base.sample_ms) / int(base["T"])  # sampling timed alone, not call - encoder
         networked = bool((rows.nfe > 0).any())
         if networked:
             lines.append(f"{method}: encoder {encoder:.2f} ms, one step ~{step:.2f} ms (from T={base['T']})")
