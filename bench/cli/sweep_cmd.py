@@ -86,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
     if result.skipped_methods:
         print(f"not run (no checkpoint): {', '.join(result.skipped_methods)}")
     print(f"jobs: {result.planned} planned, {result.skipped} already done, "
-          f"{result.done} run now, {len(result.failed)} failed  ->  {result.store}")
+          f"{result.done} run now, {len(result.failed)} failed  ->  {result.store} "
+          f"(orientation {config.orientation})")
     print(summary_table(result.store))
     if (warning := result.busy_warning()) is not None:
         print(warning, file=sys.stderr)
