@@ -42,7 +42,9 @@ class TorchSampler(GraspSampler):
 
     needs_checkpoint: ClassVar[bool] = True
     default_config: ClassVar[Any]
-    train_config: ClassVar[TrainConfig] = TrainConfig()
+    # The shipped training settings, the same for every method (fairness), with the validation
+    # curve every 1000 steps.
+    train_config: ClassVar[TrainConfig] = TrainConfig(validate_every=1000)
 
     def __init__(self, net: nn.Module, config: Any, device: str = "cpu") -> None:
         super().__init__()

@@ -44,8 +44,9 @@ __all__ = [
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Optimisation settings shared by every method (the shipped values train GraspMF in about
-    20 minutes on 2 cores); `TrainOptions` overrides them per run.
+    """Optimisation settings shared by every method: the same budget for all (10 000 steps, about
+    30 minutes for GraspMF on one core of this project's 2-core machines); `TrainOptions`
+    overrides them per run.
 
     Attributes:
         steps: Adam steps.
@@ -53,8 +54,9 @@ class TrainConfig:
         grasps_per_object: successful grasps per object per batch (the paper: 200).
         cloud_points: points per training cloud.
         sdf_points: SDF samples per object.
-        lr: Adam learning rate (the paper: 1e-4, constant).
-        warmup_steps: linear ramp of the learning rate from lr / warmup_steps to lr.
+        lr: Adam learning rate (the GraspMF paper: 1e-4, constant, over ~10K GPU epochs; 1e-3
+            with warm-up and cosine decay fits the CPU budget and trains stably, issue 12).
+        warmup_fraction: share of `steps` over which the learning rate ramps up linearly to lr.
         lr_schedule: "constant", or "cosine" (decay to 0 at `steps` after the warm-up).
         grad_clip: clip the global gradient norm to this value (None: no clipping).
         save_every: steps between saves of the resumable state.
@@ -64,14 +66,14 @@ class TrainConfig:
             limit); the checkpoint records the step reached.
     """
 
-    steps: int = 3000
+    steps: int = 10_000
     objects_per_batch: int = 2
-    grasps_per_object: int = 64
+    grasps_per_object: int = 128
     cloud_points: int = 1024
     sdf_points: int = 512
-    lr: float = 1e-4
-    warmup_steps: int = 0
-    lr_schedule: str = "constant"
+    lr: float = 1e-3
+    warmup_fraction: float = 0.05
+    lr_schedule: str = "cosine"
     grad_clip: float | None = None
     save_every: int = 100
     threads: int = 1
@@ -83,8 +85,9 @@ class TrainConfig:
                      "save_every", "threads"):  # fmt: skip
             if getattr(self, name) < 1:
                 raise GraspBenchError(f"training setting {name} must be >= 1, got {getattr(self, name)}")
-        if not self.lr > 0 or self.validate_every < 0 or self.warmup_steps < 0:
-            raise GraspBenchError("the learning rate must be > 0, validate_every and warmup_steps >= 0")
+        if not self.lr > 0 or self.validate_every < 0 or not 0 <= self.warmup_fraction < 1:
+            raise GraspBenchError("the learning rate must be > 0, validate_every >= 0 and the warm-up "
+                                  "fraction in [0, 1)")
         if self.lr_schedule not in LR_SCHEDULES:
             raise GraspBenchError(f"lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         if self.grad_clip is not None and not self.grad_clip > 0:
@@ -100,9 +103,10 @@ class TrainConfig:
 
     def lr_at(self, step: int) -> float:
         """The learning rate of optimisation step `step` (0-based)."""
-        factor = min(1.0, (step + 1) / self.warmup_steps) if self.warmup_steps else 1.0
+        warmup = round(self.warmup_fraction * self.steps)
+        factor = min(1.0, (step + 1) / warmup) if warmup else 1.0
         if self.lr_schedule == "cosine":
-            progress = max(0, step - self.warmup_steps) / max(1, self.steps - self.warmup_steps)
+            progress = max(0, step - warmup) / max(1, self.steps - warmup)
             factor *= 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
         return self.lr * factor
 

@@ -26,6 +26,7 @@ __all__ = [
     "GraspMFGSSampler",
     "GraspMFNoSDFSampler",
     "GraspMFNoSchedSampler",
+    "GraspMFPlainSampler",
 ]
 
 # Sizes of the untrained network that `for_tests` builds (fast on a CPU).
@@ -135,3 +136,12 @@ class GraspMFNoSchedSampler(GraspMFSampler):
     description = "GraspMF ablation: constant semigroup weight (no annealing)"
     checkpoint_file = "graspmf-nosched.pt"
     default_config = GraspMFConfig(loss=LossConfig(semi_schedule="constant"))
+
+
+class GraspMFPlainSampler(GraspMFSampler):
+    """The paper's plain backbone: no object frame, SO(3) learnt from augmentation alone."""
+
+    name = "graspmf-plain"
+    description = "GraspMF, the paper's plain backbone (no principal object frame)"
+    checkpoint_file = "graspmf-plain.pt"
+    default_config = GraspMFConfig(model=ModelConfig(frame="none"))

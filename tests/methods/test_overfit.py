@@ -19,7 +19,7 @@ from grasp_bench.methods.common.validation import nearest_positive_errors
 from grasp_bench.methods.prior import PriorSampler
 
 OBJECT = "Mug_00_1.0"
-STEPS = 120
+STEPS = 300
 
 
 def _base_methods() -> list[str]:
