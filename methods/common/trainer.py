@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
@@ -277,7 +278,11 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                 if i < skip:
                     continue
                 rng_at_start = torch.get_rng_state()
-                total, log = _total_and_log(loss_fn(net, batch, step, config.steps))
+                try:
+                    total, log = _total_and_log(loss_fn(net, batch, step, config.steps))
+                except torch.linalg.LinAlgError as exc:  # e.g. an SVD of non-finite network outputs
+                    total, log = torch.tensor(math.nan), {"linalg_error": math.nan}
+                    print(f"{run.method}: {str(exc).splitlines()[0]}", file=sys.stderr)
                 optimizer.zero_grad(set_to_none=True)
                 if torch.isfinite(total):
                     total.backward()

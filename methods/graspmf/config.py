@@ -68,6 +68,10 @@ class LossConfig:
         cfm_beta: Beta(a, b) of the anchor time.
         cfm_uniform_prob: weight of U[0, 1] in the anchor-time mixture.
         semi_beta: Beta(a, b) of the semigroup chord length t - s.
+        semi_target_bound: radius (normalised units, 4 = 50 cm about the centroid) that bounds
+            the translation of the endpoint a semigroup target implies, its rotation then kept
+            within pi (`loss.semigroup_residual`); None: the paper's unbounded target, which runs
+            away at lr 1e-3.
         rotation_weight: weight of the rotational l1 residual.
         translation_weight: weight of the translational l1 residual.
         prior_translation_std: standard deviation of the translation prior (normalised units).
@@ -84,6 +88,7 @@ class LossConfig:
     cfm_beta: tuple[float, float] = (1.9, 1.0)
     cfm_uniform_prob: float = 0.02
     semi_beta: tuple[float, float] = (1.5, 1.5)
+    semi_target_bound: float | None = 4.0
     rotation_weight: float = 1.0
     translation_weight: float = 1.0
     prior_translation_std: float = 1.0

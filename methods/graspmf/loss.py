@@ -73,11 +73,20 @@ def semigroup_residual(
     s: Tensor,
     r: Tensor,
     t: Tensor,
+    target_bound: float | None = None,
 ) -> Residual:
     """Semigroup residual u_theta(H_s, s, t) - sg(u~(s, t)) (eqs. tilde_gs, semi_loss).
 
     H_s is the interpolant at s; the target is the chord velocity of the two-step composition
     H~_r = Phi(H_s, s, r), H~_t = Phi(H~_r, r, t), computed without gradient.
+
+    With `target_bound`, the target is bounded where it asks for an endpoint no data can have:
+    the endpoint it implies, Exp_{H_s}((1 - s) u~), keeps its rotation within pi of R_s and its
+    translation within a ball of radius `target_bound` (normalised units) about the cloud
+    centroid. The target is the network's own extrapolation by (1 - s) / (t - s) (up to 100x), so
+    without a bound a drifting prediction feeds a larger target, which it then follows: the
+    runaway of issue 12 (the semigroup term from 0.4 to 1e26 within 2000 steps at lr 1e-3). A
+    target inside the bounds is left exactly as it is.
 
     Args:
         predict: endpoint predictor.
@@ -94,8 +103,20 @@ def semigroup_residual(
         chord = relative_log(Rs, ps, Rt, pt)
         length = (t - s)[..., None]
         target = (chord[0] / length, chord[1] / length)
+        if target_bound is not None:
+            target = _bounded_target(target, ps, (1.0 - s)[..., None], target_bound)
     u = average_velocity(Rs, ps, *predict(Rs, ps, s, t), s)
     return u[0] - target[0], u[1] - target[1]
+
+
+def _bounded_target(target: Residual, ps: Tensor, horizon: Tensor, bound: float) -> Residual:
+    """Clamp the endpoint a target velocity (..., 3) x 2 implies over `horizon` (..., 1)."""
+    omega, v = target
+    angle = (horizon * omega).norm(dim=-1, keepdim=True)
+    omega = omega * (torch.pi / angle.clamp_min(torch.pi))
+    end = ps + horizon * v
+    end = end * (bound / end.norm(dim=-1, keepdim=True).clamp_min(bound))
+    return omega, (end - ps) / horizon
 
 
 def factor_l1(
@@ -203,7 +224,7 @@ class GraspMFLoss:
         s, r, t = sample_semigroup_times(tuple(shape), cfg.semi_beta, cfg.time_eps)
         s, r, t = s.to(p1), r.to(p1), t.to(p1)
         R0, p0 = prior()  # an independent draw, as H0_semi in Algorithm 1
-        res = semigroup_residual(predict, R0, p0, R1, p1, s, r, t)
+        res = semigroup_residual(predict, R0, p0, R1, p1, s, r, t, cfg.semi_target_bound)
         semi = (tail_weight(r, cfg.min_horizon) * factor_l1(res, *weights)).mean()
 
         sdf = torch.zeros((), dtype=p1.dtype, device=p1.device)

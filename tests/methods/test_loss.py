@@ -173,3 +173,20 @@ def test_batch_loss_decreases_when_fitting_one_batch():
         opt.step()
         first.append(float(out.cfm) + float(out.sdf))
     assert sum(first[-10:]) < 0.8 * sum(first[:10])
+
+
+def test_bounded_semigroup_target_leaves_sane_targets_and_caps_runaway_ones():
+    R0, p0, R1, p1 = _pairs(3)
+    s, r, t = (x.to(DT) for x in sample_semigroup_times((N,)))
+    fixed = lambda R, p, s, t: (R1, p1)  # noqa: E731 - endpoints well inside the bound
+    plain = semigroup_residual(fixed, R0, p0, R1, p1, s, r, t)
+    bounded = semigroup_residual(fixed, R0, p0, R1, p1, s, r, t, target_bound=50.0)
+    torch.testing.assert_close(bounded, plain)
+    # A predictor that extrapolates to 1e6: the target's implied endpoint is pulled back onto the
+    # 4-unit ball, so the residual is what a prediction of 1e6 scores against that endpoint.
+    far = lambda R, p, s_, t_: (R1, p1 + 1e6)  # noqa: E731
+    _, trans = semigroup_residual(far, R0, p0, R1, p1, s, r, t, target_bound=4.0)
+    ps = se3.interpolate(R0, p0, R1, p1, s)[1]
+    u = (p1 + 1e6 - ps) / (1 - s)[:, None]
+    implied_end = ps + (1 - s)[:, None] * (u - trans)
+    torch.testing.assert_close(implied_end.norm(dim=-1), torch.full((N,), 4.0, dtype=DT))
