@@ -178,10 +178,26 @@ class _Exploding(TinyFlow):
         return _NaNAtStep2(config)
 
 
-def test_a_non_finite_loss_stops_training_and_keeps_the_last_good_state(train_data, tmp_path):
+class _SVDFailsAtStep2(TinyFlowLoss):
+    def __call__(self, net, batch, step, total_steps):
+        if step == 2:  # what an SVD of non-finite network outputs raises
+            raise torch.linalg.LinAlgError("linalg.svd: The algorithm failed to converge")
+        return super().__call__(net, batch, step, total_steps)
+
+
+class _SVDFailing(TinyFlow):
+    name = "svd-failing"
+
+    @classmethod
+    def build_loss(cls, config):
+        return _SVDFailsAtStep2(config)
+
+
+@pytest.mark.parametrize("method", [_Exploding, _SVDFailing])
+def test_a_non_finite_loss_stops_training_and_keeps_the_last_good_state(method, train_data, tmp_path):
     out = tmp_path / "exploding.pt"
     with pytest.raises(NonFiniteLossError, match=r"step 3 .*last good state \(step 2\)"):
-        _Exploding.train(_options(out, train_data, steps=5))
+        method.train(_options(out, train_data, steps=5))
     state = load_torch_file(state_path(out), "training state")
     assert state["step"] == 2 and not out.exists()
     assert all(torch.isfinite(v).all() for v in state["weights"].values())
