@@ -252,10 +252,20 @@ def test_nearest_positive_errors():
 
 def test_train_config_overrides_and_identity():
     config = TrainConfig().with_options(TrainOptions(out=Path("x"), lr=3e-4, threads=2, budget_minutes=5))
-    assert (config.lr, config.threads, config.budget_minutes, config.steps) == (3e-4, 2, 5, 3000)
+    assert (config.lr, config.threads, config.budget_minutes, config.steps) == (3e-4, 2, 5, TrainConfig().steps)
     assert "budget_minutes" not in config.identity() and config.identity()["lr"] == 3e-4
     with pytest.raises(GraspBenchError, match="steps"):
         TrainConfig(steps=0)
+    for bad in (dict(lr_schedule="step"), dict(warmup_fraction=1.0), dict(grad_clip=0.0)):
+        with pytest.raises(GraspBenchError):
+            TrainConfig(**bad)
+
+
+def test_learning_rate_schedule():
+    cosine = TrainConfig(steps=100, lr=1e-3, warmup_fraction=0.1, lr_schedule="cosine")
+    assert cosine.lr_at(0) == pytest.approx(1e-4) and cosine.lr_at(9) == pytest.approx(1e-3)
+    assert cosine.lr_at(55) == pytest.approx(5e-4) and cosine.lr_at(100) == pytest.approx(0.0, abs=1e-12)
+    assert TrainConfig(steps=100, lr=1e-3, warmup_fraction=0, lr_schedule="constant").lr_at(77) == 1e-3
 
 
 # -- config I/O ------------------------------------------------------------------------------------
