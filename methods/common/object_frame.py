@@ -10,7 +10,7 @@ Two equivariant quantities of a re-centred cloud X (N points):
   (distinct eigenvalues, non-zero skew along the first two axes); where it is not, the object is
   symmetric in that respect to second/third order, and any consistent choice serves.
 
-`ObjectContext` turns a VN encoder's output into what the per-point trunk reads, in one of two
+`object_context` turns a VN encoder's output into what the per-point trunk reads, in one of two
 backbone modes (`frame` in the configs):
 
 * "none", the paper's plain configuration: z = the C output vectors scaled to unit RMS (the raw
@@ -82,7 +82,7 @@ def object_context(vectors: Tensor, cloud: Tensor, frame: FrameMode) -> tuple[Te
     if frame not in FRAME_MODES:
         raise ValueError(f"frame must be one of {FRAME_MODES}, got {frame!r}")
     rms = vectors.pow(2).mean((-1, -2), keepdim=True).add(_EPS).sqrt()
-    unit = vectors / rms  # the raw output is ~1e-4 at initialisation; its direction is what counts
+    unit = vectors / rms  # the raw output is ~1e-5 (RMS), before and after training; its direction is what counts
     moment = second_moment(cloud)
     if frame == "none":
         return torch.cat((unit.flatten(-2), moment.flatten(-2)), dim=-1), None

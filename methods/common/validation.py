@@ -27,7 +27,7 @@ from torch import nn
 
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
-from grasp_bench.bench.orientation import object_rotation
+from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation, rotate_observation
 
 __all__ = ["VALIDATION_SPLITS", "nearest_positive_errors", "sampler_validation", "validation_split"]
 
@@ -104,12 +104,10 @@ def sampler_validation(
         sampler, rows = state["sampler"], []
         with sampler.grad_mode():
             for object_id, cloud, R, positives in state["views"]:
-                encoding = sampler.encode(ObjectObservation(object_id, cloud @ R.T))
-                back = np.eye(4)
-                back[:3, :3] = R.T  # samples in the rotated frame -> the object frame
+                encoding = sampler.encode(rotate_observation(ObjectObservation(object_id, cloud), R))
                 row = {}
                 for T in budgets:
-                    poses = back @ sampler.sample(encoding, n=grasps, T=T, seed=0).poses
+                    poses = grasps_to_object_frame(sampler.sample(encoding, n=grasps, T=T, seed=0).poses, R)
                     row.update({f"T{T}_{k}": v for k, v in nearest_positive_errors(poses, positives).items()})
                 rows.append(row)
         return {k: round(float(np.mean([r[k] for r in rows])), 4) for k in rows[0]} if rows else {}

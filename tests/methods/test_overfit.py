@@ -6,13 +6,12 @@ random orientations, far above the prior's."""
 import json
 import shutil
 
-import numpy as np
 import pytest
 
 from grasp_bench.bench import registry
 from grasp_bench.bench.data.manifest import load_manifest
 from grasp_bench.bench.interface import ObjectObservation, TrainOptions
-from grasp_bench.bench.orientation import object_rotation
+from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation, rotate_observation
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 from grasp_bench.methods.common.trainer import validation_path
 from grasp_bench.methods.common.validation import nearest_positive_errors
@@ -48,10 +47,9 @@ def _prior_within(data) -> float:
     g = load_manifest(data).open("real")[0]
     R = object_rotation(g.object_id, 0)
     prior = PriorSampler.load()
-    enc = prior.encode(ObjectObservation(g.object_id, g.extras["cloud/points"] @ R.T))
-    back = np.eye(4)
-    back[:3, :3] = R.T
-    return nearest_positive_errors(back @ prior.sample(enc, n=200, T=1, seed=0).poses, g.positives)["within"]
+    enc = prior.encode(rotate_observation(ObjectObservation(g.object_id, g.extras["cloud/points"]), R))
+    poses = grasps_to_object_frame(prior.sample(enc, n=200, T=1, seed=0).poses, R)
+    return nearest_positive_errors(poses, g.positives)["within"]
 
 
 @pytest.mark.parametrize("method", _base_methods())
