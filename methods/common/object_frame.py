@@ -30,7 +30,7 @@ import torch
 from torch import Tensor
 
 __all__ = ["FrameMode", "FRAME_MODES", "second_moment", "principal_frame", "context_dim",
-           "object_context"]  # fmt: skip
+           "object_context", "pose_into_frame", "pose_out_of_frame"]  # fmt: skip
 
 FrameMode = Literal["none", "principal"]
 FRAME_MODES: tuple[str, ...] = ("none", "principal")
@@ -90,3 +90,18 @@ def object_context(vectors: Tensor, cloud: Tensor, frame: FrameMode) -> tuple[Te
     local = unit @ F  # (B, C, 3): rows v_c^T F = (F^T v_c)^T
     eigenvalues = torch.einsum("bji,bjk,bki->bi", F, moment, F)  # diag(F^T M F)
     return torch.cat((local.flatten(-2), eigenvalues), dim=-1), F
+
+
+def pose_into_frame(F: Tensor, R: Tensor, p: Tensor) -> tuple[Tensor, Tensor]:
+    """A pose expressed in the object frame F: (R, p) -> (F^T R, F^T p).
+
+    Args:
+        F: (..., 3, 3) object frames, broadcastable with the poses.
+        R: (..., 3, 3); p: (..., 3).
+    """
+    return F.transpose(-1, -2) @ R, (p[..., None, :] @ F)[..., 0, :]
+
+
+def pose_out_of_frame(F: Tensor, R: Tensor, p: Tensor) -> tuple[Tensor, Tensor]:
+    """Inverse of `pose_into_frame`: (R', p') -> (F R', F p')."""
+    return F @ R, (F @ p[..., None])[..., 0]

@@ -12,7 +12,6 @@ the predicted endpoint is mapped back out of F.
 
 from __future__ import annotations
 
-import torch
 from torch import Tensor, nn
 
 from grasp_bench.bench.lie import gram_schmidt_6d, project_to_so3
@@ -23,7 +22,13 @@ from grasp_bench.methods.common import (
     TimeEmbedding,
     VNPointEncoder,
 )
-from grasp_bench.methods.common.object_frame import context_dim, object_context
+from grasp_bench.methods.common.keypoint_trunk import trunk_input
+from grasp_bench.methods.common.object_frame import (
+    context_dim,
+    object_context,
+    pose_into_frame,
+    pose_out_of_frame,
+)
 from grasp_bench.methods.graspmf.config import ModelConfig
 
 __all__ = ["GraspMFNet"]
@@ -72,10 +77,8 @@ class GraspMFNet(nn.Module):
         Returns:
             (..., M, F).
         """
-        batch = points.shape[:-2]
         emb = self.keypoints.embed(points) + (self.embed_s(s) + self.embed_t(t))[..., None, :]
-        z = z.expand(*batch, z.shape[-1])[..., None, :].expand(*points.shape[:-1], -1)
-        return self.trunk(torch.cat((z, emb, points), dim=-1))
+        return self.trunk(trunk_input(z, emb, points))
 
     def forward(
         self, z: Tensor, F: Tensor | None, R: Tensor, p: Tensor, s: Tensor, t: Tensor
@@ -91,8 +94,8 @@ class GraspMFNet(nn.Module):
         Returns:
             R1_hat (..., 3, 3) in SO(3) and p1_hat (..., 3).
         """
-        if F is not None:  # the pose in the object frame: (F^T R, F^T p)
-            R, p = F.transpose(-1, -2) @ R, (p[..., None, :] @ F)[..., 0, :]
+        if F is not None:  # the pose in the object frame
+            R, p = pose_into_frame(F, R, p)
         feats = self.point_features(z, self.keypoints.points(R, p), s, t)
         out = self.pose_head(feats.flatten(-2))
         rot, p1_hat = out[..., :-3], out[..., -3:]
@@ -100,8 +103,8 @@ class GraspMFNet(nn.Module):
             R1_hat = project_to_so3(rot.unflatten(-1, (3, 3)))
         else:
             R1_hat = gram_schmidt_6d(rot)
-        if F is not None:  # back to the data frame: (F R1', F p1')
-            R1_hat, p1_hat = F @ R1_hat, (F @ p1_hat[..., None])[..., 0]
+        if F is not None:  # back to the data frame
+            R1_hat, p1_hat = pose_out_of_frame(F, R1_hat, p1_hat)
         return R1_hat, p1_hat
 
     def sdf(self, z: Tensor, F: Tensor | None, points: Tensor, s: Tensor, t: Tensor) -> Tensor:

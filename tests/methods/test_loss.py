@@ -22,6 +22,8 @@ from grasp_bench.methods.graspmf.time_sampling import (
     tail_weight,
 )
 
+from .conftest import toy_batch
+
 DT = torch.float64
 N = 64
 
@@ -127,25 +129,12 @@ TINY = ModelConfig(
 )
 
 
-def _batch(B: int = 2, G: int = 5, S: int = 20) -> dict[str, torch.Tensor]:
-    g = torch.Generator().manual_seed(3)
-    cloud = 0.05 * torch.randn(B, 48, 3, generator=g) + torch.tensor([0.3, -0.1, 0.2])
-    R = random_so3(B * G, generator=g).reshape(B, G, 3, 3)
-    p = 0.1 * torch.randn(B, G, 3, generator=g) + torch.tensor([0.3, -0.1, 0.2])
-    grasps = torch.eye(4).repeat(B, G, 1, 1)
-    grasps[..., :3, :3], grasps[..., :3, 3] = R, p
-    sdf_points = 0.1 * torch.randn(B, S, 3, generator=g) + torch.tensor([0.3, -0.1, 0.2])
-    sdf_values = torch.rand(B, S) * 0.05
-    batch = {"cloud": cloud, "grasps": grasps, "sdf_points": sdf_points, "sdf_values": sdf_values}
-    return {**batch, "object_id": ["a", "b"], "centroid": torch.zeros(B, 3)}  # loader extras
-
-
 @pytest.mark.parametrize("use_sdf", [True, False])
 def test_batch_loss_is_finite_and_trains_every_used_parameter(use_sdf):
     torch.manual_seed(0)
     config = GraspMFConfig(model=TINY).with_changes(use_sdf=use_sdf)
     net = GraspMFNet(config.model)
-    out = GraspMFLoss(config)(net, _batch(), step=3, total_steps=100)
+    out = GraspMFLoss(config)(net, toy_batch(), step=3, total_steps=100)
     assert out.lambda_semi == pytest.approx(0.3)
     for value in out.log().values():
         assert torch.isfinite(torch.tensor(value))
@@ -159,11 +148,11 @@ def test_batch_loss_is_finite_and_trains_every_used_parameter(use_sdf):
     assert any(p.grad.abs().sum() > 0 for n, p in net.named_parameters() if n.startswith("encoder"))
 
 
-def test_batch_loss_decreases_when_fitting_one_batch():
+def test_batch_loss_decreases_when_fitting_onetoy_batch():
     torch.manual_seed(0)
     config = GraspMFConfig(model=TINY)
     net = GraspMFNet(config.model)
-    loss, batch = GraspMFLoss(config), _batch()
+    loss, batch = GraspMFLoss(config), toy_batch()
     opt = torch.optim.Adam(net.parameters(), lr=3e-3)
     first = []
     for step in range(60):

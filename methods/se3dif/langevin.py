@@ -1,0 +1,74 @@
+"""Annealed Langevin dynamics on SO(3) x R^3 (SE3Dif's `Grasp_AnnealedLD`).
+
+From the prior Haar(SO(3)) x N(0, I) (normalised units), outer step i = 0..T-1 runs at
+phase = (T - i) / T + phase_eps with step c = step_scale * sigma(phase)^2 / sigma(phase_eps)^2, and
+`inner_steps` updates
+    g = dE/dphi at phi = [p, log R],  delta = -(c / 2) g + sqrt(c) noise_scale xi,
+    R <- Exp(delta_R) R,  p <- p + delta_p,
+as the public code does (its gradient is taken in the axis-angle coordinates of R and applied as a
+left perturbation). Optional noise-free "fit" steps at phase = phase_eps follow. A budget T other
+than the native 70 compresses the same schedule into T outer steps (the phases still run from 1
+to phase_eps), so the budget sweep measures the method at T, not a truncated run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import Tensor
+
+from grasp_bench.bench.lie import so3_exp, so3_log
+from grasp_bench.methods.se3dif.config import LangevinConfig
+from grasp_bench.methods.se3dif.noise import noise_std
+
+__all__ = ["Energy", "energy_gradient", "annealed_langevin"]
+
+Energy = Callable[[Tensor, Tensor, Tensor], Tensor]
+"""E(R (..., 3, 3), p (..., 3), t (...,)) -> (...,); each call is one network evaluation."""
+
+
+def energy_gradient(energy: Energy, R: Tensor, p: Tensor, t: Tensor) -> tuple[Tensor, Tensor]:
+    """dE/d[log R] (..., 3) and dE/dp (..., 3) at (R, p): one evaluation with its gradient."""
+    with torch.enable_grad():
+        phi = so3_log(R).detach().requires_grad_(True)
+        p_ = p.detach().requires_grad_(True)
+        g_rot, g_p = torch.autograd.grad(energy(so3_exp(phi), p_, t).sum(), (phi, p_))
+    return g_rot, g_p
+
+
+def annealed_langevin(
+    energy: Energy,
+    R: Tensor,
+    p: Tensor,
+    T: int,
+    config: LangevinConfig,
+    generator: torch.Generator | None = None,
+) -> tuple[Tensor, Tensor]:
+    """Runs the sampler from prior draws (R (n, 3, 3), p (n, 3)); returns the final poses.
+
+    NFE = T * inner_steps + fit_steps energy evaluations, each with its gradient.
+    """
+    if T < 1:
+        raise ValueError(f"T must be >= 1, got {T}")
+    sigma_end2 = float(noise_std(torch.tensor(config.phase_eps, dtype=torch.float64))) ** 2
+    batch = p.shape[:-1]
+
+    def step(R: Tensor, p: Tensor, phase: float, c: float, noise: bool) -> tuple[Tensor, Tensor]:
+        t = torch.full(batch, phase, dtype=p.dtype, device=p.device)
+        g_rot, g_p = energy_gradient(energy, R, p, t)
+        d_rot, d_p = -0.5 * c * g_rot, -0.5 * c * g_p
+        if noise:
+            xi = torch.randn(*batch, 6, generator=generator, dtype=p.dtype).to(p.device)
+            scale = c**0.5 * config.noise_scale
+            d_rot, d_p = d_rot + scale * xi[..., 3:], d_p + scale * xi[..., :3]
+        return so3_exp(d_rot) @ R, p + d_p
+
+    for i in range(T):
+        phase = (T - i) / T + config.phase_eps
+        c = config.step_scale * float(noise_std(torch.tensor(phase, dtype=torch.float64))) ** 2 / sigma_end2
+        for _ in range(config.inner_steps):
+            R, p = step(R, p, phase, c, noise=True)
+    for _ in range(config.fit_steps):
+        R, p = step(R, p, config.phase_eps, config.fit_step, noise=False)
+    return R.detach(), p.detach()

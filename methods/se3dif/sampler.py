@@ -1,0 +1,100 @@
+"""The `se3dif` sampler (SE(3)-DiffusionFields) on the shared `TorchSampler` base."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
+from grasp_bench.methods.common import VNEncoderConfig
+from grasp_bench.methods.common.frame import from_frame, resample_cloud, to_frame
+from grasp_bench.methods.common.se3 import sample_prior
+from grasp_bench.methods.common.torch_sampler import TorchSampler
+from grasp_bench.methods.se3dif.config import SE3DifConfig
+from grasp_bench.methods.se3dif.langevin import annealed_langevin
+from grasp_bench.methods.se3dif.loss import DenoisingLoss
+from grasp_bench.methods.se3dif.model import EnergyNet
+
+__all__ = ["SE3DifEncoding", "SE3DifSampler"]
+
+# Sizes of the untrained network that `for_tests` builds (fast on a CPU).
+_TEST_SIZES = dict(
+    num_points=256,
+    encoder=VNEncoderConfig(hidden_channels=8, out_channels=8, k=8, num_blocks=1),
+    embed_dim=16,
+    fourier_dim=8,
+    trunk_dims=(32,),
+    feature_dim=4,
+    head_dim=32,
+)
+
+
+@dataclass(frozen=True)
+class SE3DifEncoding:
+    """Per-object result of `encode`: object_id, z (D_z,), frame (3, 3) or None, centroid (3,)
+    in metres (object frame)."""
+
+    object_id: str
+    z: Tensor
+    frame: Tensor | None
+    centroid: Tensor
+
+
+class SE3DifSampler(TorchSampler):
+    """SE3Dif: an energy field over grasps, sampled by annealed Langevin dynamics (2 energy
+    gradients per step)."""
+
+    name: ClassVar[str] = "se3dif"
+    description: ClassVar[str] = "SE3Dif: grasp energy field, denoising score matching, annealed Langevin"
+    native_T: ClassVar[int] = 70
+    nfe_per_step: ClassVar[int] = 2
+    needs_grad: ClassVar[bool] = True
+    checkpoint_file: ClassVar[str | None] = "se3dif.pt"
+    report_budgets: ClassVar[tuple[int, ...]] = (1, 5)
+    default_config: ClassVar[SE3DifConfig] = SE3DifConfig()
+    config: SE3DifConfig
+    net: EnergyNet
+
+    @classmethod
+    def build_network(cls, config: SE3DifConfig) -> EnergyNet:
+        return EnergyNet(config.model)
+
+    @classmethod
+    def build_loss(cls, config: SE3DifConfig) -> DenoisingLoss:
+        """Denoising score matching (+ the SDF term)."""
+        return DenoisingLoss(config)
+
+    @classmethod
+    def test_config(cls) -> SE3DifConfig:
+        return cls.default_config.with_changes(**_TEST_SIZES)
+
+    def expected_nfe(self, T: int) -> int:
+        langevin = self.config.langevin
+        return T * langevin.inner_steps + langevin.fit_steps
+
+    def encode(self, observation: ObjectObservation) -> SE3DifEncoding:
+        """Resamples the cloud to `num_points`, re-centres it and runs the encoder once."""
+        model = self.config.model
+        cloud = resample_cloud(observation.cloud, model.num_points)
+        cloud_t = torch.as_tensor(cloud, dtype=torch.float32, device=self.device)
+        centroid = cloud_t.mean(0)
+        with torch.no_grad():
+            z, F = self.net.encode(to_frame(cloud_t, centroid, model.scale)[None])
+        return SE3DifEncoding(observation.object_id, z[0], None if F is None else F[0], centroid)
+
+    def _sample(self, encoding: SE3DifEncoding, n: int, T: int, seed: int) -> np.ndarray:
+        """Prior draw (seeded) -> annealed Langevin -> poses in the object frame, (n, 4, 4)."""
+        generator = torch.Generator().manual_seed(seed)
+        R0, p0 = sample_prior(n, generator=generator)
+        R, p = annealed_langevin(
+            lambda R, p, t: self.net(encoding.z, encoding.frame, R, p, t),
+            R0.to(self.device), p0.to(self.device), T, self.config.langevin, generator,
+        )  # fmt: skip
+        p = from_frame(p, encoding.centroid, self.config.model.scale)
+        R = project_to_so3(R.double())
+        return pose_to_matrix(R, p.double()).cpu().numpy()
