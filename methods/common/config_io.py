@@ -73,3 +73,15 @@ class SerialisableConfig:
     def from_dict(cls: type[C], data: dict[str, Any]) -> C:
         """Inverse of `to_dict` (lists are accepted where tuples are expected)."""
         return config_from_dict(cls, data)
+
+    def with_changes(self: C, **changes: Any) -> C:
+        """Copy with settings of its parts (its dataclass-valued fields) replaced by name, e.g.
+        `config.with_changes(frame="none", fit_steps=5)`; a name must belong to exactly one part."""
+        parts = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)  # type: ignore[arg-type]
+                 if dataclasses.is_dataclass(getattr(self, f.name))}  # fmt: skip
+        for key, value in changes.items():
+            owners = [name for name, part in parts.items() if key in part.__dataclass_fields__]
+            if len(owners) != 1:
+                raise ValueError(f"{type(self).__name__}: setting {key!r} is in {len(owners)} parts, not one")
+            parts[owners[0]] = dataclasses.replace(parts[owners[0]], **{key: value})
+        return dataclasses.replace(self, **parts)  # type: ignore[type-var]

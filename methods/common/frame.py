@@ -6,10 +6,16 @@ makes an N(0, I) translation prior about 12.5 cm wide in metres).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+import torch
 from torch import Tensor
 
-__all__ = ["cloud_centroid", "to_frame", "from_frame", "normalise_batch", "resample_cloud"]
+from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
+
+__all__ = ["cloud_centroid", "to_frame", "from_frame", "normalise_batch", "resample_cloud", "ObjectCode",
+           "network_cloud", "poses_in_metres"]  # fmt: skip
 
 
 def cloud_centroid(cloud: Tensor) -> Tensor:
@@ -66,3 +72,36 @@ def resample_cloud(cloud: np.ndarray, num_points: int) -> np.ndarray:
     else:
         idx = np.concatenate((np.arange(n), rng.choice(n, num_points - n, replace=True)))
     return cloud[idx]
+
+
+@dataclass(frozen=True)
+class ObjectCode:
+    """What a learned sampler's `encode` keeps per object, reused by every `sample` call.
+
+    Attributes:
+        object_id: the observation's name.
+        z: (D_z,) the object code the network is conditioned on (normalised frame).
+        frame: (3, 3) object frame, or None (no object frame).
+        centroid: (3,) cloud centroid in the object frame (metres).
+    """
+
+    object_id: str
+    z: Tensor
+    frame: Tensor | None
+    centroid: Tensor
+
+
+def network_cloud(cloud: np.ndarray, num_points: int, scale: float, device: torch.device) -> tuple[Tensor, Tensor]:
+    """An observed (N, 3) cloud in metres as a network reads it: exactly `num_points` points
+    (`resample_cloud`), float32, re-centred and scaled, with a batch axis: (1, num_points, 3);
+    and its centroid (3,) in metres."""
+    cloud_t = torch.as_tensor(resample_cloud(cloud, num_points), dtype=torch.float32, device=device)
+    centroid = cloud_t.mean(0)
+    return to_frame(cloud_t, centroid, scale)[None], centroid
+
+
+def poses_in_metres(R: Tensor, p: Tensor, centroid: Tensor, scale: float) -> np.ndarray:
+    """Sampled poses (n, 3, 3), (n, 3) in the normalised frame -> (n, 4, 4) float64 homogeneous
+    matrices in metres, rotations re-projected onto SO(3) in float64 (network heads are float32)."""
+    p = from_frame(p, centroid, scale)
+    return pose_to_matrix(project_to_so3(R.detach().double()), p.detach().double()).cpu().numpy()

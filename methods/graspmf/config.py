@@ -3,8 +3,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from dataclasses import dataclass, field
+from typing import Literal
 
 from grasp_bench.methods.common.config_io import SerialisableConfig
 from grasp_bench.methods.common.object_frame import FRAME_MODES, FrameMode
@@ -114,10 +114,3 @@ class GraspMFConfig(SerialisableConfig):
 
     model: ModelConfig = field(default_factory=ModelConfig)
     loss: LossConfig = field(default_factory=LossConfig)
-
-    def with_changes(self, **model_or_loss: Any) -> GraspMFConfig:
-        """Copy with fields of `model` and/or `loss` replaced, e.g. with_changes(use_sdf=False)."""
-        model_keys = set(ModelConfig.__dataclass_fields__)
-        m = {k: v for k, v in model_or_loss.items() if k in model_keys}
-        rest = {k: v for k, v in model_or_loss.items() if k not in model_keys}
-        return replace(self, model=replace(self.model, **m), loss=replace(self.loss, **rest))

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 import torch
-from torch import Tensor
 
 from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
 from grasp_bench.methods.common import VNEncoderConfig
-from grasp_bench.methods.common.frame import from_frame, resample_cloud, to_frame
+from grasp_bench.methods.common.frame import ObjectCode, network_cloud, poses_in_metres
 from grasp_bench.methods.common.se3 import sample_prior
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 from grasp_bench.methods.graspmf.config import GraspMFConfig, LossConfig, ModelConfig
@@ -21,7 +18,6 @@ from grasp_bench.methods.graspmf.loss import GraspMFLoss
 from grasp_bench.methods.graspmf.model import GraspMFNet
 
 __all__ = [
-    "GraspMFEncoding",
     "GraspMFSampler",
     "GraspMFGSSampler",
     "GraspMFNoSDFSampler",
@@ -39,23 +35,6 @@ _TEST_SIZES = dict(
     feature_dim=4,
     head_dims=(64,),
 )
-
-
-@dataclass(frozen=True)
-class GraspMFEncoding:
-    """Per-object result of `encode`, reused by every `sample` call.
-
-    Attributes:
-        object_id: the observation's name.
-        z: (D_z,) point-cloud descriptor (normalised frame).
-        frame: (3, 3) object frame, or None (the plain backbone mode).
-        centroid: (3,) cloud centroid in the object frame (metres).
-    """
-
-    object_id: str
-    z: Tensor
-    frame: Tensor | None
-    centroid: Tensor
 
 
 class GraspMFSampler(TorchSampler):
@@ -84,17 +63,15 @@ class GraspMFSampler(TorchSampler):
     def test_config(cls) -> GraspMFConfig:
         return cls.default_config.with_changes(**_TEST_SIZES)
 
-    def encode(self, observation: ObjectObservation) -> GraspMFEncoding:
+    def encode(self, observation: ObjectObservation) -> ObjectCode:
         """Resamples the cloud to `num_points`, re-centres it and runs the encoder once."""
         model = self.config.model
-        cloud = resample_cloud(observation.cloud, model.num_points)
-        cloud_t = torch.as_tensor(cloud, dtype=torch.float32, device=self.device)
-        centroid = cloud_t.mean(0)
+        cloud, centroid = network_cloud(observation.cloud, model.num_points, model.scale, self.device)
         with torch.no_grad():
-            z, F = self.net.encode(to_frame(cloud_t, centroid, model.scale)[None])
-        return GraspMFEncoding(observation.object_id, z[0], None if F is None else F[0], centroid)
+            z, F = self.net.encode(cloud)
+        return ObjectCode(observation.object_id, z[0], None if F is None else F[0], centroid)
 
-    def _sample(self, encoding: GraspMFEncoding, n: int, T: int, seed: int) -> np.ndarray:
+    def _sample(self, encoding: ObjectCode, n: int, T: int, seed: int) -> np.ndarray:
         """Prior draw (seeded) -> T flow-map steps -> poses in the object frame, (n, 4, 4)."""
         generator = torch.Generator().manual_seed(seed)
         std = self.config.loss.prior_translation_std
@@ -106,9 +83,7 @@ class GraspMFSampler(TorchSampler):
                 p0.to(self.device),
                 T,
             )
-        p = from_frame(p, encoding.centroid, self.config.model.scale)
-        R = project_to_so3(R.double())  # clean float64 rotations (the head is float32)
-        return pose_to_matrix(R, p.double()).cpu().numpy()
+        return poses_in_metres(R, p, encoding.centroid, self.config.model.scale)
 
 
 class GraspMFGSSampler(GraspMFSampler):

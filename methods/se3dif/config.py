@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from dataclasses import dataclass, field
+from typing import Literal
 
 from grasp_bench.methods.common.config_io import SerialisableConfig
+from grasp_bench.methods.common.langevin import LangevinConfig
 from grasp_bench.methods.common.object_frame import FRAME_MODES, FrameMode
+from grasp_bench.methods.common.score_matching import PERTURBATIONS
 from grasp_bench.methods.common.point_encoder import VNEncoderConfig
 
-__all__ = ["EnergyModelConfig", "DenoisingLossConfig", "LangevinConfig", "SE3DifConfig"]
+__all__ = ["EnergyModelConfig", "DenoisingLossConfig", "SE3DifConfig"]
 
 
 @dataclass(frozen=True)
@@ -69,40 +71,10 @@ class DenoisingLossConfig:
     sdf_clip: tuple[float, float] = (-10.0, 0.6)
 
     def __post_init__(self) -> None:
-        if self.perturbation not in ("additive", "group"):
-            raise ValueError(f"perturbation must be 'additive' or 'group', got {self.perturbation!r}")
+        if self.perturbation not in PERTURBATIONS:
+            raise ValueError(f"perturbation must be one of {PERTURBATIONS}, got {self.perturbation!r}")
         if not 0 < self.t_min < 1:
             raise ValueError(f"t_min must be in (0, 1), got {self.t_min}")
-
-
-@dataclass(frozen=True)
-class LangevinConfig:
-    """Annealed Langevin dynamics (the public `Grasp_AnnealedLD`).
-
-    At outer step i of T: phase = (T - i) / T + phase_eps, step c = step_scale *
-    sigma(phase)^2 / sigma(phase_eps)^2, then `inner_steps` updates
-    delta = -(c / 2) grad E + sqrt(c) * noise_scale * N(0, I), R <- Exp(delta_R) R, p <- p + delta_p.
-
-    Attributes:
-        inner_steps: energy gradients per outer step (the public scripts: 2).
-        step_scale: the 1e-3 of the step size.
-        phase_eps: the 1e-3 added to the phase.
-        noise_scale: the 0.5 on the injected noise.
-        fit_steps: noise-free steps at the end (the public T_fit = 50); 0, the default, turns them
-            off. When on they count in the NFE.
-        fit_step: their fixed step c (public: 0.003).
-    """
-
-    inner_steps: int = 2
-    step_scale: float = 1e-3
-    phase_eps: float = 1e-3
-    noise_scale: float = 0.5
-    fit_steps: int = 0
-    fit_step: float = 0.003
-
-    def __post_init__(self) -> None:
-        if self.inner_steps < 1 or self.fit_steps < 0:
-            raise ValueError("inner_steps must be >= 1 and fit_steps >= 0")
 
 
 @dataclass(frozen=True)
@@ -118,13 +90,3 @@ class SE3DifConfig(SerialisableConfig):
     model: EnergyModelConfig = field(default_factory=EnergyModelConfig)
     loss: DenoisingLossConfig = field(default_factory=DenoisingLossConfig)
     langevin: LangevinConfig = field(default_factory=LangevinConfig)
-
-    def with_changes(self, **changes: Any) -> SE3DifConfig:
-        """Copy with fields of `model`, `loss` and/or `langevin` replaced by name."""
-        parts = {"model": self.model, "loss": self.loss, "langevin": self.langevin}
-        for key, value in changes.items():
-            owner = next((k for k, part in parts.items() if key in part.__dataclass_fields__), None)
-            if owner is None:
-                raise ValueError(f"unknown SE3Dif setting {key!r}")
-            parts[owner] = replace(parts[owner], **{key: value})
-        return replace(self, **parts)

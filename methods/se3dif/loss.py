@@ -1,55 +1,19 @@
-"""SE3Dif's training objective: denoising score matching on SO(3) x R^3 plus the SDF loss.
-
-Per successful grasp H = (R, p): a time t ~ U(t_min, 1), sigma = sigma(t), eps ~ N(0, I_6), and a
-perturbed pose H~ in one of two ways (`DenoisingLossConfig.perturbation`):
-* "additive" (the public point-cloud configuration): x = [p, log R] + sigma eps, H~ = (Exp x_R, x_p),
-  and the gradient of E is taken with respect to those 6 coordinates;
-* "group" (the paper): H~ = (R Exp(sigma eps_R), p + sigma eps_p), the gradient taken with respect to
-  a right perturbation of H~ at zero (the Lie gradient).
-Either way the gradient of E(H~, t) is regressed onto eps / sigma with an L1 loss (the public
-code's, scaled by `score_weight`), so -grad E is the score of the perturbed data. The gradient
-is built with `create_graph=True`, so the loss trains the energy through its own gradient.
-"""
+"""SE3Dif's training objective: denoising score matching (`methods.common.score_matching`) with
+t ~ U(t_min, 1), sigma = sigma(t), an L1 loss on the score residual (the public code's, scaled by
+`score_weight`), plus the clipped-L1 SDF loss on the trunk's point features."""
 
 from __future__ import annotations
 
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import so3_exp, so3_log
 from grasp_bench.methods.common.frame import normalise_batch
 from grasp_bench.methods.se3dif.config import SE3DifConfig
 from grasp_bench.methods.se3dif.model import EnergyNet
-from grasp_bench.methods.se3dif.noise import noise_std
+from grasp_bench.methods.common.noise_schedule import noise_std
+from grasp_bench.methods.common.score_matching import perturbed_score_residual
 
-__all__ = ["perturbed_score_residual", "DenoisingOutput", "DenoisingLoss"]
-
-
-def perturbed_score_residual(
-    energy, R: Tensor, p: Tensor, t: Tensor, sigma: Tensor, eps: Tensor, perturbation: str
-) -> Tensor:
-    """grad E(H~, t) - eps / sigma for one noise draw.
-
-    Args:
-        energy: E(R, p, t) -> (...,), differentiable.
-        R: (..., 3, 3) and p: (..., 3) data poses; t, sigma: (...,); eps: (..., 6) as [p, R].
-        perturbation: "additive" or "group" (module docstring).
-    Returns:
-        (..., 6) residual, with a graph back to the network's parameters.
-    """
-    scaled = sigma[..., None] * eps
-    if perturbation == "additive":
-        x = torch.cat((p, so3_log(R)), dim=-1) + scaled
-        x = x.detach().requires_grad_(True)
-        R_t, p_t = so3_exp(x[..., 3:]), x[..., :3]
-        wrt = x
-    else:
-        delta = torch.zeros_like(scaled, requires_grad=True)
-        base_R, base_p = R @ so3_exp(scaled[..., 3:]), p + scaled[..., :3]
-        R_t, p_t = base_R @ so3_exp(delta[..., 3:]), base_p + delta[..., :3]
-        wrt = delta
-    (grad,) = torch.autograd.grad(energy(R_t, p_t, t).sum(), wrt, create_graph=True)
-    return grad - eps / sigma[..., None]
+__all__ = ["DenoisingOutput", "DenoisingLoss"]
 
 
 class DenoisingOutput:

@@ -2,25 +2,22 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 import torch
-from torch import Tensor
 
 from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
 from grasp_bench.methods.common import VNEncoderConfig
-from grasp_bench.methods.common.frame import from_frame, resample_cloud, to_frame
+from grasp_bench.methods.common.frame import ObjectCode, network_cloud, poses_in_metres
+from grasp_bench.methods.common.langevin import annealed_langevin
 from grasp_bench.methods.common.se3 import sample_prior
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 from grasp_bench.methods.se3dif.config import SE3DifConfig
-from grasp_bench.methods.se3dif.langevin import annealed_langevin
 from grasp_bench.methods.se3dif.loss import DenoisingLoss
 from grasp_bench.methods.se3dif.model import EnergyNet
 
-__all__ = ["SE3DifEncoding", "SE3DifSampler"]
+__all__ = ["SE3DifSampler"]
 
 # Sizes of the untrained network that `for_tests` builds (fast on a CPU).
 _TEST_SIZES = dict(
@@ -32,17 +29,6 @@ _TEST_SIZES = dict(
     feature_dim=4,
     head_dim=32,
 )
-
-
-@dataclass(frozen=True)
-class SE3DifEncoding:
-    """Per-object result of `encode`: object_id, z (D_z,), frame (3, 3) or None, centroid (3,)
-    in metres (object frame)."""
-
-    object_id: str
-    z: Tensor
-    frame: Tensor | None
-    centroid: Tensor
 
 
 class SE3DifSampler(TorchSampler):
@@ -77,17 +63,15 @@ class SE3DifSampler(TorchSampler):
         langevin = self.config.langevin
         return T * langevin.inner_steps + langevin.fit_steps
 
-    def encode(self, observation: ObjectObservation) -> SE3DifEncoding:
+    def encode(self, observation: ObjectObservation) -> ObjectCode:
         """Resamples the cloud to `num_points`, re-centres it and runs the encoder once."""
         model = self.config.model
-        cloud = resample_cloud(observation.cloud, model.num_points)
-        cloud_t = torch.as_tensor(cloud, dtype=torch.float32, device=self.device)
-        centroid = cloud_t.mean(0)
+        cloud, centroid = network_cloud(observation.cloud, model.num_points, model.scale, self.device)
         with torch.no_grad():
-            z, F = self.net.encode(to_frame(cloud_t, centroid, model.scale)[None])
-        return SE3DifEncoding(observation.object_id, z[0], None if F is None else F[0], centroid)
+            z, F = self.net.encode(cloud)
+        return ObjectCode(observation.object_id, z[0], None if F is None else F[0], centroid)
 
-    def _sample(self, encoding: SE3DifEncoding, n: int, T: int, seed: int) -> np.ndarray:
+    def _sample(self, encoding: ObjectCode, n: int, T: int, seed: int) -> np.ndarray:
         """Prior draw (seeded) -> annealed Langevin -> poses in the object frame, (n, 4, 4)."""
         generator = torch.Generator().manual_seed(seed)
         R0, p0 = sample_prior(n, generator=generator)
@@ -95,6 +79,4 @@ class SE3DifSampler(TorchSampler):
             lambda R, p, t: self.net(encoding.z, encoding.frame, R, p, t),
             R0.to(self.device), p0.to(self.device), T, self.config.langevin, generator,
         )  # fmt: skip
-        p = from_frame(p, encoding.centroid, self.config.model.scale)
-        R = project_to_so3(R.double())
-        return pose_to_matrix(R, p.double()).cpu().numpy()
+        return poses_in_metres(R, p, encoding.centroid, self.config.model.scale)

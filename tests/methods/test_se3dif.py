@@ -12,11 +12,12 @@ from scipy.spatial.transform import Rotation
 from grasp_bench.bench.interface import ObjectObservation
 from grasp_bench.bench.lie import random_so3, so3_angle, so3_log
 from grasp_bench.methods.common import VNEncoderConfig
-from grasp_bench.methods.se3dif.config import LangevinConfig, SE3DifConfig
-from grasp_bench.methods.se3dif.langevin import annealed_langevin
-from grasp_bench.methods.se3dif.loss import DenoisingLoss, perturbed_score_residual
+from grasp_bench.methods.common.langevin import LangevinConfig, annealed_langevin
+from grasp_bench.methods.common.noise_schedule import noise_std
+from grasp_bench.methods.common.score_matching import perturbed_score_residual
+from grasp_bench.methods.se3dif.config import SE3DifConfig
+from grasp_bench.methods.se3dif.loss import DenoisingLoss
 from grasp_bench.methods.se3dif.model import EnergyNet
-from grasp_bench.methods.se3dif.noise import noise_std
 from grasp_bench.methods.se3dif.sampler import SE3DifSampler
 
 from .conftest import toy_batch

@@ -1,4 +1,4 @@
-"""The noise schedule of SE3Dif's denoising score matching and of its Langevin sampler.
+"""The noise schedule of SE3Dif-style denoising score matching and annealed Langevin sampling.
 
 sigma(t) = sqrt((0.5^(2t) - 1) / (2 ln 0.5)) for t in (0, 1] (the public code's marginal std of a
 variance-exploding SDE with half-life 0.5): sigma(1e-5) = 0.0032, sigma(1e-3) = 0.0316,

@@ -1,4 +1,5 @@
-"""Annealed Langevin dynamics on SO(3) x R^3 (SE3Dif's `Grasp_AnnealedLD`).
+"""Annealed Langevin dynamics on SO(3) x R^3 (SE3Dif's `Grasp_AnnealedLD`), for every score-based
+method that samples an energy over grasps (SE3Dif, VSIGD).
 
 From the prior Haar(SO(3)) x N(0, I) (normalised units), outer step i = 0..T-1 runs at
 phase = (T - i) / T + phase_eps with step c = step_scale * sigma(phase)^2 / sigma(phase_eps)^2, and
@@ -14,15 +15,46 @@ to phase_eps), so the budget sweep measures the method at T, not a truncated run
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
 from grasp_bench.bench.lie import so3_exp, so3_log
-from grasp_bench.methods.se3dif.config import LangevinConfig
-from grasp_bench.methods.se3dif.noise import noise_std
+from grasp_bench.methods.common.noise_schedule import noise_std
 
-__all__ = ["Energy", "energy_gradient", "annealed_langevin"]
+__all__ = ["LangevinConfig", "Energy", "energy_gradient", "annealed_langevin"]
+
+
+@dataclass(frozen=True)
+class LangevinConfig:
+    """Annealed Langevin dynamics (the public `Grasp_AnnealedLD`).
+
+    At outer step i of T: phase = (T - i) / T + phase_eps, step c = step_scale *
+    sigma(phase)^2 / sigma(phase_eps)^2, then `inner_steps` updates
+    delta = -(c / 2) grad E + sqrt(c) * noise_scale * N(0, I), R <- Exp(delta_R) R, p <- p + delta_p.
+
+    Attributes:
+        inner_steps: energy gradients per outer step (the public scripts: 2).
+        step_scale: the 1e-3 of the step size.
+        phase_eps: the 1e-3 added to the phase.
+        noise_scale: the 0.5 on the injected noise.
+        fit_steps: noise-free steps at the end (the public T_fit = 50); 0, the default, turns them
+            off. When on they count in the NFE.
+        fit_step: their fixed step c (public: 0.003).
+    """
+
+    inner_steps: int = 2
+    step_scale: float = 1e-3
+    phase_eps: float = 1e-3
+    noise_scale: float = 0.5
+    fit_steps: int = 0
+    fit_step: float = 0.003
+
+    def __post_init__(self) -> None:
+        if self.inner_steps < 1 or self.fit_steps < 0:
+            raise ValueError("inner_steps must be >= 1 and fit_steps >= 0")
+
 
 Energy = Callable[[Tensor, Tensor, Tensor], Tensor]
 """E(R (..., 3, 3), p (..., 3), t (...,)) -> (...,); each call is one network evaluation."""
