@@ -1,0 +1,123 @@
+"""Every size and hyper-parameter of BRIDGER, as frozen dataclasses that round-trip via dicts."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from grasp_bench.methods.common.config_io import SerialisableConfig
+from grasp_bench.methods.common.object_frame import FRAME_MODES, FrameMode
+from grasp_bench.methods.common.point_encoder import VNEncoderConfig
+
+__all__ = ["BridgerModelConfig", "InterpolantConfig", "IntegratorConfig", "BridgerConfig", "SOURCES",
+           "INTEGRATORS"]  # fmt: skip
+
+SOURCES = ("heuristic", "gaussian")
+INTEGRATORS = ("sde_vs", "sde_bs", "ode")
+
+
+@dataclass(frozen=True)
+class BridgerModelConfig:
+    """Network sizes: the shared backbone at the sizes of graspmf and se3dif.
+
+    Attributes:
+        num_points: points fed to the encoder.
+        scale: normalised frame = (x - cloud centroid) * scale (public: 8).
+        encoder: VN point-cloud encoder sizes.
+        embed_dim: size of the keypoint and time embeddings (added).
+        fourier_dim: random Fourier features of the time.
+        fourier_scale: standard deviation of the Fourier frequencies.
+        trunk_dims: hidden sizes of the per-point MLP on [z, embedding, point].
+        feature_dim: per-point feature read by the heads.
+        head_dim: hidden size of each head Linear -> LayerNorm -> ReLU -> Linear (public: 512).
+        frame: the shared backbone mode, "principal" (equivariant) or "none" (coordinates in the
+            data frame, as the public code).
+    """
+
+    num_points: int = 1024
+    scale: float = 8.0
+    encoder: VNEncoderConfig = field(default_factory=VNEncoderConfig)
+    embed_dim: int = 64
+    fourier_dim: int = 32
+    fourier_scale: float = 30.0
+    trunk_dims: tuple[int, ...] = (128, 128)
+    feature_dim: int = 16
+    head_dim: int = 256
+    frame: FrameMode = "principal"
+
+    def __post_init__(self) -> None:
+        if self.frame not in FRAME_MODES:
+            raise ValueError(f"frame must be one of {FRAME_MODES}, got {self.frame!r}")
+
+
+@dataclass(frozen=True)
+class InterpolantConfig:
+    """The stochastic interpolant, its source and the training losses (public grasp settings).
+
+    Attributes:
+        noise_scale: d of z = d N(0, I) (the grasp code's 0.3).
+        t_clip: (low, high) clip of the time (0.001, 0.999).
+        gamma_eps: the 1e-4 under the square root of gamma'(t).
+        gamma_inv_max: clamp of 1 / gamma(t) (200).
+        source: "heuristic" (a gripper outside the object looking at its centre) or "gaussian"
+            (x0 ~ N(0, I_6)).
+        source_margin: the heuristic source's distance beyond the farthest cloud point (0.5,
+            normalised units).
+        use_sdf: add the SDF regression on the trunk's point features (the public
+            `["sdf_loss", "si_loss"]`).
+        sdf_weight: its weight.
+        sdf_clip: (low, high) clip of predicted and true SDF, normalised units.
+    """
+
+    noise_scale: float = 0.3
+    t_clip: tuple[float, float] = (1e-3, 1.0 - 1e-3)
+    gamma_eps: float = 1e-4
+    gamma_inv_max: float = 200.0
+    source: Literal["heuristic", "gaussian"] = "heuristic"
+    source_margin: float = 0.5
+    use_sdf: bool = True
+    sdf_weight: float = 1.0
+    sdf_clip: tuple[float, float] = (-10.0, 0.6)
+
+    def __post_init__(self) -> None:
+        if self.source not in SOURCES:
+            raise ValueError(f"source must be one of {SOURCES}, got {self.source!r}")
+
+
+@dataclass(frozen=True)
+class IntegratorConfig:
+    """The sampler (public `Grasp_SI` with `sde_vs`).
+
+    Attributes:
+        integrator: "sde_vs" (drift from the velocity and score heads, the public default),
+            "sde_bs" (the drift head plus the score) or "ode" (x <- x + b dt on the drift head).
+        score_weight: the public score weight (5.0), times the ramp below.
+        score_ramp: (first, last) of the per-step factor linspace(first, last, T + 1)[k] (5 -> 1).
+        late_fraction: steps k > late_fraction * T inject noise scaled by `late_noise` (0.7).
+        late_noise: that factor (0.01).
+    """
+
+    integrator: Literal["sde_vs", "sde_bs", "ode"] = "sde_vs"
+    score_weight: float = 5.0
+    score_ramp: tuple[float, float] = (5.0, 1.0)
+    late_fraction: float = 0.7
+    late_noise: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
+
+
+@dataclass(frozen=True)
+class BridgerConfig(SerialisableConfig):
+    """A BRIDGER variant: network, interpolant and sampler.
+
+    Attributes:
+        model: network sizes.
+        interpolant: the interpolant, source and losses.
+        integrator: the sampler.
+    """
+
+    model: BridgerModelConfig = field(default_factory=BridgerModelConfig)
+    interpolant: InterpolantConfig = field(default_factory=InterpolantConfig)
+    integrator: IntegratorConfig = field(default_factory=IntegratorConfig)

@@ -1,0 +1,96 @@
+"""The `bridger` sampler (BRIDGER) on the shared `TorchSampler` base.
+
+NFE: one network evaluation per step gives all three heads (velocity, score, drift share one
+trunk), so a step costs 1 NFE whatever the integrator; the native T = 40 (the public
+`generate_pcl_si.py`) costs 40.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+import torch
+
+from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench.lie import so3_exp
+from grasp_bench.methods.bridger.config import BridgerConfig
+from grasp_bench.methods.bridger.integrator import integrate
+from grasp_bench.methods.bridger.loss import InterpolantLoss
+from grasp_bench.methods.bridger.model import BridgerNet
+from grasp_bench.methods.bridger.source import cloud_radius, sample_source
+from grasp_bench.methods.common import VNEncoderConfig
+from grasp_bench.methods.common.frame import ObjectCode, network_cloud, poses_in_metres
+from grasp_bench.methods.common.object_frame import pose_out_of_frame
+from grasp_bench.methods.common.torch_sampler import TorchSampler
+
+__all__ = ["BridgerCode", "BridgerSampler"]
+
+# Sizes of the untrained network that `for_tests` builds (fast on a CPU).
+_TEST_SIZES = dict(
+    num_points=256,
+    encoder=VNEncoderConfig(hidden_channels=8, out_channels=8, k=8, num_blocks=1),
+    embed_dim=16,
+    fourier_dim=8,
+    trunk_dims=(32,),
+    feature_dim=4,
+    head_dim=32,
+)
+
+
+@dataclass(frozen=True)
+class BridgerCode(ObjectCode):
+    """`ObjectCode` plus the cloud's radius r_max (normalised units), which the heuristic source reads."""
+
+    radius: float = 0.0
+
+
+class BridgerSampler(TorchSampler):
+    """BRIDGER: stochastic interpolant from a heuristic source, the public SDE sampler (1 NFE per step)."""
+
+    name: ClassVar[str] = "bridger"
+    description: ClassVar[str] = "BRIDGER: stochastic interpolant from a heuristic source, SDE sampler"
+    native_T: ClassVar[int] = 40
+    nfe_per_step: ClassVar[int] = 1
+    checkpoint_file: ClassVar[str | None] = "bridger.pt"
+    report_budgets: ClassVar[tuple[int, ...]] = (1, 5)
+    default_config: ClassVar[BridgerConfig] = BridgerConfig()
+    config: BridgerConfig
+    net: BridgerNet
+
+    @classmethod
+    def build_network(cls, config: BridgerConfig) -> BridgerNet:
+        return BridgerNet(config.model)
+
+    @classmethod
+    def build_loss(cls, config: BridgerConfig) -> InterpolantLoss:
+        """The velocity, score and drift losses (+ the SDF term)."""
+        return InterpolantLoss(config)
+
+    @classmethod
+    def test_config(cls) -> BridgerConfig:
+        return cls.default_config.with_changes(**_TEST_SIZES)
+
+    def encode(self, observation: ObjectObservation) -> BridgerCode:
+        """Resamples the cloud to `num_points`, re-centres it, runs the encoder once, keeps r_max."""
+        model = self.config.model
+        cloud, centroid = network_cloud(observation.cloud, model.num_points, model.scale, self.device)
+        with torch.no_grad():
+            z, F = self.net.encode(cloud)
+        return BridgerCode(observation.object_id, z[0], None if F is None else F[0], centroid,
+                           float(cloud_radius(cloud)[0]))  # fmt: skip
+
+    def _sample(self, encoding: BridgerCode, n: int, T: int, seed: int) -> np.ndarray:
+        """Source draw (seeded, object frame) -> T integrator steps -> poses (n, 4, 4)."""
+        generator = torch.Generator().manual_seed(seed)
+        interpolant = self.config.interpolant
+        radius = torch.tensor([encoding.radius], dtype=torch.float32)
+        x0 = sample_source(interpolant.source, radius, n, interpolant.source_margin, generator)[0]
+        with torch.no_grad():
+            x = integrate(lambda x, t: self.net(encoding.z, x, t), x0.to(self.device), T, self.config.integrator,
+                          interpolant, generator)  # fmt: skip
+        R, p = so3_exp(x[:, 3:]), x[:, :3]
+        if encoding.frame is not None:
+            R, p = pose_out_of_frame(encoding.frame, R, p)
+        return poses_in_metres(R, p, encoding.centroid, self.config.model.scale)
