@@ -72,7 +72,7 @@ class VSIGDLoss:
         if pretraining or not stages.freeze_shape:
             sdf, kl = self._shape_loss(net, code, nb)
             total = total + sdf + self.config.shape.kl_weight * kl
-            parts.update(sdf=float(sdf), kl=float(kl))
+            parts.update(sdf=float(sdf.detach()), kl=float(kl.detach()))
         if not pretraining:
             R1, p1 = nb["R1"], nb["p1"]
             shape = p1.shape[:-1]
@@ -85,5 +85,5 @@ class VSIGDLoss:
                                                 stages.perturbation)  # fmt: skip
             score = stages.score_weight * residual.abs().mean()
             total = total + score
-            parts["score"] = float(score)
+            parts["score"] = float(score.detach())
         return VSIGDOutput(total, parts)

@@ -146,5 +146,5 @@ def test_batch_loss_decreases_when_fitting_one_batch():
         opt.zero_grad()
         out.total.backward()
         opt.step()
-        history.append(float(out.total))
+        history.append(float(out.total.detach()))
     assert np.mean(history[-8:]) < 0.8 * np.mean(history[:8])
