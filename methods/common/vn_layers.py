@@ -145,7 +145,8 @@ class VNLeakyReLU(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         """(..., 3, C) -> (..., 3, C)."""
-        return _VNLeakyReLUFunction.apply(x, self.direction(x), self.negative_slope)
+        d = self.direction(x).expand_as(x)  # a shared direction (..., 3, 1) serves every channel
+        return _VNLeakyReLUFunction.apply(x, d, self.negative_slope)
 
 
 class VNLinearLeakyReLU(nn.Module):

@@ -83,6 +83,23 @@ def test_vn_leaky_relu_matches_its_definition_and_gradcheck():
     assert torch.autograd.gradcheck(vn_relu_ratio, (dot, d_sq))
 
 
+def test_vn_leaky_relu_with_one_shared_direction_matches_its_definition_and_gradcheck():
+    torch.manual_seed(1)
+    layer = VNLeakyReLU(6, negative_slope=0.2, share_direction=True).double()
+    x = torch.randn(5, 3, 6, dtype=torch.float64, requires_grad=True)
+    y = layer(x).detach().numpy()
+    xn, un = x.detach().numpy(), layer.direction.map.weight.detach().numpy()  # (1, 6)
+    for p in range(5):
+        d = (xn[p] @ un.T)[:, 0]
+        for c in range(6):
+            q = xn[p, :, c]
+            relu = q if q @ d >= 0 else q - (q @ d) / (d @ d + 1e-6) * d
+            np.testing.assert_allclose(y[p, :, c], 0.2 * q + 0.8 * relu, rtol=1e-12)
+    weight = layer.direction.map.weight.detach().clone().requires_grad_()
+    shared = lambda x_, w_: torch.func.functional_call(layer, {"direction.map.weight": w_}, (x_,))  # noqa: E731
+    assert torch.autograd.gradcheck(shared, (x, weight))  # both the input and the direction's weight
+
+
 @pytest.mark.parametrize("b, n, k", [(1, 40, 6), (3, 17, 6), (2, 4, 6), (2, 1, 3)])
 def test_fast_encoder_matches_the_reference_with_gradients(b, n, k):
     config = VNEncoderConfig(hidden_channels=8, out_channels=5, k=k, num_blocks=3)
