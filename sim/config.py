@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
 
 from grasp_bench.bench.hashing import sha256_json
@@ -10,6 +11,23 @@ from grasp_bench.sim.errors import SimConfigError
 
 
 OBJECT_COLLISIONS = ("mesh", "vhacd")
+FINGER_COLLISIONS = ("mesh", "pad")
+
+# Fields added after the v2 calibration (fingerprint 2a98340b...), with their neutral values.
+# `to_dict` (and so the fingerprint) leaves a field out while it holds this value, so that adding
+# an option does not change the fingerprint of configs that do not use it: the shipped labels,
+# checkpoints and results made without it stay valid. Set to anything else, it is included.
+# A new field's neutral value must reproduce the behaviour from before the field existed.
+NEUTRAL_DEFAULTS: dict[str, object] = {
+    "early_exit": False,
+    "finger_collision": "mesh",
+    "pad_contact": False,
+    "pad_half_width": 0.009,
+    "pad_length": 0.018,
+    "rotation_shake_ramp_time": 0.0,
+    "rotation_shake_lever_ref": None,
+    "rotation_shake_lever_exponent": 0.5,
+}
 
 
 @dataclass(frozen=True)
@@ -129,6 +147,38 @@ class SimConfig:
     hold_time: float = 0.05
     """Rest after the shakes before the success test (s)."""
 
+    rotation_shake_ramp_time: float = 0.0
+    """Duration (s) of a linear fade-in of the rotational shake's sine (position x min(1, t/T)),
+    so that its angular velocity rises from 0 instead of jumping to its peak. 0: abrupt."""
+    rotation_shake_lever_ref: float | None = None
+    """When set (m), the rotational shake's amplitude of a grasp is scaled by
+    (lever_ref / L)^`rotation_shake_lever_exponent`, L the distance from the object's centre of
+    mass to the finger axis through the grasp centre, clipped to [lever_ref / 2, 2 lever_ref]:
+    gentler for long levers, harsher near the centre of mass (sim/CALIBRATION.md, lever table).
+    None: the same amplitude for every grasp."""
+    rotation_shake_lever_exponent: float = 0.5
+    """Exponent of the lever scaling of `rotation_shake_lever_ref`."""
+
+    # --- speed ---------------------------------------------------------------------------
+    early_exit: bool = False
+    """End a trial as soon as its verdict is certain: the fingers have closed fully (nothing can
+    be held again; the phase's failure is returned), or, with zero gravity, the object has
+    moved beyond the reach of every colliding hand piece for the rest of the trial and is moving
+    away. Every such verdict is the one the full trial returns (tests/sim/test_early_exit.py)."""
+
+    # --- finger pads ---------------------------------------------------------------------
+    finger_collision: str = "mesh"
+    """Finger collision shape: "mesh", the Franka finger's convex collision mesh, or "pad", a
+    box over the pad only (`pad_half_width` x `pad_length` at the fingertip, 14 mm deep), so
+    that nothing touches the rest of the finger."""
+    pad_contact: bool = False
+    """Success (and every held test) also requires each finger to touch the object within its
+    pad: |x| <= `pad_half_width` across the finger and within `pad_length` of the fingertip."""
+    pad_half_width: float = 0.009
+    """Half-width (m) of the finger pad across the finger (the finger is 21 mm wide)."""
+    pad_length: float = 0.018
+    """Length (m) of the finger pad along the finger, from the fingertip (grasp-frame z 0.1122)."""
+
     # --- tests ---------------------------------------------------------------------------
     precheck: bool = True
     """Run the python-fcl pre-checks (collision at start, nothing between the fingers)."""
@@ -161,6 +211,16 @@ class SimConfig:
         if self.grip_gyration_radius is not None and not self.grip_gyration_radius > 0:
             raise SimConfigError(f"SimConfig.grip_gyration_radius must be > 0 or None, "
                                  f"got {self.grip_gyration_radius}")
+        if self.finger_collision not in FINGER_COLLISIONS:
+            raise SimConfigError(f"SimConfig.finger_collision must be one of {FINGER_COLLISIONS}, "
+                                 f"got {self.finger_collision!r}")
+        for name in ("pad_half_width", "pad_length"):
+            if not 0 < getattr(self, name) <= 0.06:
+                raise SimConfigError(f"SimConfig.{name} must lie in (0, 0.06] m")
+        if self.rotation_shake_ramp_time < 0:
+            raise SimConfigError("SimConfig.rotation_shake_ramp_time must be >= 0")
+        if self.rotation_shake_lever_ref is not None and not self.rotation_shake_lever_ref > 0:
+            raise SimConfigError("SimConfig.rotation_shake_lever_ref must be > 0 or None")
         if self.finger_force_min > self.finger_force_max:
             raise SimConfigError("SimConfig.finger_force_min must not exceed finger_force_max")
         object.__setattr__(self, "gravity", tuple(float(g) for g in self.gravity))
@@ -178,14 +238,18 @@ class SimConfig:
         return min(max(grip, self.finger_force_min), self.finger_force_max)
 
     def to_dict(self) -> dict[str, object]:
-        """Plain JSON-able dict of every field."""
+        """Plain JSON-able dict of every field, less the `NEUTRAL_DEFAULTS` fields at their
+        neutral value (so that configs made before those fields existed keep their fingerprint)."""
         out = dataclasses.asdict(self)
         out["gravity"] = list(self.gravity)
+        for name, neutral in NEUTRAL_DEFAULTS.items():
+            if out[name] == neutral:
+                del out[name]
         return out
 
     @classmethod
     def from_dict(cls, data: dict[str, object]) -> SimConfig:
-        """Inverse of `to_dict` (unknown keys are an error)."""
+        """Inverse of `to_dict` (unknown keys are an error; missing new fields are neutral)."""
         data = dict(data)
         if "gravity" in data:
             data["gravity"] = tuple(data["gravity"])  # type: ignore[arg-type]
@@ -195,7 +259,35 @@ class SimConfig:
         """A copy with some fields changed."""
         return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
 
+    def rotation_amplitude(self, lever: float) -> float:
+        """Rotational-shake amplitude (rad) of a grasp whose lever (m) is `lever`."""
+        ref = self.rotation_shake_lever_ref
+        if ref is None:
+            return self.rotation_shake_amplitude
+        clipped = min(max(lever, 0.5 * ref), 2.0 * ref)
+        return self.rotation_shake_amplitude * (ref / clipped) ** self.rotation_shake_lever_exponent
+
     def fingerprint(self) -> str:
         """sha256 hex digest of the canonical JSON of `to_dict()` (sorted keys, no spaces)."""
         return sha256_json(self.to_dict())
 
+
+
+def parse_options(pairs: list[str]) -> dict[str, object]:
+    """`FIELD=VALUE` strings (CLI `--sim`) -> SimConfig changes; VALUE is JSON (true, 0.02,
+    null, "pad") or else a bare string (pad).
+
+    Raises:
+        SimConfigError: a pair without "=" or a name that is not a SimConfig field.
+    """
+    names = {f.name for f in dataclasses.fields(SimConfig)}
+    changes: dict[str, object] = {}
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        if not sep or name not in names:
+            raise SimConfigError(f"--sim {pair!r}: expected FIELD=VALUE with a SimConfig field")
+        try:
+            changes[name] = json.loads(text)
+        except json.JSONDecodeError:
+            changes[name] = text
+    return changes

@@ -40,6 +40,33 @@ def _shake(t: np.ndarray, amplitude: float, frequency: float, ramp: bool) -> tup
     return pos, vel
 
 
+def _fade_in(t: np.ndarray, pos: np.ndarray, vel: np.ndarray, ramp: float) -> tuple:
+    """A trajectory (pos, vel at times t) multiplied by the linear window min(1, t / ramp)."""
+    win = np.minimum(t / ramp, 1.0)
+    dwin = np.where(t < ramp, 1.0 / ramp, 0.0)
+    return pos * win, vel * win + pos * dwin
+
+
+def early_exit_reach(obj: SimObject, config: SimConfig) -> tuple[float, float, float] | None:
+    """(z_lo, z_hi, radius) of the out-of-reach test of `TrialWorld._lost`, or None when it
+    does not apply (early exit off, or gravity on: a free object no longer moves straight).
+
+    Every colliding hand piece stays within `radius` of the shake pivot, which stays on the
+    grasp-frame z axis between z_lo and z_hi for the whole trial; `radius` adds the object's
+    own reach about its centre of mass and the contact distance.
+    """
+    if not config.early_exit or any(g != 0.0 for g in config.gravity):
+        return None
+    meshes = gripper.gripper_meshes(gripper.MAX_OPENING)
+    names = ["left_finger", "right_finger"] + (["palm"] if config.palm_collision else [])
+    pivot = np.array([0.0, 0.0, config.rotation_shake_pivot_z])
+    hand = max(float(np.linalg.norm(meshes[n].vertices - pivot, axis=1).max()) for n in names)
+    body = float(np.linalg.norm(obj.vertices - obj.com, axis=1).max())
+    low = -(config.pregrasp_offset + config.lift_distance + config.linear_shake_amplitude)
+    radius = hand + body + config.contact_distance + 2.0 * config.collision_margin + 0.01
+    return config.rotation_shake_pivot_z + low, config.rotation_shake_pivot_z, radius
+
+
 def _phase(duration: float, dt: float) -> np.ndarray:
     return np.arange(max(int(round(duration / dt)), 0)) * dt
 
@@ -90,8 +117,10 @@ class TrialWorld:
             deterministicOverlappingPairs=1,
         )
         with tempfile.TemporaryDirectory() as tmp:
+            pad = ((config.pad_half_width, config.pad_length)
+                   if config.finger_collision == "pad" else None)
             path = hand_urdf.write_hand_urdf(Path(tmp), config.rotation_shake_pivot_z,
-                                             config.finger_mass)
+                                             config.finger_mass, pad)
             self.hand = c.loadURDF(str(path), useFixedBase=True)
         for link in range(-1, c.getNumJoints(self.hand)):
             c.changeDynamics(self.hand, link, linearDamping=0.0, angularDamping=0.0,
@@ -111,6 +140,9 @@ class TrialWorld:
         self._inertia_diag = (moments * (self.mass / obj.mass)).tolist()
         self._inertial_quat = Rotation.from_matrix(axes).as_quat().tolist()
         self._body: int | None = None
+        self._reach = early_exit_reach(obj, config)
+        self.early_exits: dict[str, int] = {"fingers_closed": 0, "out_of_reach": 0}
+        """How often `early_exit` ended a trial, by criterion (diagnostics)."""
 
     def _object_shape(self) -> int:
         obj, c = self.obj, self._client
@@ -126,6 +158,17 @@ class TrialWorld:
             indices=obj.faces.reshape(-1).tolist(),
             flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
         )
+
+    def lever(self, grasp: np.ndarray) -> float:
+        """Distance (m) from the object's centre of mass to the finger axis through the grasp
+        centre (the lever of the rotational shake).
+
+        Args:
+            grasp: (4, 4) hand pose in the object frame; its x axis is the finger axis.
+        """
+        axis = grasp[:3, 0]
+        offset = self.obj.com - (grasp[:3, 3] + grasp[:3, 2] * gripper.GRASP_CENTER_Z)
+        return math.sqrt(max(float(offset @ offset - (offset @ axis) ** 2), 0.0))
 
     def gyration_radius(self, grasp: np.ndarray) -> float:
         """Radius of gyration (m) of the object about the finger axis through the grasp centre.
@@ -179,11 +222,14 @@ class TrialWorld:
         c.setGravity(*gravity.tolist())
 
     def _run(self, slide: np.ndarray, slide_vel: np.ndarray, rot: np.ndarray,
-             rot_vel: np.ndarray, finger_vel: float, settle_speed: float | None = None) -> bool:
+             rot_vel: np.ndarray, finger_vel: float, settle_speed: float | None = None,
+             may_exit: bool = False) -> bool | None:
         """Track the joint trajectories step by step; False when the object blew up.
 
         With `settle_speed`, stop early once both fingers have been slower than it for
         `config.close_settle_time` (the closing phase: nothing changes after the grip settles).
+        With `may_exit` and `config.early_exit`, None as soon as the object is certainly lost
+        (`_lost`): the caller returns the failure its phase's held test would give.
         """
         c, cfg = self._client, self.config
         joints = [hand_urdf.APPROACH_JOINT, hand_urdf.SHAKE_JOINT, *hand_urdf.FINGER_JOINTS]
@@ -205,9 +251,39 @@ class TrialWorld:
                 forces=forces,
             )
             c.stepSimulation()
-            if i % _CHECK_EVERY == 0 and not self._stable():
-                return False
+            if i % _CHECK_EVERY == 0:
+                if not self._stable():
+                    return False
+                if may_exit and cfg.early_exit and self._lost():
+                    return None
         return self._stable()
+
+    def _lost(self) -> bool:
+        """Whether no later step can make the held test pass (the object is stable).
+
+        Fully closed fingers stay closed: nothing fits between them again and the finger motors
+        push them shut. An object farther from the shake pivot's path than every colliding hand
+        piece can reach, and moving away from it, never touches the hand again: with no gravity
+        and no contact it moves in a straight line, and its distance to a segment (a convex
+        set) along a line never decreases once its derivative is >= 0.
+        """
+        c = self._client
+        opening = sum(s[0] for s in c.getJointStates(self.hand, list(hand_urdf.FINGER_JOINTS)))
+        if opening < self.config.min_opening:
+            self.early_exits["fingers_closed"] += 1
+            return True
+        if self._reach is None:
+            return False
+        z_lo, z_hi, radius = self._reach
+        pos, _ = c.getBasePositionAndOrientation(self._body)
+        lin, _ = c.getBaseVelocity(self._body)
+        p, v = np.asarray(pos), np.asarray(lin)
+        nearest = np.array([0.0, 0.0, min(max(p[2], z_lo), z_hi)])
+        away = p - nearest
+        if float(np.linalg.norm(away)) > radius and float(away @ v) >= 0.0:
+            self.early_exits["out_of_reach"] += 1
+            return True
+        return False
 
     def _stable(self) -> bool:
         pos, _ = self._client.getBasePositionAndOrientation(self._body)
@@ -220,10 +296,28 @@ class TrialWorld:
         opening = sum(s[0] for s in c.getJointStates(self.hand, list(hand_urdf.FINGER_JOINTS)))
         if opening < self.config.min_opening:
             return False
-        return all(
-            c.getClosestPoints(self._body, self.hand, d, -1, link)
-            for link in hand_urdf.FINGER_JOINTS
-        )
+        if not self.config.pad_contact:
+            return all(
+                c.getClosestPoints(self._body, self.hand, d, -1, link)
+                for link in hand_urdf.FINGER_JOINTS
+            )
+        return all(self._pad_touched(link, c.getClosestPoints(self._body, self.hand, d, -1, link))
+                   for link in hand_urdf.FINGER_JOINTS)
+
+    def _pad_touched(self, link: int, points: tuple) -> bool:
+        """Whether one of `points` (getClosestPoints rows) lies on the finger's pad."""
+        if not points:
+            return False
+        state = self._client.getLinkState(self.hand, link)
+        origin, quat = np.asarray(state[4]), state[5]  # the URDF link frame in the world
+        rot = Rotation.from_quat(quat).as_matrix()
+        local = (np.array([row[6] for row in points]) - origin) @ rot  # (k, 3) on the finger
+        if link == hand_urdf.RIGHT_FINGER_JOINT:  # its mesh is the left one turned by pi about z
+            local[:, :2] *= -1.0
+        cfg = self.config
+        on_pad = ((np.abs(local[:, 0]) <= cfg.pad_half_width)
+                  & (local[:, 2] >= gripper.FINGER_LENGTH - cfg.pad_length))
+        return bool(on_pad.any())
 
     def trial(self, grasp: np.ndarray) -> Reason:
         """Simulate one grasp (4, 4) given in the object frame; returns the outcome.
@@ -244,9 +338,10 @@ class TrialWorld:
             return Reason.UNSTABLE
 
         z = np.zeros_like(times["close"])
-        if not self._run(z, z, z, z, close_vel, cfg.close_settle_speed):
+        done = self._run(z, z, z, z, close_vel, cfg.close_settle_speed, may_exit=True)
+        if done is False:
             return Reason.UNSTABLE
-        if not self._held():
+        if done is None or not self._held():
             return Reason.NOTHING_BETWEEN_FINGERS
 
         t = times["lift"]
@@ -254,9 +349,10 @@ class TrialWorld:
         u = (t + dt) / max(cfg.lift_time, dt)
         lift = -cfg.lift_distance * 0.5 * (1.0 - np.cos(math.pi * u))
         lift_vel = -cfg.lift_distance * 0.5 * math.pi / max(cfg.lift_time, dt) * np.sin(math.pi * u)
-        if not self._run(lift, lift_vel, z, z, hold_vel):
+        done = self._run(lift, lift_vel, z, z, hold_vel, may_exit=True)
+        if done is False:
             return Reason.UNSTABLE
-        if not self._held():
+        if done is None or not self._held():
             return Reason.DROPPED_DURING_LIFT
         s_end = -cfg.lift_distance
 
@@ -264,17 +360,21 @@ class TrialWorld:
         z = np.zeros_like(t)
         pos, vel = _shake(t + dt, cfg.linear_shake_amplitude, cfg.linear_shake_frequency,
                           cfg.shake_ramp)
-        if not self._run(s_end + pos, vel, z, z, hold_vel):
+        done = self._run(s_end + pos, vel, z, z, hold_vel, may_exit=True)
+        if done is False:
             return Reason.UNSTABLE
-        if not self._held():
+        if done is None or not self._held():
             return Reason.DROPPED_DURING_SHAKE
 
         t, hold = times["rotation_shake"], times["hold"]
-        pos, vel = _shake(t + dt, cfg.rotation_shake_amplitude, cfg.rotation_shake_frequency,
-                          cfg.shake_ramp)
+        pos, vel = _shake(t + dt, cfg.rotation_amplitude(self.lever(grasp)),
+                          cfg.rotation_shake_frequency, cfg.shake_ramp)
+        if cfg.rotation_shake_ramp_time > 0:
+            pos, vel = _fade_in(t + dt, pos, vel, cfg.rotation_shake_ramp_time)
         pos = np.concatenate([pos, np.zeros_like(hold)])
         vel = np.concatenate([vel, np.zeros_like(hold)])
         s = np.full_like(pos, s_end)
-        if not self._run(s, np.zeros_like(pos), pos, vel, hold_vel):
+        done = self._run(s, np.zeros_like(pos), pos, vel, hold_vel, may_exit=True)
+        if done is False:
             return Reason.UNSTABLE
-        return Reason.SUCCESS if self._held() else Reason.DROPPED_DURING_SHAKE
+        return Reason.SUCCESS if done and self._held() else Reason.DROPPED_DURING_SHAKE

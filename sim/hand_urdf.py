@@ -25,11 +25,31 @@ RIGHT_FINGER_JOINT = 4
 FINGER_JOINTS = (LEFT_FINGER_JOINT, RIGHT_FINGER_JOINT)
 
 _INERTIA = '<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/>'
+PAD_DEPTH = 0.014
+"""Depth (m) of the pad box from the pad face outwards (the fingertip is 14 mm thick)."""
+
+
+def pad_box(half_width: float, length: float) -> tuple[tuple[float, float, float],
+                                                       tuple[float, float, float]]:
+    """(size, centre) of the left finger's pad box in its link frame (m).
+
+    The link frame has x across the finger, y out of the pad face (the face is at y = 0) and
+    z along the finger from the joint; the fingertip is at z = `gripper.FINGER_LENGTH`.
+    """
+    size = (2.0 * half_width, PAD_DEPTH, length)
+    centre = (0.0, 0.5 * PAD_DEPTH, gripper.FINGER_LENGTH - 0.5 * length)
+    return size, centre
+
+
+def _pad_collision(half_width: float, length: float, side: float) -> str:
+    (sx, sy, sz), (_, cy, cz) = pad_box(half_width, length)
+    return (f'<collision><origin rpy="0 0 0" xyz="0 {side * cy} {cz}"/>'
+            f'<geometry><box size="{sx} {sy} {sz}"/></geometry></collision>')
 
 
 def _link(name: str, mass: float, com: str, inertia: float, meshes: tuple[str, ...] = (),
-          rpy: str = "0 0 0") -> str:
-    collision = "".join(
+          rpy: str = "0 0 0", collision: str | None = None) -> str:
+    collision = collision if collision is not None else "".join(
         f'<collision><origin rpy="{rpy}" xyz="0 0 0"/>'
         f'<geometry><mesh filename="{mesh}"/></geometry></collision>'
         for mesh in meshes
@@ -38,14 +58,19 @@ def _link(name: str, mass: float, com: str, inertia: float, meshes: tuple[str, .
             f'<mass value="{mass}"/>{_INERTIA.format(i=inertia)}</inertial>{collision}</link>')
 
 
-def hand_urdf(pivot_z: float, finger_mass: float, palm_meshes: tuple[str, ...]) -> str:
+def hand_urdf(pivot_z: float, finger_mass: float, palm_meshes: tuple[str, ...],
+              finger_pad: tuple[float, float] | None = None) -> str:
     """URDF text of the trial hand.
 
     Args:
         pivot_z: height of the rotational-shake axis above the hand base (m).
         finger_mass: mass of each finger (kg).
         palm_meshes: convex mesh files whose union is the palm (panda_hand link frame).
+        finger_pad: (half_width, length) in m: each finger collides as its pad box only
+            (`pad_box`); None: as the Franka finger's collision mesh.
     """
+    pads = (None, None) if finger_pad is None else (_pad_collision(*finger_pad, 1.0),
+                                                    _pad_collision(*finger_pad, -1.0))
     finger = (str(gripper.mesh_dir() / "finger.obj"),)
     z = gripper.FINGER_JOINT_Z
     finger_inertia = finger_mass * 1e-4
@@ -72,19 +97,21 @@ def hand_urdf(pivot_z: float, finger_mass: float, palm_meshes: tuple[str, ...]) 
     <origin rpy="0 0 0" xyz="0 0 {z}"/><axis xyz="0 1 0"/>
     <limit effort="1e3" lower="0.0" upper="{gripper.MAX_OPENING / 2}" velocity="1"/>
   </joint>
-  {_link("panda_leftfinger", finger_mass, "0 0.01 0.02", finger_inertia, finger)}
+  {_link("panda_leftfinger", finger_mass, "0 0.01 0.02", finger_inertia, finger,
+         collision=pads[0])}
   <joint name="panda_finger_joint2" type="prismatic">
     <parent link="panda_hand"/><child link="panda_rightfinger"/>
     <origin rpy="0 0 0" xyz="0 0 {z}"/><axis xyz="0 -1 0"/>
     <limit effort="1e3" lower="0.0" upper="{gripper.MAX_OPENING / 2}" velocity="1"/>
   </joint>
   {_link("panda_rightfinger", finger_mass, "0 -0.01 0.02", finger_inertia, finger,
-         rpy="0 0 3.141592653589793")}
+         rpy="0 0 3.141592653589793", collision=pads[1])}
 </robot>
 """
 
 
-def write_hand_urdf(folder: Path, pivot_z: float, finger_mass: float) -> Path:
+def write_hand_urdf(folder: Path, pivot_z: float, finger_mass: float,
+                    finger_pad: tuple[float, float] | None = None) -> Path:
     """Write the URDF and its palm slabs (`gripper.palm_pieces`) into `folder`.
 
     Returns the URDF path; the files are only needed until pybullet has loaded them.
@@ -96,5 +123,5 @@ def write_hand_urdf(folder: Path, pivot_z: float, finger_mass: float) -> Path:
         piece.export(mesh_path)
         palm.append(str(mesh_path))
     path = folder / "hand.urdf"
-    path.write_text(hand_urdf(pivot_z, finger_mass, tuple(palm)))
+    path.write_text(hand_urdf(pivot_z, finger_mass, tuple(palm), finger_pad))
     return path

@@ -36,6 +36,9 @@ def _configure_sim(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vhacd-resolution", type=int, default=None,
                         help="V-HACD resolution of the 'vhacd' column (default: SimConfig's; "
                              "1000000 agreed best with FleX)")
+    from grasp_bench.bench.cli.evaluate_cmd import add_sim_option
+
+    add_sim_option(parser)  # every column runs with these changes to the defaults
 
 
 def _time(obj, grasps, config, workers) -> float:  # noqa: ANN001
@@ -50,6 +53,7 @@ def _run_sim(args: argparse.Namespace) -> int:
     """Full-protocol trials per second (pool start-up included), in one run for fair ratios."""
     from grasp_bench.bench.cli.evaluate_cmd import read_h5_input
     from grasp_bench.sim import SimConfig, SimObject
+    from grasp_bench.sim.config import parse_options
     from grasp_bench.sim.decomposition import convex_decomposition
     from grasp_bench.sim.engine import full_trial_steps
     from grasp_bench.sim.procedural import cylinder_with_grasps
@@ -64,11 +68,13 @@ def _run_sim(args: argparse.Namespace) -> int:
     cyl_grasps[1::2, :3, 3] += cyl_grasps[1::2, :3, 1] * 0.15
     objects = [(mug.name, mug, mug_grasps[: args.n]),
                ("cylinder", SimObject.from_mesh(mesh, name="cylinder"), cyl_grasps)]
-    with_check, without = SimConfig(), SimConfig().replace(precheck=False)
+    with_check = SimConfig().replace(**parse_options(args.sim))
+    without = with_check.replace(precheck=False)
     resolution = with_check.vhacd_resolution if args.vhacd_resolution is None else args.vhacd_resolution
     vhacd = with_check.replace(object_collision="vhacd", vhacd_resolution=resolution)
     steps = full_trial_steps(with_check)
-    print(f"trials/s, {args.n} grasps per cell, {workers} workers = all, pool start included")
+    print(f"trials/s, {args.n} grasps per cell, {workers} workers = all, pool start included, "
+          f"config {with_check.fingerprint()[:12]}")
     print(f"{'object':<40} {'1 worker':>9} {'all':>9} {'all/1':>6} {'no check':>9} "
           f"{'check/no':>8} {'vhacd':>7} {'vhacd/mesh':>10} {'ms/trial':>9} {'us/step':>8}")
     for name, obj, grasps in objects:

@@ -11,7 +11,7 @@ import numpy as np
 
 from grasp_bench.bench.atomic import atomic_path, check_writable
 from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig
+from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig, parse_options
 from grasp_bench.sim.flex_agreement import POOLS
 
 _FOLDER_FILES = ("trials.csv", "per_object.csv", "per_category.csv")  # what --acronym --out writes
@@ -60,7 +60,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--vhacd-resolution", type=int, default=SimConfig.vhacd_resolution,
                         help=f"V-HACD voxel resolution (default {SimConfig.vhacd_resolution}; "
                              "1000000 agreed best with FleX, see sim/CALIBRATION.md)")
+    add_sim_option(parser)
     parser.set_defaults(func=run)
+
+
+def add_sim_option(parser: argparse.ArgumentParser) -> None:
+    """`--sim FIELD=VALUE` (repeatable): any SimConfig field, e.g. `--sim early_exit=true`."""
+    parser.add_argument("--sim", action="append", default=[], metavar="FIELD=VALUE",
+                        help="set a SimConfig field (JSON value: true, 0.02, null, pad); "
+                             "repeatable; the config's fingerprint is printed")
 
 
 def read_h5_input(h5: Path, mesh_root: Path):  # noqa: ANN201 - (SimObject, grasps, labels)
@@ -91,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.sim.agreement import Agreement
 
     config = SimConfig().replace(object_collision=args.object_collision,
-                                 vhacd_resolution=args.vhacd_resolution)
+                                 vhacd_resolution=args.vhacd_resolution,
+                                 **parse_options(args.sim))
     if args.workers is not None and args.workers < 1:
         raise GraspBenchError("--workers must be >= 1")
     if args.acronym is not None:

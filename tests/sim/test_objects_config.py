@@ -8,7 +8,7 @@ import trimesh
 
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim import InvalidMeshError, SimConfig, SimObject
-from grasp_bench.sim.config import OBJECT_COLLISIONS
+from grasp_bench.sim.config import FINGER_COLLISIONS, OBJECT_COLLISIONS
 
 
 def test_invalid_mesh_error_is_a_grasp_bench_error():
@@ -81,7 +81,8 @@ def test_fingerprint_is_stable_and_tracks_every_field():
         elif isinstance(value, tuple):
             changed = config.replace(**{field.name: (0.0, 0.0, -9.81)})
         elif isinstance(value, str):  # a choice: any other allowed value
-            choices = {"object_collision": OBJECT_COLLISIONS}[field.name]
+            choices = {"object_collision": OBJECT_COLLISIONS,
+                       "finger_collision": FINGER_COLLISIONS}[field.name]
             changed = config.replace(**{field.name: next(c for c in choices if c != value)})
         else:
             changed = config.replace(**{field.name: value * 2 + 1})

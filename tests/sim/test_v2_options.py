@@ -1,0 +1,97 @@
+"""Options added after the v2 calibration: they leave `SimConfig()` (and its fingerprint) alone,
+and each does what it says (early exit keeps verdicts, pad contact and pad boxes reject
+grasps held below the pad, the shake's lever scaling and fade-in)."""
+
+import numpy as np
+import pytest
+
+from grasp_bench.sim import Reason, SimConfig, evaluate_grasps
+from grasp_bench.sim.config import NEUTRAL_DEFAULTS
+from grasp_bench.sim.engine import TrialWorld, _fade_in
+
+from .conftest import box, centred_grasp
+
+# The fingerprint of the defaults that made the shipped labels, checkpoints and results.
+V2_FINGERPRINT = "2a98340bc76fb4c8aecba5fd66a54ef8d95d1b283dcc5fd7630b2fc2e85573e5"
+NON_NEUTRAL = {"early_exit": True, "finger_collision": "pad", "pad_contact": True,
+               "pad_half_width": 0.0105, "pad_length": 0.03, "rotation_shake_ramp_time": 0.02,
+               "rotation_shake_lever_ref": 0.05, "rotation_shake_lever_exponent": 1.0}
+
+
+def test_defaults_keep_the_v2_fingerprint():
+    assert SimConfig().fingerprint() == V2_FINGERPRINT
+    assert not set(NEUTRAL_DEFAULTS) & set(SimConfig().to_dict())
+
+
+@pytest.mark.parametrize("name", sorted(NEUTRAL_DEFAULTS))
+def test_a_new_option_set_enters_the_fingerprint(name):
+    assert getattr(SimConfig(), name) == NEUTRAL_DEFAULTS[name]
+    changed = SimConfig().replace(**{name: NON_NEUTRAL[name]})
+    assert changed.to_dict()[name] == NON_NEUTRAL[name]
+    assert changed.fingerprint() != V2_FINGERPRINT
+    assert SimConfig.from_dict(changed.to_dict()) == changed
+
+
+def _reasons(obj, grasps, config):
+    return [v.reason for v in evaluate_grasps(obj, np.asarray(grasps), config, workers=1)]
+
+
+# Mug grasps the full trial fails (dropped in a shake, or nothing held) and two it holds.
+_MUG_FAILURES, _MUG_SUCCESSES = [58, 189, 260, 441, 729, 766], [35, 200]
+
+
+def _trials(obj, grasps, config):
+    """(reasons, physics steps, early-exit counts) of `grasps` run in one world."""
+    world = TrialWorld(obj, config)
+    client, steps = world._client, []
+    real_step = client.stepSimulation
+    client.stepSimulation = lambda: (steps.append(1), real_step())[1]
+    try:
+        return [world.trial(g) for g in grasps], len(steps), world.early_exits
+    finally:
+        world.close()
+
+
+def test_early_exit_keeps_every_verdict_and_saves_steps(mug):
+    grasps = mug.grasps[_MUG_FAILURES + _MUG_SUCCESSES]
+    full, full_steps, _ = _trials(mug.obj, grasps, SimConfig())
+    assert full.count(Reason.SUCCESS) == 2 and Reason.SUCCESS not in full[:6]
+    early, steps, exits = _trials(mug.obj, grasps, SimConfig(early_exit=True))
+    assert early == full
+    assert exits["fingers_closed"] > 0 and steps < full_steps
+
+
+def test_pad_contact_rejects_a_grasp_held_below_the_pad():
+    """A 1 cm thick box held 2 cm deeper than the grasp centre touches the fingers only below
+    the 18 mm pad: held by the finger mesh, not by the pad test or the pad boxes."""
+    obj, grasp = box((0.04, 0.01, 0.04)), centred_grasp((0.0, 0.02, 0.0))
+    assert _reasons(obj, [grasp], SimConfig()) == [Reason.SUCCESS]
+    assert _reasons(obj, [grasp], SimConfig(pad_contact=True)) == [Reason.NOTHING_BETWEEN_FINGERS]
+    assert _reasons(obj, [grasp], SimConfig(finger_collision="pad")) == [
+        Reason.NOTHING_BETWEEN_FINGERS]
+
+
+@pytest.mark.parametrize("config", [SimConfig(pad_contact=True),
+                                    SimConfig(finger_collision="pad")])
+def test_a_grasp_on_the_pad_still_holds(config):
+    assert _reasons(box(0.04), [centred_grasp()], config) == [Reason.SUCCESS]
+
+
+def test_lever_scaling_of_the_rotational_shake():
+    config = SimConfig(rotation_shake_lever_ref=0.05, rotation_shake_lever_exponent=1.0)
+    a = config.rotation_shake_amplitude
+    assert config.rotation_amplitude(0.05) == pytest.approx(a)
+    assert config.rotation_amplitude(0.10) == pytest.approx(a / 2)
+    assert config.rotation_amplitude(1.0) == pytest.approx(a / 2)  # clipped at 2 x ref
+    assert config.rotation_amplitude(0.0) == pytest.approx(2 * a)  # clipped at ref / 2
+    assert SimConfig().rotation_amplitude(0.3) == a
+
+
+def test_fade_in_velocity_is_the_derivative_and_starts_at_zero():
+    t = np.arange(1, 121) / 240.0
+    w = 2 * np.pi * 2.0
+    pos, vel = _fade_in(t, np.sin(w * t), w * np.cos(w * t), 0.05)
+    smooth = np.abs(t - 0.05) > 1.5 / 240.0  # central differences straddle the kink there
+    smooth[[0, -1]] = False
+    np.testing.assert_allclose(np.gradient(pos, t)[smooth], vel[smooth], atol=0.2)
+    assert abs(vel[0]) < 0.2 * w and np.allclose(pos[t >= 0.05], np.sin(w * t[t >= 0.05]))
