@@ -10,7 +10,7 @@ from grasp_bench.bench.hashing import sha256_json
 from grasp_bench.sim.errors import SimConfigError
 
 
-OBJECT_COLLISIONS = ("mesh", "vhacd")
+OBJECT_COLLISIONS = ("mesh", "vhacd", "coacd")
 FINGER_COLLISIONS = ("mesh", "pad")
 
 # Fields added after the v2 calibration (fingerprint 2a98340b...), with their neutral values.
@@ -20,6 +20,8 @@ FINGER_COLLISIONS = ("mesh", "pad")
 # A new field's neutral value must reproduce the behaviour from before the field existed.
 NEUTRAL_DEFAULTS: dict[str, object] = {
     "early_exit": False,
+    "contact_breaking_threshold": None,
+    "coacd_threshold": 0.05,
     "finger_collision": "mesh",
     "pad_contact": False,
     "pad_half_width": 0.009,
@@ -45,6 +47,11 @@ class SimConfig:
     """Physics step (s)."""
     solver_iterations: int = 50
     """Bullet constraint-solver iterations per step."""
+    contact_breaking_threshold: float | None = None
+    """Bullet's contact breaking threshold (m): how far apart two shapes may be for Bullet to
+    keep or look for contact points between them; every collision object's bounding box is
+    grown by it, so a concave mesh's triangles within it of a finger are tested each step.
+    None: Bullet's default (0.02 m)."""
     gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Gravity in the object (mesh) frame, m/s^2. ACRONYM/FleX simulates without gravity."""
 
@@ -61,10 +68,14 @@ class SimConfig:
 
     object_collision: str = "mesh"
     """Collision shape of the moving object: "mesh", its exact triangle mesh (calibrated, the
-    default), or "vhacd", a V-HACD convex decomposition cached on disk (faster, less faithful;
-    see sim/CALIBRATION.md). The fcl pre-check always uses the exact mesh."""
+    default), "vhacd", a V-HACD convex decomposition cached on disk (faster, less faithful;
+    see sim/CALIBRATION.md), or "coacd", a CoACD decomposition cached likewise. The fcl
+    pre-check always uses the exact mesh."""
     vhacd_resolution: int = 100_000
     """V-HACD voxel resolution for `object_collision="vhacd"`."""
+    coacd_threshold: float = 0.05
+    """CoACD concavity threshold for `object_collision="coacd"` (a CoACD decomposition cached on
+    disk, `sim/decomposition.py`; needs the `coacd` extra)."""
 
     palm_collision: bool = False
     """Whether the palm collides with the object during the trial. The fcl pre-check always
@@ -200,6 +211,10 @@ class SimConfig:
                              f"got {self.object_collision!r}")
         if self.vhacd_resolution < 10_000:
             raise SimConfigError("SimConfig.vhacd_resolution must be >= 10000")
+        if self.contact_breaking_threshold is not None and not self.contact_breaking_threshold > 0:
+            raise SimConfigError("SimConfig.contact_breaking_threshold must be > 0 or None")
+        if not 0 < self.coacd_threshold <= 1:
+            raise SimConfigError("SimConfig.coacd_threshold must lie in (0, 1]")
         if self.solver_iterations < 1:
             raise SimConfigError("SimConfig.solver_iterations must be >= 1")
         if self.simulated_mass is not None and not self.simulated_mass > 0:

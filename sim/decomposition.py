@@ -1,8 +1,11 @@
-"""Convex decomposition of an object mesh with pybullet's V-HACD, computed once, cached on disk.
+"""Convex decompositions of an object mesh (pybullet's V-HACD, or CoACD), computed once,
+cached on disk.
 
-The cache key is a hash of the mesh (vertices and faces as float64/int64 bytes) and the V-HACD
-resolution, so a changed mesh or setting never reuses a stale decomposition. The cached file is
-V-HACD's own OBJ (one `o` group per convex piece), which pybullet loads as a compound of hulls.
+The cache key is a hash of the mesh (vertices and faces as float64/int64 bytes) and the
+method's settings, so a changed mesh or setting never reuses a stale decomposition. A cached
+file is an OBJ with one `o` group per convex piece, which pybullet loads as a compound of hulls.
+CoACD (`pip install grasp-bench[coacd]`) cuts along concave features, so it keeps thin walls
+that V-HACD's voxels thicken; it is slower (about 40 s per object here).
 """
 
 from __future__ import annotations
@@ -20,6 +23,10 @@ from grasp_bench.sim.errors import InvalidMeshError
 from grasp_bench.sim.quiet import native_output_silenced
 
 CACHE_ENV = "GRASP_BENCH_CACHE"
+# CoACD settings other than its threshold (fixed; part of the cache key): about half the
+# default preprocessing and search effort, 40 s instead of 77 s for the ACRONYM Mug.
+COACD_SETTINGS = {"preprocess_resolution": 30, "mcts_iterations": 50, "resolution": 1000,
+                  "seed": 0}
 
 
 def cache_dir() -> Path:
@@ -63,6 +70,47 @@ def convex_decomposition(vertices: np.ndarray, faces: np.ndarray, resolution: in
         if not result.is_file() or not convex_pieces(result):
             raise InvalidMeshError(f"V-HACD produced no convex piece for the mesh {path.stem[:12]}")
     return path
+
+
+def coacd_decomposition(vertices: np.ndarray, faces: np.ndarray, threshold: float,
+                        cache: Path | None = None) -> Path:
+    """Path of the cached CoACD OBJ of a mesh (concavity `threshold`), computed when missing.
+
+    Raises:
+        InvalidMeshError: the `coacd` package is missing, or CoACD produced no piece.
+    """
+    folder = Path(cache) if cache is not None else cache_dir()
+    digest = hashlib.sha256(decomposition_key(vertices, faces, 0).encode())
+    digest.update(f"coacd:{float(threshold)!r}:{sorted(COACD_SETTINGS.items())}".encode())
+    path = folder / f"{digest.hexdigest()}.obj"
+    if path.is_file():
+        return path
+    try:
+        import coacd
+    except ImportError as exc:
+        raise InvalidMeshError("object_collision='coacd' needs the coacd package "
+                               "(pip install grasp-bench[coacd])") from exc
+    coacd.set_log_level("error")
+    mesh = coacd.Mesh(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64))
+    parts = coacd.run_coacd(mesh, threshold=float(threshold), **COACD_SETTINGS)
+    if not parts:
+        raise InvalidMeshError(f"CoACD produced no convex piece for the mesh {path.stem[:12]}")
+    lines, offset = [], 1
+    for i, (v, f) in enumerate(parts):
+        lines.append(f"o piece_{i}")
+        lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in np.asarray(v)]
+        lines += [f"f {a + offset} {b + offset} {c + offset}" for a, b, c in np.asarray(f)]
+        offset += len(v)
+    with atomic_path(path) as result:
+        result.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def decomposition_path(vertices: np.ndarray, faces: np.ndarray, config) -> Path:  # noqa: ANN001
+    """The cached decomposition `config.object_collision` asks for ("vhacd" or "coacd")."""
+    if config.object_collision == "coacd":
+        return coacd_decomposition(vertices, faces, config.coacd_threshold)
+    return convex_decomposition(vertices, faces, config.vhacd_resolution)
 
 
 def convex_pieces(path: Path) -> list[trimesh.Trimesh]:

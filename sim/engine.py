@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from grasp_bench.sim import gripper, hand_urdf
 from grasp_bench.sim.config import SimConfig
-from grasp_bench.sim.decomposition import convex_decomposition
+from grasp_bench.sim.decomposition import decomposition_path
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.quiet import native_output_silenced
 from grasp_bench.sim.verdict import Reason
@@ -27,6 +27,10 @@ with native_output_silenced():
 
 _OPEN = gripper.MAX_OPENING / 2.0
 _CHECK_EVERY = 8  # steps between blow-up checks of the object velocity
+_BULLET_BREAKING_THRESHOLD = 0.02  # Bullet's default gContactBreakingThreshold (m)
+# Bullet keeps the contact breaking threshold in one global per process, read at every step:
+# once a world has changed it, every world sets its own value before each of its trials.
+_breaking_threshold_changed = False
 
 
 def _shake(t: np.ndarray, amplitude: float, frequency: float, ramp: bool) -> tuple:
@@ -116,6 +120,7 @@ class TrialWorld:
             numSubSteps=0,
             deterministicOverlappingPairs=1,
         )
+
         with tempfile.TemporaryDirectory() as tmp:
             pad = ((config.pad_half_width, config.pad_length)
                    if config.finger_collision == "pad" else None)
@@ -146,9 +151,9 @@ class TrialWorld:
 
     def _object_shape(self) -> int:
         obj, c = self.obj, self._client
-        if self.config.object_collision == "vhacd":
+        if self.config.object_collision != "mesh":
             # A multi-object OBJ loads as a compound of its convex hulls.
-            path = convex_decomposition(obj.vertices, obj.faces, self.config.vhacd_resolution)
+            path = decomposition_path(obj.vertices, obj.faces, self.config)
             return c.createCollisionShape(p.GEOM_MESH, fileName=str(path))
         # With indices, GEOM_MESH is the exact (concave) triangle mesh; Bullet collides a moving
         # one correctly against the convex hand pieces (no decomposition needed).
@@ -192,8 +197,18 @@ class TrialWorld:
         self._client.disconnect()
 
     # ----------------------------------------------------------------------------------
+    def _set_breaking_threshold(self) -> None:
+        global _breaking_threshold_changed
+        value = self.config.contact_breaking_threshold
+        if value is None and not _breaking_threshold_changed:
+            return
+        _breaking_threshold_changed = True
+        self._client.setPhysicsEngineParameter(
+            contactBreakingThreshold=_BULLET_BREAKING_THRESHOLD if value is None else value)
+
     def _reset(self, grasp: np.ndarray) -> None:
         c, cfg = self._client, self.config
+        self._set_breaking_threshold()
         if self._body is not None:
             c.removeBody(self._body)
         for joint, q in ((hand_urdf.APPROACH_JOINT, -cfg.pregrasp_offset),

@@ -74,3 +74,22 @@ def test_object_collision_is_validated():
         SimConfig(object_collision="hull")
     with pytest.raises(ValueError, match="vhacd_resolution"):
         SimConfig(vhacd_resolution=100)
+
+
+def test_coacd_decomposition_is_cached_and_grasped(cache):
+    """CoACD (the `coacd` extra) cuts the L into convex pieces, caches them, and a 4 cm cube
+    decomposed by it is held like the exact mesh."""
+    pytest.importorskip("coacd")
+    from grasp_bench.sim.decomposition import coacd_decomposition
+
+    l_shape = _l_shape()
+    path = coacd_decomposition(l_shape.vertices, l_shape.faces, 0.05)
+    pieces = convex_pieces(path)
+    assert len(pieces) >= 2 and path.parent == cache
+    assert coacd_decomposition(l_shape.vertices, l_shape.faces, 0.05) == path  # reused
+    assert coacd_decomposition(l_shape.vertices, l_shape.faces, 0.1) != path
+    np.testing.assert_allclose(sum(p.volume for p in pieces), l_shape.volume, rtol=0.2)
+    cube = SimObject.from_mesh(trimesh.creation.box((0.04, 0.04, 0.04)), mass=0.05)
+    config = SimConfig().replace(object_collision="coacd")
+    assert [v.reason for v in evaluate_grasps(cube, centred_grasp()[None], config,
+                                              workers=1)] == [Reason.SUCCESS]

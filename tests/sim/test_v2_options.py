@@ -13,7 +13,7 @@ from .conftest import box, centred_grasp
 
 # The fingerprint of the defaults that made the shipped labels, checkpoints and results.
 V2_FINGERPRINT = "2a98340bc76fb4c8aecba5fd66a54ef8d95d1b283dcc5fd7630b2fc2e85573e5"
-NON_NEUTRAL = {"early_exit": True, "finger_collision": "pad", "pad_contact": True,
+NON_NEUTRAL = {"early_exit": True, "contact_breaking_threshold": 0.005, "coacd_threshold": 0.1, "finger_collision": "pad", "pad_contact": True,
                "pad_half_width": 0.0105, "pad_length": 0.03, "rotation_shake_ramp_time": 0.02,
                "rotation_shake_lever_ref": 0.05, "rotation_shake_lever_exponent": 1.0}
 
@@ -95,3 +95,19 @@ def test_fade_in_velocity_is_the_derivative_and_starts_at_zero():
     smooth[[0, -1]] = False
     np.testing.assert_allclose(np.gradient(pos, t)[smooth], vel[smooth], atol=0.2)
     assert abs(vel[0]) < 0.2 * w and np.allclose(pos[t >= 0.05], np.sin(w * t[t >= 0.05]))
+
+
+def test_a_changed_breaking_threshold_does_not_leak_into_default_worlds(mug):
+    """Bullet keeps the threshold in a process-wide global: a default world's trial after a
+    world with its own threshold ran gives the same finger positions as before it ran."""
+    grasp = mug.grasps[_MUG_SUCCESSES[0]]
+    default, tight = TrialWorld(mug.obj, SimConfig()), None
+    try:
+        first = (default.trial(grasp), default.finger_positions())
+        tight = TrialWorld(mug.obj, SimConfig(contact_breaking_threshold=0.003))
+        tight.trial(grasp)
+        assert (default.trial(grasp), default.finger_positions()) == first
+    finally:
+        default.close()
+        if tight is not None:
+            tight.close()
