@@ -46,6 +46,15 @@ def test_evaluate_mesh_and_npy(tmp_path, capsys, monkeypatch, collision):
     assert [r["reason"] for r in rows] == ["success", "nothing_between_fingers"]
 
 
+def test_evaluate_sim_options_set_config_fields(capsys):
+    code = main(["evaluate", "--h5", str(MUG_H5), "--mesh-root", str(DATA), "--limit", "2",
+                 "--workers", "1", "--sim", "early_exit=true", "--sim", "finger_collision=pad",
+                 "--sim", "rotation_shake_lever_ref=0.05"])
+    assert code == 0
+    expected = SimConfig(early_exit=True, finger_collision="pad", rotation_shake_lever_ref=0.05)
+    assert f"config: {expected.fingerprint()[:12]}" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
@@ -54,6 +63,8 @@ def test_evaluate_mesh_and_npy(tmp_path, capsys, monkeypatch, collision):
         (["evaluate", "--mesh", "missing.obj", "--grasps", "missing.npy"], "missing.npy"),
         (["evaluate", "--h5", "x.h5", "--object-collision", "vhacd", "--vhacd-resolution", "5"],
          "vhacd_resolution"),
+        (["evaluate", "--h5", "x.h5", "--sim", "no_such_field=1"], "no_such_field"),
+        (["evaluate", "--h5", "x.h5", "--sim", "finger_collision=hull"], "finger_collision"),
     ],
 )
 def test_evaluate_user_errors_are_one_line(argv, message, capsys):
