@@ -27,6 +27,7 @@ with native_output_silenced():
 
 _OPEN = gripper.MAX_OPENING / 2.0
 _CHECK_EVERY = 8  # steps between blow-up checks of the object velocity
+_CLOSED_CLEARANCE = 0.01  # m: closed fingers end a trial only with the object this far away
 _BULLET_BREAKING_THRESHOLD = 0.02  # Bullet's default gContactBreakingThreshold (m)
 # Bullet keeps the contact breaking threshold in one global per process, read at every step:
 # once a world has changed it, every world sets its own value before each of its trials.
@@ -276,15 +277,19 @@ class TrialWorld:
     def _lost(self) -> bool:
         """Whether no later step can make the held test pass (the object is stable).
 
-        Fully closed fingers stay closed: nothing fits between them again and the finger motors
-        push them shut. An object farther from the shake pivot's path than every colliding hand
+        Fully closed fingers with no part of the object within `_CLOSED_CLEARANCE` of them stay
+        closed: nothing fits between them again and the finger motors push them shut. (Fingers
+        closed *through* a thin object, penetrating it, are not enough: the solver can push them
+        apart again, and 2 of 2000 holdout trials then held.) An object farther from the shake pivot's path than every colliding hand
         piece can reach, and moving away from it, never touches the hand again: with no gravity
         and no contact it moves in a straight line, and its distance to a segment (a convex
         set) along a line never decreases once its derivative is >= 0.
         """
         c = self._client
         opening = sum(s[0] for s in c.getJointStates(self.hand, list(hand_urdf.FINGER_JOINTS)))
-        if opening < self.config.min_opening:
+        if opening < self.config.min_opening and not any(
+                c.getClosestPoints(self._body, self.hand, _CLOSED_CLEARANCE, -1, link)
+                for link in hand_urdf.FINGER_JOINTS):
             self.early_exits["fingers_closed"] += 1
             return True
         if self._reach is None:
