@@ -172,10 +172,12 @@ class SimConfig:
 
     # --- speed ---------------------------------------------------------------------------
     early_exit: bool = False
-    """End a trial as soon as its verdict is certain: the fingers have closed fully (nothing can
-    be held again; the phase's failure is returned), or, with zero gravity, the object has
-    moved beyond the reach of every colliding hand piece for the rest of the trial and is moving
-    away. Every such verdict is the one the full trial returns (tests/sim/test_early_exit.py)."""
+    """End a trial as soon as its verdict is certain, with the failure its phase's held test
+    would give: the fingers have closed fully with no part of the object within 1 cm of them
+    (nothing can be held again), or, with zero gravity, the object has moved beyond the reach of
+    every colliding hand piece for the rest of the trial and is moving away. Verdicts are those
+    of the full trial (all 2000 holdout trials of sim/CALIBRATION.md; tests/sim/
+    test_v2_options.py); only the number of physics steps changes."""
 
     # --- finger pads ---------------------------------------------------------------------
     finger_collision: str = "mesh"
@@ -229,9 +231,11 @@ class SimConfig:
         if self.finger_collision not in FINGER_COLLISIONS:
             raise SimConfigError(f"SimConfig.finger_collision must be one of {FINGER_COLLISIONS}, "
                                  f"got {self.finger_collision!r}")
-        for name in ("pad_half_width", "pad_length"):
-            if not 0 < getattr(self, name) <= 0.06:
-                raise SimConfigError(f"SimConfig.{name} must lie in (0, 0.06] m")
+        # The pad lies on the finger (21 mm wide, 53.8 mm long): the early exit's reach bound
+        # relies on it.
+        for name, top in (("pad_half_width", 0.0105), ("pad_length", 0.0538)):
+            if not 0 < getattr(self, name) <= top:
+                raise SimConfigError(f"SimConfig.{name} must lie in (0, {top}] m")
         if self.rotation_shake_ramp_time < 0:
             raise SimConfigError("SimConfig.rotation_shake_ramp_time must be >= 0")
         if self.rotation_shake_lever_ref is not None and not self.rotation_shake_lever_ref > 0:

@@ -121,7 +121,6 @@ class TrialWorld:
             numSubSteps=0,
             deterministicOverlappingPairs=1,
         )
-
         with tempfile.TemporaryDirectory() as tmp:
             pad = ((config.pad_half_width, config.pad_length)
                    if config.finger_collision == "pad" else None)
