@@ -67,6 +67,9 @@ def test_mug_mass_properties_match_the_h5(mug):
     np.testing.assert_allclose(mug.obj.com, [6.8594e-06, -2.12206e-03, 9.38568e-02], atol=1e-7)
 
 
+_BOUNDED = {"pad_half_width": 0.0105, "pad_length": 0.03, "coacd_threshold": 0.1}
+
+
 def test_fingerprint_is_stable_and_tracks_every_field():
     config = SimConfig()
     assert config.fingerprint() == SimConfig().fingerprint()
@@ -84,6 +87,8 @@ def test_fingerprint_is_stable_and_tracks_every_field():
             choices = {"object_collision": OBJECT_COLLISIONS,
                        "finger_collision": FINGER_COLLISIONS}[field.name]
             changed = config.replace(**{field.name: next(c for c in choices if c != value)})
+        elif field.name in _BOUNDED:  # a size with a small upper bound
+            changed = config.replace(**{field.name: _BOUNDED[field.name]})
         else:
             changed = config.replace(**{field.name: value * 2 + 1})
         assert changed.fingerprint() != config.fingerprint(), field.name

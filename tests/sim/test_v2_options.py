@@ -120,6 +120,7 @@ SHARED_FLEX = Path(__file__).resolve().parents[3] / "shared" / "data" / "acronym
 _SCISSORS = "Scissors_b25873c9339c3a6396c572c1e884a20d_0.008904836892064285.h5"
 
 
+@pytest.mark.slow  # about 20 s on a loaded machine; the Mug early-exit test runs by default
 @pytest.mark.skipif(not (SHARED_FLEX / "grasps" / _SCISSORS).is_file(),
                     reason="shared/data/acronym-flex is not beside the checkout")
 def test_fingers_closed_through_a_thin_object_do_not_end_the_trial():
