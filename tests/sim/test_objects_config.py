@@ -8,7 +8,7 @@ import trimesh
 
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim import InvalidMeshError, SimConfig, SimObject
-from grasp_bench.sim.config import OBJECT_COLLISIONS
+from grasp_bench.sim.config import FINGER_COLLISIONS, OBJECT_COLLISIONS
 
 
 def test_invalid_mesh_error_is_a_grasp_bench_error():
@@ -67,6 +67,9 @@ def test_mug_mass_properties_match_the_h5(mug):
     np.testing.assert_allclose(mug.obj.com, [6.8594e-06, -2.12206e-03, 9.38568e-02], atol=1e-7)
 
 
+_BOUNDED = {"pad_half_width": 0.0105, "pad_length": 0.03, "coacd_threshold": 0.1}
+
+
 def test_fingerprint_is_stable_and_tracks_every_field():
     config = SimConfig()
     assert config.fingerprint() == SimConfig().fingerprint()
@@ -81,8 +84,11 @@ def test_fingerprint_is_stable_and_tracks_every_field():
         elif isinstance(value, tuple):
             changed = config.replace(**{field.name: (0.0, 0.0, -9.81)})
         elif isinstance(value, str):  # a choice: any other allowed value
-            choices = {"object_collision": OBJECT_COLLISIONS}[field.name]
+            choices = {"object_collision": OBJECT_COLLISIONS,
+                       "finger_collision": FINGER_COLLISIONS}[field.name]
             changed = config.replace(**{field.name: next(c for c in choices if c != value)})
+        elif field.name in _BOUNDED:  # a size with a small upper bound
+            changed = config.replace(**{field.name: _BOUNDED[field.name]})
         else:
             changed = config.replace(**{field.name: value * 2 + 1})
         assert changed.fingerprint() != config.fingerprint(), field.name
