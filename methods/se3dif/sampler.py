@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-import numpy as np
 import torch
 
 from grasp_bench.bench.interface import ObjectObservation
 from grasp_bench.methods.common import VNEncoderConfig
-from grasp_bench.methods.common.frame import ObjectCode, network_cloud, poses_in_metres
-from grasp_bench.methods.common.langevin import annealed_langevin
-from grasp_bench.methods.common.se3 import sample_prior
-from grasp_bench.methods.common.torch_sampler import TorchSampler
+from grasp_bench.methods.common.frame import ObjectCode, network_cloud
+from grasp_bench.methods.common.langevin_sampler import LangevinSampler
 from grasp_bench.methods.se3dif.config import SE3DifConfig
 from grasp_bench.methods.se3dif.loss import DenoisingLoss
 from grasp_bench.methods.se3dif.model import EnergyNet
@@ -31,17 +28,13 @@ _TEST_SIZES = dict(
 )
 
 
-class SE3DifSampler(TorchSampler):
+class SE3DifSampler(LangevinSampler):
     """SE3Dif: an energy field over grasps, sampled by annealed Langevin dynamics (2 energy
     gradients per step)."""
 
     name: ClassVar[str] = "se3dif"
     description: ClassVar[str] = "SE3Dif: grasp energy field, denoising score matching, annealed Langevin"
-    native_T: ClassVar[int] = 70
-    nfe_per_step: ClassVar[int] = 2
-    needs_grad: ClassVar[bool] = True
     checkpoint_file: ClassVar[str | None] = "se3dif.pt"
-    report_budgets: ClassVar[tuple[int, ...]] = (1, 5)
     default_config: ClassVar[SE3DifConfig] = SE3DifConfig()
     config: SE3DifConfig
     net: EnergyNet
@@ -59,9 +52,9 @@ class SE3DifSampler(TorchSampler):
     def test_config(cls) -> SE3DifConfig:
         return cls.default_config.with_changes(**_TEST_SIZES)
 
-    def expected_nfe(self, T: int) -> int:
-        langevin = self.config.langevin
-        return T * langevin.inner_steps + langevin.fit_steps
+    @property
+    def frame_scale(self) -> float:
+        return self.config.model.scale
 
     def encode(self, observation: ObjectObservation) -> ObjectCode:
         """Resamples the cloud to `num_points`, re-centres it and runs the encoder once."""
@@ -70,13 +63,3 @@ class SE3DifSampler(TorchSampler):
         with torch.no_grad():
             z, F = self.net.encode(cloud)
         return ObjectCode(observation.object_id, z[0], None if F is None else F[0], centroid)
-
-    def _sample(self, encoding: ObjectCode, n: int, T: int, seed: int) -> np.ndarray:
-        """Prior draw (seeded) -> annealed Langevin -> poses in the object frame, (n, 4, 4)."""
-        generator = torch.Generator().manual_seed(seed)
-        R0, p0 = sample_prior(n, generator=generator)
-        R, p = annealed_langevin(
-            lambda R, p, t: self.net(encoding.z, encoding.frame, R, p, t),
-            R0.to(self.device), p0.to(self.device), T, self.config.langevin, generator,
-        )  # fmt: skip
-        return poses_in_metres(R, p, encoding.centroid, self.config.model.scale)

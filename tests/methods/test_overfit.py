@@ -30,7 +30,7 @@ def _base_methods() -> list[str]:
     out = []
     for name in registry.names():
         cls = registry.load_class(name)
-        if issubclass(cls, TorchSampler) and cls.__mro__[1] is TorchSampler:
+        if issubclass(cls, TorchSampler) and "build_network" in vars(cls):  # not an ablation
             out.append(name)
     return out
 
