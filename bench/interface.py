@@ -102,6 +102,10 @@ class TrainOptions:
         progress: show a progress bar with the losses.
         steps, lr, objects_per_batch, grasps_per_object, threads, budget_minutes,
         validate_every: overrides of the method's shipped training settings (None: keep it).
+        device: torch device to train on (`bench.devices.resolve_device` output). Resuming
+            is exact on the CPU; on a GPU the random draws of the loss come from the CUDA
+            generator, which the state does not hold, so a resumed run continues but is not
+            bit-identical to an uninterrupted one.
     """
 
     out: Path
@@ -116,6 +120,7 @@ class TrainOptions:
     threads: int | None = None
     budget_minutes: float | None = None
     validate_every: int | None = None
+    device: str = "cpu"
 
 
 class GraspSampler(abc.ABC):

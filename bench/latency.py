@@ -58,12 +58,13 @@ def measure_methods(
     warmup: int = 10,
     repeats: int = 20,
     threads: int = 1,
+    device: str = "cpu",
 ) -> list[LatencyRow]:
     """Time every method (None: every one with a checkpoint) at each budget and its native one,
-    with torch pinned to `threads` for every timing (restored after)."""
+    with torch pinned to `threads` for every timing (restored after), each sampler on `device`."""
     rows = []
     for entry, cls, checkpoint in registry.runnable(methods, checkpoints)[0]:
-        name, sampler = entry.name, cls.load(checkpoint)
+        name, sampler = entry.name, cls.load(checkpoint, device=device)
         with sampler.grad_mode():  # the sweep samples under the same declared mode
             encoding = sampler.encode(observation)
             encoder = metrics.measure_latency(lambda: sampler.encode(observation), warmup=warmup,

@@ -16,6 +16,7 @@ import numpy as np
 import ot
 import torch
 
+from grasp_bench.bench.devices import synchronize
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.lie import pose_distance
 from grasp_bench.bench.machine_load import LoadMonitor, LoadReading, is_busy
@@ -157,6 +158,7 @@ def measure_latency(fn: Callable[[], object], warmup: int = 10, repeats: int = 2
         for _ in range(repeats):
             start = time.perf_counter()
             fn()
+            synchronize()  # GPU work is queued: time it, not its launch
             times.append((time.perf_counter() - start) * 1e3)
         used = torch.get_num_threads()
     q1, median, q3 = np.percentile(times, [25, 50, 75])

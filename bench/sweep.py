@@ -83,6 +83,7 @@ class SweepConfig:
     latency_repeats: int = 5
     latency_threads: int = 1  # torch threads while latency is timed
     orientation: str = "random"  # how each (object, seed) is presented: bench.orientation
+    device: str = "cpu"  # torch device of the samplers (a `bench.devices.resolve_device` result)
     chunk: int = 25  # grasps per simulation task
     sim: SimConfig = field(default_factory=SimConfig)
 
@@ -209,7 +210,8 @@ def plan_jobs(
     Samplers that declare `ignores_budget` (oracle, prior) run once, at their native budget,
     instead of simulating the same grasps at every T. The orientation enters the key only when
     it is not `canonical`, so the keys of a canonical run are those every sweep made before
-    `--orientation` existed (those stores were canonical) and an old store resumes as is.
+    `--orientation` existed (those stores were canonical) and an old store resumes as is; the
+    device likewise only when it is not the CPU, so GPU jobs never mix with CPU ones.
 
     Args:
         objects: split -> [(object_id, content digest of its grasp file and mesh)].
@@ -229,6 +231,8 @@ def plan_jobs(
                         }  # fmt: skip
                         if config.orientation != "canonical":
                             identity["orientation"] = config.orientation
+                        if config.device != "cpu":  # its latency (and float rounding) differ
+                            identity["device"] = config.device
                         jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity),
                                             config.orientation))
     return jobs
@@ -408,7 +412,7 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
         if name not in samplers:
             m = by_name[name]
             try:
-                samplers[name] = m.cls.load(m.checkpoint)
+                samplers[name] = m.cls.load(m.checkpoint, device=config.device)
             except Exception as exc:  # noqa: BLE001 - recorded per job, the sweep goes on
                 load_errors[name] = f"loading failed: {type(exc).__name__}: {exc}"
                 raise GraspBenchError(load_errors[name]) from exc

@@ -32,6 +32,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "data": ("grasp_bench.bench.cli.data_cmd", "build, summarise or show grasp datasets"),
     "toy": ("grasp_bench.bench.cli.toy_cmd", "run a small toy experiment"),
     "train": ("grasp_bench.bench.cli.train_cmd", "train a method's checkpoint"),
+    "predict": ("grasp_bench.bench.cli.predict_cmd", "sample grasps for your own point cloud"),
     "sweep": ("grasp_bench.bench.cli.sweep_cmd", "run methods x budgets x objects x seeds (resumable)"),
     "report": ("grasp_bench.bench.cli.report_cmd", "write the tables, plots and recording of a run"),
 }

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
+from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.paths import PACKAGE_ROOT
 
@@ -141,6 +142,7 @@ def _configure_latency(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoints", type=Path, default=None, help="checkpoint folder (default: shipped)")
     parser.add_argument("--latency-threads", dest="threads", type=int, default=1,
                         help="torch threads for every timing, restored after (default 1)")
+    add_device_argument(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="CSV: method,T,nfe,latency_ms_median,latency_ms_iqr,torch_threads,"
                              "encoder_ms,sample_ms,encoder_share,other_load,busy")
@@ -152,6 +154,7 @@ def _run_latency(args: argparse.Namespace) -> int:
     import sys
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
+    from grasp_bench.bench.devices import resolve_device
     from grasp_bench.bench.latency import format_ratios, format_shares, latency_frame, measure_methods
     from grasp_bench.bench.machine_load import LoadReading, busy_warning, machine_cores
     from grasp_bench.bench.objects import load_bench_object
@@ -162,15 +165,16 @@ def _run_latency(args: argparse.Namespace) -> int:
         raise GraspBenchError(f"--T must be comma-separated integers, got {args.budgets!r}") from None
     if args.grasps < 1 or args.repeats < 1 or min(budgets) < 1 or args.threads < 1:
         raise GraspBenchError("--grasps, --repeats, --T and --latency-threads must be positive")
+    device = resolve_device(args.device)
     manifest = load_manifest(args.data)
     split = "id" if manifest.files("id") else manifest.split_names()[0]
     obj = load_bench_object(read_grasp_file(manifest.files(split)[0], manifest.mesh_root), split)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()] if args.methods else None
     rows = measure_methods(methods, budgets, obj.observation, args.checkpoints, args.grasps,
-                           warmup=10, repeats=args.repeats, threads=args.threads)  # fmt: skip
+                           warmup=10, repeats=args.repeats, threads=args.threads, device=device)  # fmt: skip
     frame = latency_frame(rows)
-    print(f"object {obj.object_id}, {args.grasps} grasps per call, torch pinned to {args.threads} "
-          f"thread(s) while timing")
+    print(f"object {obj.object_id}, {args.grasps} grasps per call, on {device}, torch pinned to "
+          f"{args.threads} thread(s) while timing")
     print(frame.to_string(index=False))
     for line in [*format_shares(frame), *format_ratios(frame)]:
         print(line)

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
 
 
@@ -58,11 +59,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="random: each (object, seed) is shown to every method in one seeded "
                              "random rotation and the grasps are mapped back before simulation; "
                              "canonical: objects as stored (default: random)")
+    add_device_argument(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.devices import resolve_device
     from grasp_bench.bench.sweep import SweepConfig, iter_failures, run_sweep
     from grasp_bench.reports.summary import summary_table
 
@@ -75,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         objects=args.objects, grasps=args.grasps, seeds=args.seeds, workers=args.workers,
         backend=args.backend, address=args.address, data=args.data, checkpoints=args.checkpoints,
         latency_repeats=args.latency_repeats, latency_threads=args.latency_threads,
-        orientation=args.orientation,
+        orientation=args.orientation, device=resolve_device(args.device),
     )  # fmt: skip
     try:
         result = run_sweep(config, progress=not args.no_progress)

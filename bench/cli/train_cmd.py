@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
 
 
@@ -30,6 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--validate-every", type=int, default=None,
                         help="steps between rows of CHECKPOINT.validation.csv (0: none)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
+    add_device_argument(parser)
     parser.add_argument("--fresh", action="store_true", help="start over instead of resuming")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
@@ -37,6 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench import registry
+    from grasp_bench.bench.devices import resolve_device
     from grasp_bench.bench.interface import TrainOptions
     from grasp_bench.bench.paths import checkpoint_dir
     from grasp_bench.methods.common.trainer import validation_path
@@ -51,12 +54,13 @@ def run(args: argparse.Namespace) -> int:
         raise GraspBenchError("--lr and --budget-minutes must be positive")
     if args.validate_every is not None and args.validate_every < 0:
         raise GraspBenchError("--validate-every must be >= 0")
+    device = resolve_device(args.device)
     out = args.out or checkpoint_dir() / (cls.checkpoint_file or f"{cls.name}.pt")
     options = TrainOptions(
         out=out, data=args.data, steps=args.steps, seed=args.seed, resume=not args.fresh,
         progress=not args.no_progress, lr=args.lr, objects_per_batch=args.objects_per_batch,
         grasps_per_object=args.grasps_per_object, threads=args.threads,
-        budget_minutes=args.budget_minutes, validate_every=args.validate_every,
+        budget_minutes=args.budget_minutes, validate_every=args.validate_every, device=device,
     )  # fmt: skip
     path = cls.train(options)
     print(f"checkpoint written: {path}")

@@ -106,7 +106,10 @@ class TorchSampler(GraspSampler):
         """What the shared trainer needs from this method (default: the shipped config), with
         the common validation curve (`methods.common.validation`) at T = 1 and `native_T`."""
         config = cls.default_config if config is None else config
-        validate = sampler_validation(lambda net: cls(net, config), data, budgets=tuple(sorted({1, cls.native_T})))
+        def sampler(net: nn.Module) -> TorchSampler:  # on the device the network trains on
+            return cls(net, config, str(next(net.parameters()).device))
+
+        validate = sampler_validation(sampler, data, budgets=tuple(sorted({1, cls.native_T})))
         return TrainingRun(cls.name, config, lambda: cls.build_network(config), lambda: cls.build_loss(config),
                            validate)  # fmt: skip
 

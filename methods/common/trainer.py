@@ -185,6 +185,13 @@ def _total_and_log(out: Any) -> tuple[Tensor, dict[str, float]]:
     return out.total, out.log()
 
 
+def _to_device(batch: dict[str, Any], device: torch.device) -> dict[str, Any]:
+    """The batch with its tensors on `device` (other entries, e.g. object ids, as they are)."""
+    if device.type == "cpu":
+        return batch
+    return {k: v.to(device, non_blocking=True) if isinstance(v, Tensor) else v for k, v in batch.items()}
+
+
 def _grad_norm(net: nn.Module) -> Tensor:
     grads = [p.grad.detach() for p in net.parameters() if p.grad is not None]
     if not grads:
@@ -233,7 +240,8 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
         identity = {"method": run.method, "config": run.config.to_dict(), "train": config.identity(),
                     "seed": options.seed, "manifest": dataset.manifest_hash}  # fmt: skip
         torch.manual_seed(options.seed)
-        net = run.build_network()
+        device = torch.device(options.device)
+        net = run.build_network().to(device)  # initial weights drawn on the CPU: the same everywhere
         optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
         loss_fn = run.build_loss()
         step, seconds = 0, 0.0
@@ -277,6 +285,7 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
             for i, batch in enumerate(make_loader(dataset, batch_size=config.objects_per_batch)):
                 if i < skip:
                     continue
+                batch = _to_device(batch, device)
                 rng_at_start = torch.get_rng_state()
                 try:
                     total, log = _total_and_log(loss_fn(net, batch, step, config.steps))

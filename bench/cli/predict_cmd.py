@@ -1,0 +1,102 @@
+"""`grasp-bench predict`: grasps for a user's own point cloud, in the cloud's frame.
+
+The cloud may sit anywhere and in any orientation (e.g. a segmented depth-camera cloud in the
+camera frame): every learned method centres the cloud itself and was trained on objects in
+random orientations, so the poses come back in the frame the cloud was given in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from grasp_bench.bench.devices import add_device_argument
+from grasp_bench.bench.errors import GraspBenchError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "predict",
+        help="sample grasps for your own point cloud",
+        description="Sample grasps with METHOD for the object in a point-cloud file (.npy, .ply or "
+        ".xyz; metres; columns past x, y, z ignored) and write them as an (n, 4, 4) .npy of "
+        "ACRONYM Franka-hand poses (origin at the hand base, +z approach, fingers along +-x) in "
+        "the cloud's frame. Nothing is simulated: the object's mesh is unknown.",
+    )
+    parser.add_argument("--method", required=True, help="registered method name, e.g. graspmf")
+    parser.add_argument("--cloud", type=Path, required=True, help="point cloud file (.npy, .ply, .xyz)")
+    parser.add_argument("--n", type=int, default=100, help="grasps to sample (default: 100)")
+    parser.add_argument("--T", type=int, default=None, help="step budget (default: the method's native T)")
+    parser.add_argument("--seed", type=int, default=0, help="sampling seed (default: 0)")
+    parser.add_argument("--out", type=Path, default=Path("grasps.npy"), help="output .npy (default: grasps.npy)")
+    parser.add_argument("--rrd", type=Path, default=None, help="also write a rerun recording of cloud and grasps")
+    parser.add_argument("--checkpoint", type=Path, default=None,
+                        help="checkpoint file (default: the method's shipped checkpoint)")
+    add_device_argument(parser)
+    parser.set_defaults(func=run)
+
+
+def _checkpoint(cls: type, given: Path | None) -> Path | None:
+    from grasp_bench.bench import registry
+    from grasp_bench.bench.errors import CheckpointMissingError
+
+    if given is not None:
+        if not given.is_file():
+            raise GraspBenchError(f"{given}: no such checkpoint file")
+        return given
+    found = registry.find_checkpoint(cls)
+    if cls.needs_checkpoint and found is None:
+        raise CheckpointMissingError(f"method {cls.name!r} has no checkpoint ({cls.checkpoint_file}); train it "
+                                     f"with `grasp-bench train {cls.name}` or pass --checkpoint")  # fmt: skip
+    return found
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from grasp_bench.bench import registry
+    from grasp_bench.bench.atomic import atomic_path
+    from grasp_bench.bench.cloud_file import read_cloud, units_warning
+    from grasp_bench.bench.devices import resolve_device, synchronize
+    from grasp_bench.bench.interface import ObjectObservation
+
+    if args.n < 1 or (args.T is not None and args.T < 1) or args.seed < 0:
+        raise GraspBenchError("--n and --T must be positive and --seed >= 0")
+    if args.out.suffix != ".npy":
+        raise GraspBenchError(f"--out must name a .npy file, got {args.out}")
+    cls = registry.load_class(args.method)
+    if args.method == "oracle":  # reads the ground truth, which a user's cloud does not have
+        raise GraspBenchError("oracle resamples ground-truth grasps; a user's cloud has none")
+    cloud = read_cloud(args.cloud)
+    if (warning := units_warning(cloud)) is not None:
+        print(warning, file=sys.stderr)
+    checkpoint = _checkpoint(cls, args.checkpoint)
+    device = resolve_device(args.device)
+    sampler = cls.load(checkpoint, device=device)
+    T = args.T or cls.native_T
+    started = time.perf_counter()
+    with sampler.grad_mode():
+        result = sampler.sample(sampler.encode(ObjectObservation(args.cloud.stem, cloud)), n=args.n, T=T,
+                                seed=args.seed)  # fmt: skip
+    synchronize()
+    elapsed_ms = (time.perf_counter() - started) * 1e3
+    poses = result.poses
+    if poses.shape != (args.n, 4, 4):
+        raise GraspBenchError(f"{args.method} returned poses of shape {poses.shape}, expected ({args.n}, 4, 4)")
+    with atomic_path(args.out) as tmp, open(tmp, "wb") as f:
+        np.save(f, poses)
+    finite = int(np.isfinite(poses).all(axis=(1, 2)).sum())
+    print(f"{args.method}: {args.n} grasps at T={T} (NFE {result.nfe}) from {len(cloud)} points in "
+          f"{elapsed_ms:.0f} ms on {device}{'' if finite == args.n else f', {args.n - finite} not finite'}"
+          f" -> {args.out}")  # fmt: skip
+    if args.rrd is not None:
+        from grasp_bench.reports.recording import UNSCORED_RGB, log_cloud, log_grasp_markers, open_recording
+
+        rec = open_recording(args.rrd)
+        log_cloud(rec, "cloud", cloud)
+        log_grasp_markers(rec, f"grasps/{args.method}", poses, UNSCORED_RGB)
+        rec.flush()
+        print(f"recording: {args.rrd} (open with `rerun {args.rrd}`)")
+    return 0

@@ -1,0 +1,82 @@
+"""Reading a user's point cloud (`grasp-bench predict --cloud FILE`) into an (N, 3) array.
+
+Three formats, chosen by suffix: `.npy` (a numeric (N, k) array), `.ply` (a point cloud, or the
+vertices of a mesh, read with trimesh) and `.xyz` (whitespace-separated text, one point per line,
+`#` comments allowed). Columns past the first three (normals, colours) are ignored. Every way a
+file can be unusable ends in one `GraspBenchError` line that names the file and the problem.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from grasp_bench.bench.errors import GraspBenchError
+
+__all__ = ["CLOUD_SUFFIXES", "MIN_POINTS", "read_cloud", "units_warning"]
+
+CLOUD_SUFFIXES = (".npy", ".ply", ".xyz")
+MIN_POINTS = 32  # fewer cannot describe a graspable surface (and defeat normal estimation)
+_METRES = (0.005, 2.0)  # an object's extent outside this range is probably not in metres
+
+
+def _read_array(path: Path) -> np.ndarray:
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        return np.load(path, allow_pickle=False)
+    if suffix == ".xyz":
+        return np.loadtxt(path, dtype=np.float64, comments="#", ndmin=2)
+    import trimesh
+
+    loaded = trimesh.load(path, process=False)
+    if isinstance(loaded, trimesh.Scene):
+        loaded = loaded.to_geometry() if loaded.geometry else None
+    vertices = getattr(loaded, "vertices", None)
+    if vertices is None:
+        raise ValueError("no points in the file")
+    return np.asarray(vertices)
+
+
+def read_cloud(path: str | Path) -> np.ndarray:
+    """The (N, 3) float32 points of a `.npy`, `.ply` or `.xyz` file (metres expected).
+
+    Raises:
+        GraspBenchError: missing or unreadable file, unsupported suffix, not a numeric (N, k >= 3)
+            array, fewer than `MIN_POINTS` points, or a non-finite coordinate.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in CLOUD_SUFFIXES:
+        raise GraspBenchError(f"{path}: unsupported cloud format {path.suffix or '(no suffix)'!r} "
+                              f"(use {', '.join(CLOUD_SUFFIXES)})")  # fmt: skip
+    if not path.is_file():
+        raise GraspBenchError(f"{path}: no such file")
+    try:
+        points = _read_array(path)
+    except Exception as exc:  # noqa: BLE001 - numpy, trimesh and the OS raise many kinds
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise GraspBenchError(f"{path}: unreadable as a point cloud ({reason})") from None
+    if points.dtype.kind not in "iuf":
+        raise GraspBenchError(f"{path}: expected numbers, got an array of dtype {points.dtype}")
+    if points.ndim != 2 or points.shape[1] < 3:
+        raise GraspBenchError(f"{path}: expected an (N, 3) array of points, got shape {points.shape}")
+    if len(points) == 0:
+        raise GraspBenchError(f"{path}: the cloud is empty")
+    if len(points) < MIN_POINTS:
+        raise GraspBenchError(f"{path}: the cloud has {len(points)} points; at least {MIN_POINTS} are needed")
+    points = points[:, :3].astype(np.float64)
+    bad = ~np.isfinite(points).all(axis=1)
+    if bad.any():
+        raise GraspBenchError(f"{path}: {int(bad.sum())} of {len(points)} points are not finite "
+                              "(NaN or inf); drop them first (e.g. a depth camera's missing pixels)")  # fmt: skip
+    return points.astype(np.float32)
+
+
+def units_warning(cloud: np.ndarray) -> str | None:
+    """A warning when the cloud's extent suggests it is not in metres (e.g. millimetres)."""
+    extent = float(np.ptp(cloud, axis=0).max())
+    if _METRES[0] <= extent <= _METRES[1]:
+        return None
+    return (f"warning: the cloud spans {extent:.4g} along its longest axis; grasp-bench expects "
+            "metres and objects of a few centimetres to a metre (a cloud in millimetres needs "
+            "dividing by 1000)")  # fmt: skip
