@@ -142,6 +142,10 @@ class GraspSampler(abc.ABC):
         ignores_budget: the samples do not depend on T, so the sweep runs it once per object,
             at `native_T`, and the budget plots draw it as a level.
         report_budgets: budgets the main table shows besides `native_T` (e.g. one-step rows).
+        variant_of: the registered method this one is an ablation or variant of (e.g.
+            `graspmf-gs` of `graspmf`), or None. The default sweep and `bench latency` run the
+            methods themselves and leave variants out; `--methods NAME` or `--methods all`
+            runs them.
     """
 
     name: ClassVar[str]
@@ -154,6 +158,7 @@ class GraspSampler(abc.ABC):
     is_reference: ClassVar[bool] = False
     ignores_budget: ClassVar[bool] = False
     report_budgets: ClassVar[tuple[int, ...]] = ()
+    variant_of: ClassVar[str | None] = None
 
     def __init__(self) -> None:
         self.nfe = NFECounter()

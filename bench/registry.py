@@ -16,9 +16,10 @@ from grasp_bench.bench.errors import DuplicateMethodError, UnknownMethodError
 from grasp_bench.bench.interface import GraspSampler
 
 GROUP = "grasp_bench.methods"
+ALL = "all"  # `--methods all`: every registered method, variants included
 
 __all__ = [
-    "GROUP", "MethodEntry", "discover", "names", "get", "load_class", "find_checkpoint", "runnable",
+    "GROUP", "ALL", "MethodEntry", "discover", "names", "get", "load_class", "find_checkpoint", "runnable",
 ]  # fmt: skip
 
 
@@ -101,20 +102,24 @@ def runnable(
     """Methods that can run, with their checkpoints, and the names left out for lack of one.
 
     Args:
-        requested: names asked for (each must be runnable), or None for every registered method
-            that has its checkpoint or needs none.
+        requested: names asked for (each must be runnable); None for every registered method
+            that is not a variant of another (`GraspSampler.variant_of`) and has its checkpoint
+            or needs none; ("all",) for the same with the variants.
     Raises:
         CheckpointMissingError: a requested method has no checkpoint.
     """
     from grasp_bench.bench.errors import CheckpointMissingError
 
+    explicit = bool(requested) and tuple(requested) != (ALL,)
     found, skipped = [], []
-    for name in requested or names():
+    for name in requested if explicit else names():
         entry = get(name)
         cls = entry.load()
+        if not requested and cls.variant_of is not None:
+            continue
         ckpt = find_checkpoint(cls, directory)
         if cls.needs_checkpoint and ckpt is None:
-            if requested:
+            if explicit:
                 raise CheckpointMissingError(
                     f"method {name!r} has no checkpoint ({cls.checkpoint_file}); train it with "
                     f"`grasp-bench train {name}` or pass --checkpoints"

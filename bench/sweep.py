@@ -68,7 +68,7 @@ class SweepConfig:
     """Arguments of `grasp-bench sweep` (defaults are the CLI's)."""
 
     out: Path = Path("runs/default")
-    methods: tuple[str, ...] | None = None  # None: every method with a checkpoint (or none needed)
+    methods: tuple[str, ...] | None = None  # None: every non-variant method with a checkpoint; ("all",): variants too
     budgets: tuple[int, ...] = (1, 2, 5, 10)
     splits: tuple[str, ...] = ("id", "ood")
     objects: int | None = None  # first K objects of each split; None: all

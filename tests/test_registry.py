@@ -66,3 +66,16 @@ def test_cli_lists_the_plugin_in_a_fresh_process(plugin_path):
     ).stdout
     row = next(line for line in out.splitlines() if line.startswith("towards-centroid"))
     assert "gb_fake" in row and " 4 " in row and "not needed" in row
+
+
+def test_variants_run_only_when_asked_for():
+    """The default method set leaves GraspMF's ablations out; `all` or their names bring them."""
+    variants = [n for n in registry.names() if registry.load_class(n).variant_of is not None]
+    assert {"graspmf-gs", "graspmf-nosdf", "graspmf-nosched", "graspmf-plain"} <= set(variants)
+    for name in variants:
+        assert registry.load_class(name).variant_of in registry.names()
+    default = {entry.name for entry, _, _ in registry.runnable(None)[0]}
+    everything = {entry.name for entry, _, _ in registry.runnable((registry.ALL,))[0]}
+    assert default.isdisjoint(variants) and {"graspmf", "prior", "oracle"} <= default
+    assert everything == default | set(variants)
+    assert [entry.name for entry, _, _ in registry.runnable(("graspmf-gs",))[0]] == ["graspmf-gs"]

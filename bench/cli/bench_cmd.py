@@ -134,7 +134,8 @@ def _run_labels(args: argparse.Namespace) -> int:
 
 def _configure_latency(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--methods", default=None,
-                        help="comma-separated methods (default: every method with a checkpoint)")
+                        help="comma-separated methods, or all (default: every method with a checkpoint "
+                             "except variants such as GraspMF's ablations)")
     parser.add_argument("--T", dest="budgets", default="1,5", help="comma-separated budgets (default 1,5)")
     parser.add_argument("--grasps", type=int, default=100, help="grasps per call (default 100)")
     parser.add_argument("--repeats", type=int, default=20, help="timed calls after 10 warm-ups (default 20)")

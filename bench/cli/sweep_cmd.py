@@ -35,7 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "seeded random orientation per seed (--orientation).",
     )
     parser.add_argument("--methods", type=_names, default=None,
-                        help="comma-separated method names (default: every method with a checkpoint)")
+                        help="comma-separated method names, or all (default: every method with a "
+                             "checkpoint except variants such as GraspMF's ablations; all adds them)")
     parser.add_argument("--T", dest="budgets", type=_ints, default=(1, 2, 5, 10),
                         help="comma-separated step budgets (default: 1,2,5,10)")
     parser.add_argument("--split", dest="splits", type=_names, default=("id", "ood"),

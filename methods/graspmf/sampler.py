@@ -90,6 +90,7 @@ class GraspMFGSSampler(GraspMFSampler):
     """Ablation: 6-D rotation head with Gram-Schmidt instead of the 9-D SVD projection."""
 
     name = "graspmf-gs"
+    variant_of = "graspmf"
     description = "GraspMF ablation: 6-D Gram-Schmidt rotation head"
     checkpoint_file = "graspmf-gs.pt"
     default_config = GraspMFConfig(model=ModelConfig(rotation_head="gs"))
@@ -99,6 +100,7 @@ class GraspMFNoSDFSampler(GraspMFSampler):
     """Ablation: trained without the auxiliary SDF loss."""
 
     name = "graspmf-nosdf"
+    variant_of = "graspmf"
     description = "GraspMF ablation: no auxiliary SDF loss"
     checkpoint_file = "graspmf-nosdf.pt"
     default_config = GraspMFConfig(loss=LossConfig(use_sdf=False))
@@ -108,6 +110,7 @@ class GraspMFNoSchedSampler(GraspMFSampler):
     """Ablation: lambda_semi = 1 from the first step (no annealing)."""
 
     name = "graspmf-nosched"
+    variant_of = "graspmf"
     description = "GraspMF ablation: constant semigroup weight (no annealing)"
     checkpoint_file = "graspmf-nosched.pt"
     default_config = GraspMFConfig(loss=LossConfig(semi_schedule="constant"))
@@ -117,6 +120,7 @@ class GraspMFPlainSampler(GraspMFSampler):
     """The paper's plain backbone: no object frame, SO(3) learnt from augmentation alone."""
 
     name = "graspmf-plain"
+    variant_of = "graspmf"
     description = "GraspMF, the paper's plain backbone (no principal object frame)"
     checkpoint_file = "graspmf-plain.pt"
     default_config = GraspMFConfig(model=ModelConfig(frame="none"))
