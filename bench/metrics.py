@@ -141,9 +141,17 @@ class LatencyStats:
         return self.load.others if self.load is not None else None
 
 
+WARMUP_SECONDS = 2.0  # warm-up ends after this long (and >= MIN_WARMUP calls), even before `warmup` calls
+MIN_WARMUP = 2
+
+
 def measure_latency(fn: Callable[[], object], warmup: int = 10, repeats: int = 20,
-                    threads: int | None = None) -> LatencyStats:
-    """Median and inter-quartile range of `fn()`'s wall-clock time after `warmup` calls.
+                    threads: int | None = None, warmup_seconds: float = WARMUP_SECONDS) -> LatencyStats:
+    """Median and inter-quartile range of `fn()`'s wall-clock time after a warm-up.
+
+    The warm-up (caches, allocator, lazy initialisation) is `warmup` calls, or fewer once
+    `warmup_seconds` have passed and `MIN_WARMUP` calls are made: a 4-second Langevin run is
+    warm after two calls, and ten would cost the sweep a minute per budget.
 
     Args:
         threads: pin torch to this many threads while timing (restored after) and watch the
@@ -152,8 +160,12 @@ def measure_latency(fn: Callable[[], object], warmup: int = 10, repeats: int = 2
     pinned = pinned_threads(threads) if threads is not None else contextlib.nullcontext()
     monitor = LoadMonitor() if threads is not None else None
     with pinned, monitor or contextlib.nullcontext():
-        for _ in range(warmup):
+        warm_since = time.perf_counter()
+        for done in range(warmup):
+            if done >= MIN_WARMUP and time.perf_counter() - warm_since >= warmup_seconds:
+                break
             fn()
+            synchronize()
         times = []
         for _ in range(repeats):
             start = time.perf_counter()

@@ -80,6 +80,23 @@ def test_latency_counts_calls_and_reports_threads():
     assert stats.median_ms >= 0 and stats.iqr_ms >= 0
 
 
+def test_slow_calls_warm_up_for_a_bounded_time(monkeypatch):
+    """Past `warmup_seconds` (and at least MIN_WARMUP calls) the warm-up stops early."""
+    clock = [0.0]
+    monkeypatch.setattr(metrics.time, "perf_counter", lambda: clock[0])
+
+    def slow_call():
+        clock[0] += 1.5  # each call "takes" 1.5 s
+        calls.append(1)
+
+    calls = []
+    stats = metrics.measure_latency(slow_call, warmup=10, repeats=3, warmup_seconds=2.0)
+    assert len(calls) == metrics.MIN_WARMUP + 3 and stats.median_ms == pytest.approx(1500.0)
+    calls.clear()
+    metrics.measure_latency(slow_call, warmup=1, repeats=1, warmup_seconds=2.0)
+    assert len(calls) == 2  # never more warm-up calls than asked for
+
+
 def test_pareto_front_keeps_only_undominated_points():
     from grasp_bench.reports.plots import pareto_front
 
