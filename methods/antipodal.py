@@ -45,6 +45,10 @@ DEPTHS_M = GRASP_CENTER_Z + np.array([-0.02, -0.01, 0.0, 0.005])
 """Hand-frame heights z tried for the pair midpoint, deepest first (ACRONYM's centre: 0.10 m;
 the fingertips reach 0.112 m)."""
 
+FINGER_LINE_M = 0.006
+"""Radius around the closing line within which a cloud point is inside an open finger at any
+approach angle and depth (the finger is 21 mm wide and reaches 7 mm past the deepest midpoint)."""
+
 FALLBACK_PAIRS = 64
 """Pairs kept when none passes the cone test: the most nearly antipodal ones."""
 
@@ -147,6 +151,22 @@ class AntipodalEncoding:
     antipodal: bool
 
 
+def _fingers_clear(tree: cKDTree, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(P,) bool: no cloud point within `FINGER_LINE_M` of the closing line where the open
+    fingers sit (beyond both ends, 40-66 mm from the midpoint): a pair failing this collides
+    at every approach angle and depth, so it is dropped before any is drawn (e.g. a mug's
+    inner-wall pairs, whose outer walls are where the fingers would be)."""
+    if len(a) == 0:
+        return np.zeros(0, dtype=bool)
+    bounds = hand_hulls()[1][0]  # the left finger's x extent, at +x
+    reach = np.linspace(bounds[0, 0], bounds[1, 0], 3)
+    axis = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
+    mid = 0.5 * (a + b)
+    probes = mid[:, None, None] + np.array([-1.0, 1.0])[:, None, None] * reach[:, None] * axis[:, None, None]
+    distance, _ = tree.query(probes.reshape(-1, 3), distance_upper_bound=FINGER_LINE_M)
+    return np.isinf(distance).reshape(len(a), -1).all(axis=1)
+
+
 def antipodal_pairs(cloud: np.ndarray, normals: np.ndarray,
                     friction_deg: float = FRICTION_DEG) -> tuple[np.ndarray, np.ndarray, bool]:  # fmt: skip
     """Pairs within the opening whose normals' lines both lie within `friction_deg` of the pair
@@ -156,7 +176,8 @@ def antipodal_pairs(cloud: np.ndarray, normals: np.ndarray,
     Signs are not read: an outward normal inside a cavity is unknowable from the centroid, and
     the rim of a bowl (outer wall against inner wall) is where it is grasped.
     """
-    pairs = cKDTree(cloud).query_pairs(MAX_OPENING, output_type="ndarray")
+    tree = cKDTree(cloud)
+    pairs = tree.query_pairs(MAX_OPENING, output_type="ndarray")
     if len(pairs) == 0:
         _, vectors = np.linalg.eigh(np.cov(cloud.T) if len(cloud) > 1 else np.eye(3))
         centre, half = cloud.mean(axis=0), 0.25 * MAX_OPENING * vectors[:, 0]
@@ -173,6 +194,7 @@ def antipodal_pairs(cloud: np.ndarray, normals: np.ndarray,
                        np.abs(np.einsum("ni,ni->n", normals[pairs[:, 1]], axis)))  # fmt: skip
     score[width <= MIN_WIDTH_M] = -np.inf
     good = np.flatnonzero(score >= np.cos(np.radians(friction_deg)))
+    good = good[_fingers_clear(tree, a[good], b[good])]
     if len(good):
         return a[good], b[good], True
     best = np.argsort(-score, kind="stable")[:FALLBACK_PAIRS]

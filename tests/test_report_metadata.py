@@ -34,7 +34,7 @@ def test_method_info_reads_the_run_config_and_older_stores():
 def test_builtin_metadata():
     info = {name: registry.load_class(name).report_info() for name in registry.names()}
     assert {m for m, i in info.items() if i["is_reference"]} == {"oracle", "prior"}
-    assert {m for m, i in info.items() if i["ignores_budget"]} == {"oracle", "prior"}
+    assert {m for m, i in info.items() if i["ignores_budget"]} == {"antipodal", "oracle", "prior"}
     assert info["graspmf"]["report_budgets"] == [1, 5]
 
 
