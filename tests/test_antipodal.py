@@ -6,7 +6,9 @@ import pytest
 from grasp_bench.bench.interface import ObjectObservation
 from scipy.spatial import Delaunay
 
-from grasp_bench.methods.antipodal import DEPTHS_M, FRICTION_DEG, AntipodalSampler, estimate_normals
+from grasp_bench.methods.antipodal.geometry import FRICTION_DEG, estimate_normals
+from grasp_bench.methods.antipodal.hand import DEPTHS_M
+from grasp_bench.methods.antipodal.sampler import AntipodalSampler
 from grasp_bench.sim.gripper import MAX_OPENING, gripper_meshes
 
 
@@ -114,3 +116,21 @@ def test_a_cloud_with_no_graspable_pair_still_gets_n_rigid_grasps(cloud):
     R = poses[:, :3, :3]
     np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.tile(np.eye(3), (10, 1, 1)), atol=1e-9)
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-9)
+
+
+def test_collision_counts_match_every_slide_tested_on_its_own():
+    from grasp_bench.methods.antipodal.hand import collision_counts, hand_hulls
+
+    rng = np.random.default_rng(0)
+    local = rng.uniform([-0.12, -0.05, -0.05], [0.12, 0.05, 0.13], size=(8, 500, 3))
+    shifts = np.array([-0.02, -0.01, 0.0, 0.005])
+    for clearance in (0.0, 0.004):
+        expected = np.zeros((8, 4), dtype=int)
+        for j, shift in enumerate(shifts):
+            p = local + [0.0, 0.0, shift]
+            inside = np.zeros(p.shape[:2], dtype=bool)
+            for _, eq in hand_hulls():
+                inside |= (p @ eq[:, :3].T + eq[:, 3] <= clearance).all(axis=-1)
+            expected[:, j] = inside.sum(axis=1)
+        assert expected.sum() > 0
+        np.testing.assert_array_equal(collision_counts(local, shifts, clearance), expected)
