@@ -14,7 +14,8 @@ NEIGHBOURS = 16
 """k of the PCA normal estimate (points, the point itself included)."""
 
 FRICTION_DEG = 12.0
-"""Half-angle of the cone around the pair axis each contact normal must lie in (deg)."""
+"""Half-angle of the cone around the pair axis each contact normal must lie in (deg). Chosen on
+the `train` split (50 grasps per object): 20 deg gave 83.9 % SR, 12 deg 87.1 % (4 mm clearance)."""
 
 MIN_WIDTH_M = 0.002
 """Shortest pair (m): closer points are neighbours on one surface, not two sides."""

@@ -16,7 +16,9 @@ from grasp_bench.sim.gripper import GRASP_CENTER_Z, MAX_OPENING, gripper_meshes
 __all__ = ["CLEARANCE_M", "DEPTHS_M", "hand_hulls", "collision_counts"]
 
 CLEARANCE_M = 0.006
-"""Growth of the hand's hulls (m): the cloud's spacing hides surface between its points."""
+"""Growth of the hand's hulls (m): the cloud's spacing hides surface between its points. Chosen on
+the `train` split: 2 mm gave 81.5 % SR and 4 mm 83.9 % (20 deg cone); 4 mm 87.1 %, 6 mm 88.8 %
+(12 deg)."""
 
 DEPTHS_M = GRASP_CENTER_Z + np.array([-0.02, -0.01, 0.0, 0.005])
 """Hand-frame heights z tried for the pair midpoint, deepest first (ACRONYM's centre: 0.10 m;
