@@ -105,8 +105,8 @@ def test_same_seed_same_grasps_other_seed_other_grasps():
     assert not np.allclose(_grasps(cloud, n=16, seed=7), _grasps(cloud, n=16, seed=8))
 
 
-@pytest.mark.parametrize("cloud", [_sphere(0.15), np.zeros((1, 3)), np.array([[0.0, 0, 0], [0.5, 0, 0]])],
-                         ids=["too-wide", "one-point", "two-far-points"])  # fmt: skip
+@pytest.mark.parametrize("cloud", [_sphere(0.15), np.zeros((1, 3)), np.zeros((5, 3)), np.array([[0.0, 0, 0], [0.5, 0, 0]])],
+                         ids=["too-wide", "one-point", "one-point-five-times", "two-far-points"])  # fmt: skip
 def test_a_cloud_with_no_graspable_pair_still_gets_n_rigid_grasps(cloud):
     sampler = AntipodalSampler.load()
     encoding = sampler.encode(ObjectObservation("wide", cloud.astype(np.float32)))

@@ -64,7 +64,7 @@ def antipodal_pairs(cloud: np.ndarray, normals: np.ndarray,
                     friction_deg: float = FRICTION_DEG) -> tuple[np.ndarray, np.ndarray, bool]:  # fmt: skip
     """Pairs within the opening whose normals' lines both lie within `friction_deg` of the pair
     axis: (a (P, 3), b (P, 3), True). None pass: the `FALLBACK_PAIRS` nearest to passing and
-    False; no two points within reach: the centroid's chord along the cloud's thinnest axis.
+    False; no two points 2-80 mm apart: one chord through the centroid (`_centroid_chord`).
 
     Signs are not read: an outward normal inside a cavity is unknowable from the centroid, and
     the rim of a bowl (outer wall against inner wall) is where it is grasped.
@@ -72,9 +72,7 @@ def antipodal_pairs(cloud: np.ndarray, normals: np.ndarray,
     tree = cKDTree(cloud)
     pairs = tree.query_pairs(MAX_OPENING, output_type="ndarray")
     if len(pairs) == 0:
-        _, vectors = np.linalg.eigh(np.cov(cloud.T) if len(cloud) > 1 else np.eye(3))
-        centre, half = cloud.mean(axis=0), 0.25 * MAX_OPENING * vectors[:, 0]
-        return (centre - half)[None], (centre + half)[None], False
+        return _centroid_chord(cloud)
     # Both lines within the cone of the axis implies them within twice its angle of each other:
     # a cheap first filter of the (often 10^5) pairs within reach.
     parallel = np.abs(np.einsum("ni,ni->n", normals[pairs[:, 0]], normals[pairs[:, 1]]))
@@ -91,4 +89,13 @@ def antipodal_pairs(cloud: np.ndarray, normals: np.ndarray,
     if len(good):
         return a[good], b[good], True
     best = np.argsort(-score, kind="stable")[:FALLBACK_PAIRS]
-    return a[best], b[best], False
+    best = best[width[best] > MIN_WIDTH_M]
+    return (a[best], b[best], False) if len(best) else _centroid_chord(cloud)
+
+
+def _centroid_chord(cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The last resort, for clouds with no two points 2-80 mm apart: one 4 cm chord through the
+    centroid along the cloud's thinnest axis."""
+    _, vectors = np.linalg.eigh(np.cov(cloud.T) if len(cloud) > 1 else np.eye(3))
+    centre, half = cloud.mean(axis=0), 0.25 * MAX_OPENING * vectors[:, 0]
+    return (centre - half)[None], (centre + half)[None], False
