@@ -72,7 +72,7 @@ class SweepConfig:
     budgets: tuple[int, ...] = (1, 2, 5, 10)
     splits: tuple[str, ...] = ("id", "ood")
     objects: int | None = None  # first K objects of each split; None: all
-    grasps: int = 100
+    grasps: int = 25  # the CLI's default (the main job's size); published results use 100
     seeds: tuple[int, ...] = (0,)
     workers: int | None = None
     backend: str = "local"

@@ -9,6 +9,10 @@ from pathlib import Path
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
 
+# The main job (`grasp-bench sweep` with no options) on 2 cores: every object of `id` and `ood`,
+# every method at T = 1, 2, 5, 10 and its native budget, in about 10 minutes (README).
+DEFAULT_GRASPS = 25
+
 
 def _ints(text: str) -> tuple[int, ...]:
     try:
@@ -42,7 +46,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--split", dest="splits", type=_names, default=("id", "ood"),
                         help="comma-separated dataset splits (default: id,ood)")
     parser.add_argument("--objects", type=int, default=None, help="first K objects of each split (default: all)")
-    parser.add_argument("--grasps", type=int, default=100, help="grasps sampled per job (default: 100)")
+    parser.add_argument("--grasps", type=int, default=DEFAULT_GRASPS,
+                        help=f"grasps sampled per job (default: {DEFAULT_GRASPS}, sized so that the main job "
+                             "takes minutes; the published results use 100)")
     parser.add_argument("--seeds", type=_ints, default=(0,), help="comma-separated seeds (default: 0)")
     parser.add_argument("--workers", type=int, default=None,
                         help="simulation worker processes, >= 1 (default: CPU count)")
