@@ -46,8 +46,8 @@ def run(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(1)
     rows = run_seam_experiment(args.out, steps=args.steps, seed=args.seed, num_samples=args.samples)
-    print(f"{'model':<9} {'T':>3} {'within10deg':>11} {'mean_deg':>9} {'coverage':>9}")
+    print(f"{'model':<9} {'T':>3} {'within10deg':>11} {'mean_deg':>9} {'coverage':>9} {'ks':>7}")
     for r in rows:
-        print(f"{r.model:<9} {r.T:>3} {r.within10deg:>11.3f} {r.mean_deg:>9.2f} {r.coverage:>9.2f}")
+        print(f"{r.model:<9} {r.T:>3} {r.within10deg:>11.3f} {r.mean_deg:>9.2f} {r.coverage:>9.2f} {r.ks:>7.3f}")
     print(f"wrote {args.out / 'seam.csv'} and {args.out / 'seam.png'}")
     return 0

@@ -11,7 +11,8 @@ the times concatenated to every layer's input) and the training data:
 * MeanFlow: 9-D endpoint head projected by SVD, Algorithm 1 restricted to SO(3) (translations
   held at zero) and the flow-map sampler.
 
-Score: angle between a sample's z-axis and the nearest point of the seam.
+Score: angle between a sample's z-axis and the nearest point of the seam (`within10deg`,
+`mean_deg`), and how the samples spread along the seam against the data (`coverage`, `ks`).
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ __all__ = [
     "seam_rotations",
     "seam_distance_deg",
     "seam_coverage",
+    "seam_ks",
     "SeamMLP",
     "SeamRow",
     "train_fm",
@@ -119,6 +121,18 @@ def seam_coverage(R: Tensor, bins: int = 100) -> float:
     dist, u = _nearest_on_seam(R)
     hit = torch.floor(u[dist <= WITHIN_DEG] / (2 * math.pi) * bins).long().clamp(0, bins - 1)
     return len(torch.unique(hit)) / bins
+
+
+def seam_ks(R: Tensor) -> float:
+    """Kolmogorov-Smirnov distance between the samples' positions along the seam (the parameter
+    u of each z-axis's nearest seam point) and the target's, uniform in u: 0 when the samples
+    spread along the seam as the data does, 0.5 when they all sit on one half of it, 1 at one
+    point. A coverage measure beside `within10deg`, which a sampler collapsed onto part of the
+    seam scores well on (scipy.stats.kstest against U(0, 2 pi))."""
+    from scipy.stats import kstest
+
+    _, u = _nearest_on_seam(R)
+    return float(kstest(u.double().numpy(), "uniform", args=(0.0, 2 * math.pi)).statistic)
 
 
 class SeamMLP(nn.Module):
@@ -219,13 +233,22 @@ def sample_meanflow(net: SeamMLP, R0: Tensor, T: int) -> Tensor:
 
 @dataclass(frozen=True)
 class SeamRow:
-    """One line of seam.csv (`coverage` is printed, not written: the CSV has a fixed schema)."""
+    """One line of seam.csv.
+
+    Attributes:
+        within10deg: share of samples whose z-axis is within 10 degrees of the seam.
+        mean_deg: their mean angle to the seam.
+        coverage: share of 100 equal arcs of the seam holding a sample within 10 degrees
+            (`seam_coverage`).
+        ks: distance of the samples' spread along the seam from the target's (`seam_ks`).
+    """
 
     model: str
     T: int
     within10deg: float
     mean_deg: float
     coverage: float
+    ks: float
 
 
 def _plot(samples: dict[tuple[str, int], Tensor], budgets: Sequence[int], path: Path) -> None:
@@ -264,7 +287,7 @@ def run_seam_experiment(
     budgets: Sequence[int] = STEP_BUDGETS,
 ) -> list[SeamRow]:
     """Trains both models (`steps` Adam steps each), scores them at every budget, writes
-    `seam.csv` (model,T,within10deg,mean_deg) and `seam.png` into `out_dir`.
+    `seam.csv` (model,T,within10deg,mean_deg,coverage,ks) and `seam.png` into `out_dir`.
 
     Returns:
         The rows of seam.csv, FM first.
@@ -282,10 +305,11 @@ def run_seam_experiment(
             dist = seam_distance_deg(R)
             samples[(model, T)] = R
             within = float((dist <= WITHIN_DEG).double().mean())
-            rows.append(SeamRow(model, T, within, float(dist.mean()), seam_coverage(R)))
+            rows.append(SeamRow(model, T, within, float(dist.mean()), seam_coverage(R), seam_ks(R)))
     with open(out_dir / "seam.csv", "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(["model", "T", "within10deg", "mean_deg"])
-        writer.writerows((r.model, r.T, f"{r.within10deg:.4f}", f"{r.mean_deg:.3f}") for r in rows)
+        writer.writerow(["model", "T", "within10deg", "mean_deg", "coverage", "ks"])
+        writer.writerows((r.model, r.T, f"{r.within10deg:.4f}", f"{r.mean_deg:.3f}", f"{r.coverage:.2f}",
+                          f"{r.ks:.4f}") for r in rows)  # fmt: skip
     _plot(samples, budgets, out_dir / "seam.png")
     return rows

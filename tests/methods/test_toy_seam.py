@@ -25,6 +25,19 @@ def test_seam_targets_are_rotations_on_the_curve_with_tangent_y():
     assert toy_seam.seam_coverage(R) == 1.0
 
 
+def test_a_sampler_collapsed_onto_half_the_seam_is_within_10deg_but_not_covering():
+    """`within10deg` cannot see a collapse; `coverage` and `ks` do."""
+    g = torch.Generator().manual_seed(0)
+    spread = toy_seam.seam_rotations(2 * math.pi * torch.rand(2000, generator=g, dtype=torch.float64))
+    half = toy_seam.seam_rotations(math.pi * torch.rand(2000, generator=g, dtype=torch.float64))
+    for R in (spread, half):
+        assert (toy_seam.seam_distance_deg(R) <= 10).all()
+    assert toy_seam.seam_ks(spread) < 0.05 and toy_seam.seam_coverage(spread) == 1.0
+    assert abs(toy_seam.seam_ks(half) - 0.5) < 0.05 and abs(toy_seam.seam_coverage(half) - 0.5) <= 0.02
+    one_point = toy_seam.seam_rotations(torch.full((50,), 1.0, dtype=torch.float64))
+    assert toy_seam.seam_ks(one_point) > 0.8
+
+
 def test_seam_distance_of_rotations_off_the_seam():
     u = torch.rand(64, dtype=torch.float64) * 2 * math.pi
     R = toy_seam.seam_rotations(u)
@@ -42,7 +55,7 @@ def test_pipeline_end_to_end_writes_csv_and_png(tmp_path):
     rows = toy_seam.run_seam_experiment(tmp_path, steps=3, seed=0, num_samples=50, budgets=(1, 2))
     with open(tmp_path / "seam.csv", newline="") as f:
         table = list(csv.reader(f))
-    assert table[0] == ["model", "T", "within10deg", "mean_deg"]
+    assert table[0] == ["model", "T", "within10deg", "mean_deg", "coverage", "ks"]
     expected = [("fm", 1), ("fm", 2), ("meanflow", 1), ("meanflow", 2)]
     assert [(r[0], int(r[1])) for r in table[1:]] == expected
     for row in table[1:]:
