@@ -56,5 +56,5 @@ def synchronize() -> None:
     """Wait for queued CUDA work (a no-op unless CUDA is in use), so that a timer measures it."""
     import torch
 
-    if torch.cuda.is_available() and torch.cuda.is_initialized():
+    if torch.cuda.is_initialized():  # a flag: cheap inside timing loops, False on the CPU wheel
         torch.cuda.synchronize()

@@ -5,9 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from grasp_bench.methods.common.backbone_config import KeypointBackboneConfig
 from grasp_bench.methods.common.config_io import SerialisableConfig
-from grasp_bench.methods.common.object_frame import FRAME_MODES, FrameMode
-from grasp_bench.methods.common.point_encoder import VNEncoderConfig
 
 __all__ = ["BridgerModelConfig", "InterpolantConfig", "IntegratorConfig", "BridgerConfig", "SOURCES",
            "INTEGRATORS"]  # fmt: skip
@@ -17,37 +16,14 @@ INTEGRATORS = ("sde_vs", "sde_bs", "ode")
 
 
 @dataclass(frozen=True)
-class BridgerModelConfig:
+class BridgerModelConfig(KeypointBackboneConfig):
     """Network sizes: the shared backbone at the sizes of graspmf and se3dif.
 
-    Attributes:
-        num_points: points fed to the encoder.
-        scale: normalised frame = (x - cloud centroid) * scale (public: 8).
-        encoder: VN point-cloud encoder sizes.
-        embed_dim: size of the keypoint and time embeddings (added).
-        fourier_dim: random Fourier features of the time.
-        fourier_scale: standard deviation of the Fourier frequencies.
-        trunk_dims: hidden sizes of the per-point MLP on [z, embedding, point].
-        feature_dim: per-point feature read by the heads.
+    Attributes (besides the backbone's, `KeypointBackboneConfig`):
         head_dim: hidden size of each head Linear -> LayerNorm -> ReLU -> Linear (public: 512).
-        frame: the shared backbone mode, "principal" (equivariant) or "none" (coordinates in the
-            data frame, as the public code).
     """
 
-    num_points: int = 1024
-    scale: float = 8.0
-    encoder: VNEncoderConfig = field(default_factory=VNEncoderConfig)
-    embed_dim: int = 64
-    fourier_dim: int = 32
-    fourier_scale: float = 30.0
-    trunk_dims: tuple[int, ...] = (128, 128)
-    feature_dim: int = 16
     head_dim: int = 256
-    frame: FrameMode = "principal"
-
-    def __post_init__(self) -> None:
-        if self.frame not in FRAME_MODES:
-            raise ValueError(f"frame must be one of {FRAME_MODES}, got {self.frame!r}")
 
 
 @dataclass(frozen=True)

@@ -51,9 +51,7 @@ class InterpolantLoss:
         """Loss of one batch: cloud (B, N, 3), grasps (B, G, 4, 4), sdf_points (B, S, 3) and
         sdf_values (B, S) in metres, in one augmented frame per object (`make_loader`'s batch)."""
         cfg = self.config.interpolant
-        param = next(net.parameters())
-        keys = ("cloud", "grasps", "sdf_points", "sdf_values")
-        nb = normalise_batch({k: batch[k].to(param) for k in keys if k in batch}, self.config.model.scale)
+        nb = normalise_batch(batch, self.config.model.scale, like=next(net.parameters()))
         R1, p1 = nb["R1"], nb["p1"]
         B, G = p1.shape[:2]
         z, F = net.encode(nb["cloud"])

@@ -20,23 +20,15 @@ from grasp_bench.methods.bridger.integrator import integrate
 from grasp_bench.methods.bridger.loss import InterpolantLoss
 from grasp_bench.methods.bridger.model import BridgerNet
 from grasp_bench.methods.bridger.source import cloud_radius, sample_source
-from grasp_bench.methods.common import VNEncoderConfig
-from grasp_bench.methods.common.frame import ObjectCode, network_cloud, poses_in_metres
+from grasp_bench.methods.common.backbone_config import BACKBONE_TEST_SIZES
+from grasp_bench.methods.common.frame import ObjectCode, encode_object, poses_in_metres
 from grasp_bench.methods.common.object_frame import pose_out_of_frame
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 
 __all__ = ["BridgerCode", "BridgerSampler"]
 
 # Sizes of the untrained network that `for_tests` builds (fast on a CPU).
-_TEST_SIZES = dict(
-    num_points=256,
-    encoder=VNEncoderConfig(hidden_channels=8, out_channels=8, k=8, num_blocks=1),
-    embed_dim=16,
-    fourier_dim=8,
-    trunk_dims=(32,),
-    feature_dim=4,
-    head_dim=32,
-)
+_TEST_SIZES = dict(BACKBONE_TEST_SIZES, head_dim=32)
 
 
 @dataclass(frozen=True)
@@ -75,11 +67,9 @@ class BridgerSampler(TorchSampler):
     def encode(self, observation: ObjectObservation) -> BridgerCode:
         """Resamples the cloud to `num_points`, re-centres it, runs the encoder once, keeps r_max."""
         model = self.config.model
-        cloud, centroid = network_cloud(observation.cloud, model.num_points, model.scale, self.device)
-        with torch.no_grad():
-            z, F = self.net.encode(cloud)
-        return BridgerCode(observation.object_id, z[0], None if F is None else F[0], centroid,
-                           float(cloud_radius(cloud)[0]))  # fmt: skip
+        code, cloud = encode_object(self.net, observation.object_id, observation.cloud, model.num_points,
+                                    model.scale, self.device)  # fmt: skip
+        return BridgerCode(code.object_id, code.z, code.frame, code.centroid, float(cloud_radius(cloud)[0]))
 
     def _sample(self, encoding: BridgerCode, n: int, T: int, seed: int) -> np.ndarray:
         """Source draw (seeded, object frame) -> T integrator steps -> poses (n, 4, 4)."""

@@ -14,7 +14,7 @@ from torch import Tensor
 
 from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
 
-__all__ = ["cloud_centroid", "to_frame", "from_frame", "normalise_batch", "resample_cloud", "ObjectCode",
+__all__ = ["cloud_centroid", "to_frame", "from_frame", "normalise_batch", "resample_cloud", "ObjectCode", "encode_object",
            "network_cloud", "poses_in_metres"]  # fmt: skip
 
 
@@ -33,17 +33,24 @@ def from_frame(x: Tensor, centroid: Tensor, scale: float) -> Tensor:
     return x / scale + centroid[..., None, :]
 
 
-def normalise_batch(batch: dict[str, Tensor], scale: float) -> dict[str, Tensor]:
+_BATCH_KEYS = ("cloud", "grasps", "sdf_points", "sdf_values")
+
+
+def normalise_batch(batch: dict[str, Tensor], scale: float, like: Tensor | None = None) -> dict[str, Tensor]:
     """A training batch in metres -> the normalised frame (re-centred on each cloud's centroid).
 
     Args:
         batch: cloud (B, N, 3), grasps (B, G, 4, 4), and optionally sdf_points (B, S, 3) and
-            sdf_values (B, S), all in metres in a common (augmented) object frame.
+            sdf_values (B, S), all in metres in a common (augmented) object frame; other keys
+            (the loader's object ids) are ignored.
         scale: the model's frame scale.
+        like: a tensor (a network parameter) whose dtype and device the batch is cast to first;
+            None keeps the batch's.
     Returns:
         cloud (B, N, 3), R1 (B, G, 3, 3), p1 (B, G, 3), sdf_points (B, S, 3), sdf_values (B, S)
         in normalised units (the SDF keys only when given), and centroid (B, 3).
     """
+    batch = {k: batch[k] if like is None else batch[k].to(like) for k in _BATCH_KEYS if k in batch}
     cloud = batch["cloud"]
     centroid = cloud_centroid(cloud)
     grasps = batch["grasps"].to(cloud.dtype)
@@ -98,6 +105,22 @@ def network_cloud(cloud: np.ndarray, num_points: int, scale: float, device: torc
     cloud_t = torch.as_tensor(resample_cloud(cloud, num_points), dtype=torch.float32, device=device)
     centroid = cloud_t.mean(0)
     return to_frame(cloud_t, centroid, scale)[None], centroid
+
+
+def encode_object(net: torch.nn.Module, object_id: str, cloud: np.ndarray, num_points: int, scale: float,
+                  device: torch.device) -> tuple[ObjectCode, Tensor]:
+    """The `encode` of a network whose `encode(cloud)` returns (z, F) on the shared backbone
+    (graspmf, se3dif, bridger): the cloud as the network reads it (`network_cloud`), encoded
+    once without gradients.
+
+    Returns:
+        the `ObjectCode` (z and F without their batch axis, F None without an object frame), and
+        the network's cloud (1, num_points, 3), for what a method keeps besides.
+    """
+    network_input, centroid = network_cloud(cloud, num_points, scale, device)
+    with torch.no_grad():
+        z, F = net.encode(network_input)
+    return ObjectCode(object_id, z[0], None if F is None else F[0], centroid), network_input
 
 
 def poses_in_metres(R: Tensor, p: Tensor, centroid: Tensor, scale: float) -> np.ndarray:

@@ -19,8 +19,9 @@ import torch
 from torch import Tensor
 
 from grasp_bench.bench.lie import so3_exp, so3_log
+from grasp_bench.methods.common.noise_schedule import noise_std
 
-__all__ = ["PERTURBATIONS", "perturbed_score_residual"]
+__all__ = ["PERTURBATIONS", "perturbed_score_residual", "denoising_score_loss"]
 
 PERTURBATIONS = ("additive", "group")
 
@@ -50,3 +51,22 @@ def perturbed_score_residual(
         wrt = delta
     (grad,) = torch.autograd.grad(energy(R_t, p_t, t).sum(), wrt, create_graph=True)
     return grad - eps / sigma[..., None]
+
+
+def denoising_score_loss(energy: Callable[[Tensor, Tensor, Tensor], Tensor], R: Tensor, p: Tensor, t_min: float,
+                         perturbation: str, weight: float) -> Tensor:  # fmt: skip
+    """The L1 denoising score-matching loss of SE3Dif-style energies (se3dif, vsigd): one time
+    t ~ U(t_min, 1) and one noise draw per grasp, the residual at sigma(t) (`noise_schedule`),
+    its mean absolute value times `weight` (the public code's 1/10).
+
+    Args:
+        energy: E(R, p, t) -> (...,), differentiable.
+        R: (B, G, 3, 3) and p: (B, G, 3) successful grasps, normalised frame.
+    Returns:
+        the scalar loss, with a graph back to the network's parameters.
+    """
+    shape = p.shape[:-1]
+    t = t_min + (1.0 - t_min) * torch.rand(shape, dtype=p.dtype, device=p.device)
+    eps = torch.randn(*shape, 6, dtype=p.dtype, device=p.device)
+    residual = perturbed_score_residual(energy, R, p, t, noise_std(t), eps, perturbation)
+    return weight * residual.abs().mean()

@@ -61,9 +61,9 @@ class FlowMatchingLoss:
         `num_points` points (a random subset: the loader draws them at random), re-centred on
         their own centroid as the sampler does."""
         cfg = self.config.flow
-        param = next(net.parameters())
         cloud = batch["cloud"][:, : self.config.model.num_points]  # the loader's points are a random draw
-        nb = normalise_batch({"cloud": cloud.to(param), "grasps": batch["grasps"].to(param)}, self.config.model.scale)
+        nb = normalise_batch({"cloud": cloud, "grasps": batch["grasps"]}, self.config.model.scale,
+                             like=next(net.parameters()))  # fmt: skip
         R1, p1 = nb["R1"], nb["p1"]
         B, G = p1.shape[:2]
         z = net.encode(nb["cloud"])  # (B, 3, C_z)

@@ -7,50 +7,27 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from grasp_bench.methods.common.config_io import SerialisableConfig
-from grasp_bench.methods.common.object_frame import FRAME_MODES, FrameMode
-from grasp_bench.methods.common.point_encoder import VNEncoderConfig
+from grasp_bench.methods.common.backbone_config import KeypointBackboneConfig
 
 __all__ = ["ModelConfig", "LossConfig", "GraspMFConfig"]
 
 
 @dataclass(frozen=True)
-class ModelConfig:
-    """Network sizes (small CPU defaults; the paper uses SE3Dif's sizes).
+class ModelConfig(KeypointBackboneConfig):
+    """Network sizes: the shared backbone's (`KeypointBackboneConfig`) and the pose head's.
 
     Attributes:
-        num_points: points fed to the encoder (clouds are resampled to this size).
-        scale: normalised frame = (x - cloud centroid) * scale; SE3Dif and EquiGraspFlow use 8,
-            which makes the N(0, I) translation prior about 12.5 cm wide in metres.
-        encoder: VN point-cloud encoder sizes.
-        embed_dim: size of the keypoint and time embeddings (they are added).
-        fourier_dim: random Fourier features per time argument.
-        fourier_scale: standard deviation of the Fourier frequencies.
-        trunk_dims: hidden sizes of the per-point MLP on [z, embedding, point].
-        feature_dim: per-point intermediate feature (read by the pose and SDF heads).
         head_dims: hidden sizes of the MLP on the flattened keypoint features.
         rotation_head: "svd" (9-D, nearest rotation) or "gs" (6-D, Gram-Schmidt).
-        frame: backbone mode (`methods.common.object_frame`): "principal" runs the trunk in the
-            cloud's principal frame (SO(3)-equivariant by construction); "none" is the paper's
-            plain configuration, which learns SO(3) from augmentation alone.
     """
 
-    num_points: int = 1024
-    scale: float = 8.0
-    encoder: VNEncoderConfig = field(default_factory=VNEncoderConfig)
-    embed_dim: int = 64
-    fourier_dim: int = 32
-    fourier_scale: float = 30.0
-    trunk_dims: tuple[int, ...] = (128, 128)
-    feature_dim: int = 16
     head_dims: tuple[int, ...] = (256,)
     rotation_head: Literal["svd", "gs"] = "svd"
-    frame: FrameMode = "principal"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.rotation_head not in ("svd", "gs"):
             raise ValueError(f"rotation_head must be 'svd' or 'gs', got {self.rotation_head!r}")
-        if self.frame not in FRAME_MODES:
-            raise ValueError(f"frame must be one of {FRAME_MODES}, got {self.frame!r}")
 
 
 @dataclass(frozen=True)

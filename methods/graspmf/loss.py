@@ -196,10 +196,7 @@ class GraspMFLoss:
             LossOutput.
         """
         cfg = self.config.loss
-        param = next(net.parameters())
-        keys = ("cloud", "grasps", "sdf_points", "sdf_values")  # other loader keys are ignored
-        batch = {k: batch[k].to(param) for k in keys if k in batch}
-        nb = normalise_batch(batch, self.config.model.scale)
+        nb = normalise_batch(batch, self.config.model.scale, like=next(net.parameters()))
         R1, p1 = nb["R1"], nb["p1"]
         shape = p1.shape[:-1]  # (B, G)
         z, F = net.encode(nb["cloud"])  # (B, D_z), (B, 3, 3) or None

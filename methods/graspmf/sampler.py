@@ -8,8 +8,8 @@ import numpy as np
 import torch
 
 from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.methods.common import VNEncoderConfig
-from grasp_bench.methods.common.frame import ObjectCode, network_cloud, poses_in_metres
+from grasp_bench.methods.common.backbone_config import BACKBONE_TEST_SIZES
+from grasp_bench.methods.common.frame import ObjectCode, encode_object, poses_in_metres
 from grasp_bench.methods.common.se3 import sample_prior
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 from grasp_bench.methods.graspmf.config import GraspMFConfig, LossConfig, ModelConfig
@@ -26,15 +26,7 @@ __all__ = [
 ]
 
 # Sizes of the untrained network that `for_tests` builds (fast on a CPU).
-_TEST_SIZES = dict(
-    num_points=256,
-    encoder=VNEncoderConfig(hidden_channels=8, out_channels=8, k=8, num_blocks=1),
-    embed_dim=16,
-    fourier_dim=8,
-    trunk_dims=(32,),
-    feature_dim=4,
-    head_dims=(64,),
-)
+_TEST_SIZES = dict(BACKBONE_TEST_SIZES, head_dims=(64,))
 
 
 class GraspMFSampler(TorchSampler):
@@ -66,10 +58,8 @@ class GraspMFSampler(TorchSampler):
     def encode(self, observation: ObjectObservation) -> ObjectCode:
         """Resamples the cloud to `num_points`, re-centres it and runs the encoder once."""
         model = self.config.model
-        cloud, centroid = network_cloud(observation.cloud, model.num_points, model.scale, self.device)
-        with torch.no_grad():
-            z, F = self.net.encode(cloud)
-        return ObjectCode(observation.object_id, z[0], None if F is None else F[0], centroid)
+        return encode_object(self.net, observation.object_id, observation.cloud, model.num_points, model.scale,
+                             self.device)[0]  # fmt: skip
 
     def _sample(self, encoding: ObjectCode, n: int, T: int, seed: int) -> np.ndarray:
         """Prior draw (seeded) -> T flow-map steps -> poses in the object frame, (n, 4, 4)."""

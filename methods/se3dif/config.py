@@ -5,47 +5,24 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from grasp_bench.methods.common.backbone_config import KeypointBackboneConfig
 from grasp_bench.methods.common.config_io import SerialisableConfig
 from grasp_bench.methods.common.langevin import LangevinConfig
-from grasp_bench.methods.common.object_frame import FRAME_MODES, FrameMode
 from grasp_bench.methods.common.score_matching import PERTURBATIONS
-from grasp_bench.methods.common.point_encoder import VNEncoderConfig
 
 __all__ = ["EnergyModelConfig", "DenoisingLossConfig", "SE3DifConfig"]
 
 
 @dataclass(frozen=True)
-class EnergyModelConfig:
+class EnergyModelConfig(KeypointBackboneConfig):
     """Network sizes: the project's CPU sizes, the same as GraspMF's wherever the two papers use
     the same part (SE3Dif's VN encoder, keypoints and Fourier time features).
 
-    Attributes:
-        num_points: points fed to the encoder.
-        scale: normalised frame = (x - cloud centroid) * scale (SE3Dif: 8).
-        encoder: VN point-cloud encoder sizes.
-        embed_dim: size of the keypoint and time embeddings (added).
-        fourier_dim: random Fourier features of the time.
-        fourier_scale: standard deviation of the Fourier frequencies (SE3Dif: 30).
-        trunk_dims: hidden sizes of the per-point MLP on [z, embedding, point] (SE3Dif: 8 x 512).
-        feature_dim: per-point feature read by the energy and SDF heads (SE3Dif: 7).
+    Attributes (besides the backbone's, `KeypointBackboneConfig`):
         head_dim: hidden size of the energy head Linear -> LayerNorm -> ReLU -> Linear (SE3Dif: 512).
-        frame: the shared backbone mode (`methods.common.object_frame`), "principal" or "none".
     """
 
-    num_points: int = 1024
-    scale: float = 8.0
-    encoder: VNEncoderConfig = field(default_factory=VNEncoderConfig)
-    embed_dim: int = 64
-    fourier_dim: int = 32
-    fourier_scale: float = 30.0
-    trunk_dims: tuple[int, ...] = (128, 128)
-    feature_dim: int = 16
     head_dim: int = 256
-    frame: FrameMode = "principal"
-
-    def __post_init__(self) -> None:
-        if self.frame not in FRAME_MODES:
-            raise ValueError(f"frame must be one of {FRAME_MODES}, got {self.frame!r}")
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,7 @@ from torch import Tensor
 from grasp_bench.methods.common.frame import normalise_batch
 from grasp_bench.methods.se3dif.config import SE3DifConfig
 from grasp_bench.methods.se3dif.model import EnergyNet
-from grasp_bench.methods.common.noise_schedule import noise_std
-from grasp_bench.methods.common.score_matching import perturbed_score_residual
+from grasp_bench.methods.common.score_matching import denoising_score_loss
 
 __all__ = ["DenoisingOutput", "DenoisingLoss"]
 
@@ -41,19 +40,14 @@ class DenoisingLoss:
         """Loss of one batch: cloud (B, N, 3), grasps (B, G, 4, 4), sdf_points (B, S, 3) and
         sdf_values (B, S) in metres, in one augmented frame per object (`make_loader`'s batch)."""
         cfg = self.config.loss
-        param = next(net.parameters())
-        keys = ("cloud", "grasps", "sdf_points", "sdf_values")
-        nb = normalise_batch({k: batch[k].to(param) for k in keys if k in batch}, self.config.model.scale)
+        nb = normalise_batch(batch, self.config.model.scale, like=next(net.parameters()))
         R1, p1 = nb["R1"], nb["p1"]
         shape = p1.shape[:-1]  # (B, G)
         z, F = net.encode(nb["cloud"])
         zg, Fg = z[:, None], (None if F is None else F[:, None])
 
-        t = cfg.t_min + (1.0 - cfg.t_min) * torch.rand(shape, dtype=p1.dtype, device=p1.device)
-        eps = torch.randn(*shape, 6, dtype=p1.dtype, device=p1.device)
-        residual = perturbed_score_residual(lambda R, p, t_: net(zg, Fg, R, p, t_), R1, p1, t, noise_std(t), eps,
-                                            cfg.perturbation)  # fmt: skip
-        score = cfg.score_weight * residual.abs().mean()
+        score = denoising_score_loss(lambda R, p, t_: net(zg, Fg, R, p, t_), R1, p1, cfg.t_min, cfg.perturbation,
+                                     cfg.score_weight)  # fmt: skip
 
         sdf = torch.zeros((), dtype=p1.dtype, device=p1.device)
         if cfg.use_sdf:

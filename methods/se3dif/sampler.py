@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-import torch
 
 from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.methods.common import VNEncoderConfig
-from grasp_bench.methods.common.frame import ObjectCode, network_cloud
+from grasp_bench.methods.common.backbone_config import BACKBONE_TEST_SIZES
+from grasp_bench.methods.common.frame import ObjectCode, encode_object
 from grasp_bench.methods.common.langevin_sampler import LangevinSampler
 from grasp_bench.methods.se3dif.config import SE3DifConfig
 from grasp_bench.methods.se3dif.loss import DenoisingLoss
@@ -17,15 +16,7 @@ from grasp_bench.methods.se3dif.model import EnergyNet
 __all__ = ["SE3DifSampler"]
 
 # Sizes of the untrained network that `for_tests` builds (fast on a CPU).
-_TEST_SIZES = dict(
-    num_points=256,
-    encoder=VNEncoderConfig(hidden_channels=8, out_channels=8, k=8, num_blocks=1),
-    embed_dim=16,
-    fourier_dim=8,
-    trunk_dims=(32,),
-    feature_dim=4,
-    head_dim=32,
-)
+_TEST_SIZES = dict(BACKBONE_TEST_SIZES, head_dim=32)
 
 
 class SE3DifSampler(LangevinSampler):
@@ -59,7 +50,5 @@ class SE3DifSampler(LangevinSampler):
     def encode(self, observation: ObjectObservation) -> ObjectCode:
         """Resamples the cloud to `num_points`, re-centres it and runs the encoder once."""
         model = self.config.model
-        cloud, centroid = network_cloud(observation.cloud, model.num_points, model.scale, self.device)
-        with torch.no_grad():
-            z, F = self.net.encode(cloud)
-        return ObjectCode(observation.object_id, z[0], None if F is None else F[0], centroid)
+        return encode_object(self.net, observation.object_id, observation.cloud, model.num_points, model.scale,
+                             self.device)[0]  # fmt: skip

@@ -19,7 +19,8 @@ from typing import Literal
 
 from grasp_bench.methods.common.config_io import SerialisableConfig
 from grasp_bench.methods.common.langevin import LangevinConfig
-from grasp_bench.methods.common.object_frame import FRAME_MODES, FrameMode
+from grasp_bench.methods.common.backbone_config import check_frame
+from grasp_bench.methods.common.object_frame import FrameMode
 from grasp_bench.methods.common.score_matching import PERTURBATIONS
 
 __all__ = ["ShapeConfig", "EnergySizes", "StageConfig", "VSIGDConfig"]
@@ -50,8 +51,7 @@ class ShapeConfig:
     frame: FrameMode = "principal"
 
     def __post_init__(self) -> None:
-        if self.frame not in FRAME_MODES:
-            raise ValueError(f"frame must be one of {FRAME_MODES}, got {self.frame!r}")
+        check_frame(self.frame)
 
 
 @dataclass(frozen=True)

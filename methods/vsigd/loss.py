@@ -16,8 +16,7 @@ import torch
 from torch import Tensor
 
 from grasp_bench.methods.common.frame import normalise_batch
-from grasp_bench.methods.common.noise_schedule import noise_std
-from grasp_bench.methods.common.score_matching import perturbed_score_residual
+from grasp_bench.methods.common.score_matching import denoising_score_loss
 from grasp_bench.methods.vsigd.config import VSIGDConfig
 from grasp_bench.methods.vsigd.model import ShapeCode, VSIGDNet
 
@@ -63,8 +62,7 @@ class VSIGDLoss:
     def __call__(self, net: VSIGDNet, batch: dict[str, Tensor], step: int, total_steps: int) -> VSIGDOutput:
         stages = self.config.stages
         param = next(net.parameters())
-        keys = ("cloud", "grasps", "sdf_points", "sdf_values")
-        nb = normalise_batch({k: batch[k].to(param) for k in keys if k in batch}, self.config.shape.scale)
+        nb = normalise_batch(batch, self.config.shape.scale, like=param)
         code = net.encode(nb["cloud"])
         pretraining = step < pretrain_steps(self.config, total_steps)
         total = torch.zeros((), dtype=param.dtype, device=param.device)
@@ -75,15 +73,11 @@ class VSIGDLoss:
             parts.update(sdf=float(sdf.detach()), kl=float(kl.detach()))
         if not pretraining:
             R1, p1 = nb["R1"], nb["p1"]
-            shape = p1.shape[:-1]
             z = code.mean.detach() if stages.freeze_shape else code.mean
             F = code.frame
             zg, Fg = z[:, None], (None if F is None else F[:, None])
-            t = stages.t_min + (1.0 - stages.t_min) * torch.rand(shape, dtype=p1.dtype, device=p1.device)
-            eps = torch.randn(*shape, 6, dtype=p1.dtype, device=p1.device)
-            residual = perturbed_score_residual(lambda R, p, t_: net(zg, Fg, R, p, t_), R1, p1, t, noise_std(t), eps,
-                                                stages.perturbation)  # fmt: skip
-            score = stages.score_weight * residual.abs().mean()
+            score = denoising_score_loss(lambda R, p, t_: net(zg, Fg, R, p, t_), R1, p1, stages.t_min,
+                                         stages.perturbation, stages.score_weight)  # fmt: skip
             total = total + score
             parts["score"] = float(score.detach())
         return VSIGDOutput(total, parts)
