@@ -67,8 +67,6 @@ def run(args: argparse.Namespace) -> int:
     if args.out.suffix != ".npy":
         raise GraspBenchError(f"--out must name a .npy file, got {args.out}")
     cls = registry.load_class(args.method)
-    if args.method == "oracle":  # reads the ground truth, which a user's cloud does not have
-        raise GraspBenchError("oracle resamples ground-truth grasps; a user's cloud has none")
     cloud = read_cloud(args.cloud)
     if (warning := units_warning(cloud)) is not None:
         print(warning, file=sys.stderr)
