@@ -38,6 +38,8 @@ class BenchObject:
         observation: the (1024, 3) cloud in the mesh frame and the positives (oracle only).
         sim_object: mesh and mass properties for the simulator.
         positives: (p, 4, 4) ground-truth successful grasps, mesh frame.
+        views: (V, P, 3) the dataset's single-view partial clouds (mesh frame), or None when
+            the grasp file stores none (`bench.observation`).
     """
 
     object_id: str
@@ -46,6 +48,7 @@ class BenchObject:
     observation: ObjectObservation
     sim_object: SimObject
     positives: np.ndarray
+    views: np.ndarray | None = None
 
 
 def load_bench_object(grasp_file: GraspFile, split: str, seed: int = 0) -> BenchObject:
@@ -66,4 +69,5 @@ def load_bench_object(grasp_file: GraspFile, split: str, seed: int = 0) -> Bench
         observation=observation,
         sim_object=sim_object,
         positives=positives,
+        views=grasp_file.extras.get("views/points"),
     )

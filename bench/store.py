@@ -16,6 +16,10 @@ inflated). A format-1 store is upgraded in place on first open (the columns are 
 its old rows); a grasp-bench that reads only format 1 then refuses it with "upgrade grasp-bench".
 Job keys did not change: a key made before `--orientation` existed is a canonical-orientation
 key (see `bench.sweep.plan_jobs`).
+
+Format 3 added a `view` column to `planned`, `jobs`, `trials` and `samples`: the index of the
+single-view partial cloud a job's method saw (`--observation partial`), NULL for the full
+surface cloud. Older rows (upgraded in place) are full-cloud jobs, as they were.
 """
 
 from __future__ import annotations
@@ -51,7 +55,7 @@ __all__ = [
 ]
 
 APPLICATION_ID = int.from_bytes(b"GBRS", "big")  # grasp-bench results store
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 _TABLES = frozenset({"runs", "planned", "jobs", "trials", "samples"})
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _LOCKED_RETRY_S = 60.0  # how long opening retries while another process holds the file
@@ -70,7 +74,8 @@ CREATE TABLE IF NOT EXISTS planned (
     job_key TEXT PRIMARY KEY,
     run_id INTEGER NOT NULL,
     method TEXT NOT NULL, T INTEGER NOT NULL, split TEXT NOT NULL,
-    object TEXT NOT NULL, seed INTEGER NOT NULL
+    object TEXT NOT NULL, seed INTEGER NOT NULL,
+    view INTEGER                   -- partial view index, NULL for the full cloud
 );
 CREATE TABLE IF NOT EXISTS jobs (
     job_key TEXT PRIMARY KEY,
@@ -79,7 +84,8 @@ CREATE TABLE IF NOT EXISTS jobs (
     object TEXT NOT NULL, seed INTEGER NOT NULL,
     status TEXT NOT NULL CHECK (status IN ('done', 'failed')),
     message TEXT,
-    finished REAL NOT NULL
+    finished REAL NOT NULL,
+    view INTEGER
 );
 CREATE TABLE IF NOT EXISTS trials (
     job_key TEXT NOT NULL REFERENCES jobs(job_key),
@@ -89,6 +95,7 @@ CREATE TABLE IF NOT EXISTS trials (
     success INTEGER NOT NULL,
     reason TEXT NOT NULL,
     pose BLOB NOT NULL,            -- 16 float64, row-major 4x4, object frame
+    view INTEGER,
     PRIMARY KEY (job_key, grasp)
 );
 CREATE TABLE IF NOT EXISTS samples (
@@ -97,14 +104,17 @@ CREATE TABLE IF NOT EXISTS samples (
     object TEXT NOT NULL, seed INTEGER NOT NULL,
     latency_ms REAL, latency_iqr_ms REAL, nfe INTEGER,
     emd REAL, emd_floor REAL, torch_threads INTEGER,
-    other_load REAL, latency_busy INTEGER
+    other_load REAL, latency_busy INTEGER,
+    view INTEGER
 );
 """
-# Columns added after format 1: (table, column, type), added to an older store on first open.
-_ADDED_COLUMNS = (("samples", "other_load", "REAL"), ("samples", "latency_busy", "INTEGER"))
+# Columns added after format 1: (table, column, type), added to an older store on first open,
+# in this order (each goes to the end of its table, where the schema above has it).
+_ADDED_COLUMNS = (("samples", "other_load", "REAL"), ("samples", "latency_busy", "INTEGER"),
+                  *((table, "view", "INTEGER") for table in ("planned", "jobs", "trials", "samples")))
 _LATENCY_COLUMNS = ("latency_ms", "latency_iqr_ms", "torch_threads", "other_load", "latency_busy")
-_SAMPLE_COLUMNS = ("job_key", "method", "T", "split", "object", "seed", "nfe", "emd", "emd_floor",
-                   *_LATENCY_COLUMNS)
+_SAMPLE_COLUMNS = ("job_key", "method", "T", "split", "object", "seed", "view", "nfe", "emd",
+                   "emd_floor", *_LATENCY_COLUMNS)
 
 
 def job_key(identity: dict[str, Any]) -> str:
@@ -117,7 +127,9 @@ class JobSpec:
     """One unit of sweep work and the key that identifies its result.
 
     `orientation` is how the object is presented (`bench.orientation`: "random" or
-    "canonical"); it is part of `key`, so runs of the two modes never share results.
+    "canonical"); it is part of `key`, so runs of the two modes never share results. `view` is
+    the single-view partial cloud the method sees (an index into the object's stored views), or
+    None for the full surface cloud; a partial job's key includes it.
     """
 
     method: str
@@ -127,6 +139,7 @@ class JobSpec:
     seed: int
     key: str
     orientation: str = "canonical"
+    view: int | None = None
 
 
 @dataclass(frozen=True)
@@ -306,8 +319,8 @@ class ResultsStore:
         """Remember what a sweep set out to do, so a report on a partial store can say what's missing."""
         with self._transaction():
             self._db.executemany(
-                "INSERT OR REPLACE INTO planned VALUES (?, ?, ?, ?, ?, ?, ?)",
-                [(j.key, run_id, j.method, j.T, j.split, j.object, j.seed) for j in jobs],
+                "INSERT OR REPLACE INTO planned VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                [(j.key, run_id, j.method, j.T, j.split, j.object, j.seed, j.view) for j in jobs],
             )
 
     def finished_keys(self) -> set[str]:
@@ -326,14 +339,15 @@ class ResultsStore:
         with self._transaction():
             self._db.execute("DELETE FROM trials WHERE job_key=?", (job.key,))
             self._db.executemany(
-                "INSERT INTO trials VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO trials VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 [
                     (job.key, *ident, t.grasp, int(t.success), t.reason,
-                     np.asarray(t.pose, dtype=np.float64).tobytes())
+                     np.asarray(t.pose, dtype=np.float64).tobytes(), job.view)
                     for t in trials
                 ],
             )
-            values = {"job_key": job.key, **dict(zip(("method", "T", "split", "object", "seed"), ident))}
+            values = {"job_key": job.key, "view": job.view,
+                      **dict(zip(("method", "T", "split", "object", "seed"), ident))}
             self._db.execute(
                 f"INSERT OR REPLACE INTO samples ({', '.join(_SAMPLE_COLUMNS)})"
                 f" VALUES ({', '.join('?' * len(_SAMPLE_COLUMNS))})",
@@ -362,9 +376,9 @@ class ResultsStore:
 
     def _mark(self, run_id: int, job: JobSpec, status: str, message: str | None) -> None:
         self._db.execute(
-            "INSERT OR REPLACE INTO jobs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            "INSERT OR REPLACE INTO jobs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (job.key, run_id, job.method, job.T, job.split, job.object, job.seed, status, message,
-             time.time()),
+             time.time(), job.view),
         )
 
     @contextlib.contextmanager

@@ -43,6 +43,7 @@ from grasp_bench.bench.executors import Executor, make_executor
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.machine_load import busy_warning
 from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
+from grasp_bench.bench.observation import DEFAULT_VIEWS, OBSERVATIONS, partial_observation
 from grasp_bench.bench.orientation import (
     ORIENTATIONS,
     grasps_to_object_frame,
@@ -83,6 +84,8 @@ class SweepConfig:
     latency_repeats: int = 5
     latency_threads: int = 1  # torch threads while latency is timed
     orientation: str = "random"  # how each (object, seed) is presented: bench.orientation
+    observation: str = "full"  # the full cloud, or each of `views` single views: bench.observation
+    views: int = DEFAULT_VIEWS  # single views per object under observation="partial"
     device: str = "cpu"  # torch device of the samplers (a `bench.devices.resolve_device` result)
     chunk: int = 25  # grasps per simulation task
     sim: SimConfig = field(default_factory=SimConfig)
@@ -104,6 +107,10 @@ class SweepConfig:
             # Mapping the grasps back is exact only when no force of the trial has a world direction.
             raise GraspBenchError(f"--orientation {self.orientation} needs a gravity-free simulator "
                                   f"(gravity is {self.sim.gravity}); use --orientation canonical")
+        if self.observation not in OBSERVATIONS:
+            raise GraspBenchError(f"--observation must be one of {', '.join(OBSERVATIONS)}, "
+                                  f"got {self.observation!r}")
+        _at_least(1, views=self.views)
         _at_least(0, seeds=min(self.seeds), latency_warmup=self.latency_warmup)
         if self.objects is not None:
             _at_least(1, objects=self.objects)
@@ -211,30 +218,36 @@ def plan_jobs(
     instead of simulating the same grasps at every T. The orientation enters the key only when
     it is not `canonical`, so the keys of a canonical run are those every sweep made before
     `--orientation` existed (those stores were canonical) and an old store resumes as is; the
-    device likewise only when it is not the CPU, so GPU jobs never mix with CPU ones.
+    device likewise only when it is not the CPU, so GPU jobs never mix with CPU ones. Under
+    `observation="partial"` every (method, T, split, object, seed) becomes one job per view,
+    keyed with the observation and the view; full-cloud keys are those made before it existed.
 
     Args:
         objects: split -> [(object_id, content digest of its grasp file and mesh)].
     """
     jobs = []
     sim_fingerprint = config.sim.fingerprint()
+    views: list[int | None] = list(range(config.views)) if config.observation == "partial" else [None]
     for m in methods:
         budgets = {m.cls.native_T} if m.cls.ignores_budget else set(config.budgets) | {m.cls.native_T}
         for T in sorted(budgets):
             for split, members in objects.items():
                 for object_id, sha in members:
                     for seed in config.seeds:
-                        identity = {
-                            "method": m.name, "target": m.entry.target, "checkpoint": m.checkpoint_sha256,
-                            "T": T, "split": split, "object": object_id, "object_digest": sha,
-                            "seed": seed, "grasps": config.grasps, "sim": sim_fingerprint,
-                        }  # fmt: skip
-                        if config.orientation != "canonical":
-                            identity["orientation"] = config.orientation
-                        if config.device != "cpu":  # its latency (and float rounding) differ
-                            identity["device"] = config.device
-                        jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity),
-                                            config.orientation))
+                        for view in views:
+                            identity = {
+                                "method": m.name, "target": m.entry.target, "checkpoint": m.checkpoint_sha256,
+                                "T": T, "split": split, "object": object_id, "object_digest": sha,
+                                "seed": seed, "grasps": config.grasps, "sim": sim_fingerprint,
+                            }  # fmt: skip
+                            if config.orientation != "canonical":
+                                identity["orientation"] = config.orientation
+                            if config.device != "cpu":  # its latency (and float rounding) differ
+                                identity["device"] = config.device
+                            if view is not None:
+                                identity["observation"], identity["view"] = "partial", view
+                            jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity),
+                                                config.orientation, view))
     return jobs
 
 
@@ -357,7 +370,7 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
     payloads: dict[tuple[str, str], dict[str, Any]] = {}
     sim_cfg = config.sim.to_dict()
     samplers: dict[str, GraspSampler] = {}
-    encodings: dict[tuple[str, str, str, int | None], Any] = {}
+    encodings: dict[tuple[str, str, str, int | None, int | None], Any] = {}
     phase_chunks = _PHASE_CHUNKS_PER_WORKER * executor.workers
     trials_done, started = 0, time.perf_counter()
 
@@ -401,9 +414,11 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
         return objects[key]
 
     def presented(job: JobSpec) -> tuple[np.ndarray, ObjectObservation]:
-        """The job's rotation R and the observation rotated by it (the method's view)."""
+        """The job's rotation R and its observation (full cloud or one view) rotated by it."""
         R = presentation_rotation(job.orientation, job.object, job.seed)
-        observation = bench_object((job.split, job.object)).observation
+        obj = bench_object((job.split, job.object))
+        observation = obj.observation if job.view is None else partial_observation(
+            obj.observation, obj.views, job.view)
         return R, observation if job.orientation == "canonical" else rotate_observation(observation, R)
 
     def sampler_for(name: str) -> GraspSampler:
@@ -447,7 +462,8 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
             sampler = sampler_for(job.method)
             R, observation = presented(job)
             # Under `random` the view differs per seed; a canonical object is encoded once.
-            ekey = (job.method, job.split, job.object, job.seed if job.orientation != "canonical" else None)
+            ekey = (job.method, job.split, job.object, job.seed if job.orientation != "canonical" else None,
+                    job.view)
             with sampler.grad_mode():  # the mode `bench latency` times it under too
                 if ekey not in encodings:
                     encodings[ekey] = sampler.encode(observation)

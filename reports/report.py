@@ -24,6 +24,7 @@ from grasp_bench.reports.summary import (
     per_budget,
     per_object,
     reference_methods,
+    select_observation,
 )
 
 __all__ = ["ReportResult", "write_report"]
@@ -83,22 +84,30 @@ def write_report(run_dir: Path, recording: bool = True) -> ReportResult:
     return result
 
 
-def _write_into(folder: Path, frames: dict[str, pd.DataFrame], recording: bool) -> ReportResult:
-    """Every file of the report, into `folder`."""
+def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -> ReportResult:
+    """Every file of the report, into `folder`.
+
+    The main tables, plots and recording cover the full-cloud jobs; single-view jobs
+    (`--observation partial`) get the partial-observation table of their own.
+    """
     result = ReportResult(folder)
-    config = _latest_config(frames["runs"])
+    config = _latest_config(every["runs"])
+    frames = select_observation(every, "full")
     objects = per_object(frames["trials"], frames["samples"])
     budgets = per_budget(objects)
 
     info = method_info(config)
     main = mark_partial_rows(tables.main_table(budgets, info), budgets, frames["planned"])
+    partial = _partial_table(select_observation(every, "partial"), info)
+    if partial is not None:
+        result.files += tables.write_table(partial, folder / "partial_table")
     latency = tables.latency_table(budgets)
     failures = tables.failure_table(frames["trials"])
     result.files += tables.write_table(main, folder / "main_table")
     result.files += tables.write_table(latency, folder / "latency_table", ("md", "csv"))
     result.files += tables.write_table(budgets, folder / "budget_table", ("csv",))
     result.files += tables.write_table(objects, folder / "per_object", ("csv",))
-    failed = failed_jobs(frames["jobs"])
+    failed = failed_jobs(every["jobs"])
     failures_out = pd.concat(
         [failures.assign(kind="reasons"),
          failed[["method", "T", "split", "object", "seed", "message"]].assign(kind="failed_job")],
@@ -122,13 +131,25 @@ def _write_into(folder: Path, frames: dict[str, pd.DataFrame], recording: bool) 
     if recording and not frames["trials"].empty:
         result.files.append(_record_grasps(folder / "grasps.rrd", frames["trials"], config.get("data_dir")))
 
-    missing = missing_jobs(frames["planned"], frames["jobs"])
+    missing = missing_jobs(every["planned"], every["jobs"])
     result.missing_jobs, result.failed_jobs = len(missing), len(failed)
     result.notes += completeness_notes(missing, failed)
-    modes = orientations(frames["runs"], frames["planned"])
-    _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes)
+    modes = orientations(every["runs"], every["planned"])
+    _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial)
     result.files.append(folder / "report.md")
     return result
+
+
+def _partial_table(frames: dict[str, pd.DataFrame], info: dict[str, dict]) -> pd.DataFrame | None:
+    """The main table's rows over the single-view jobs (each object's SR averaged over its
+    views and seeds), with a `views` column; None when the store has no such job."""
+    if frames["trials"].empty:
+        return None
+    budgets = per_budget(per_object(frames["trials"], frames["samples"]))
+    table = mark_partial_rows(tables.main_table(budgets, info), budgets, frames["planned"])
+    views = frames["trials"].groupby(["method", "T"])["view"].nunique()
+    table.insert(2, "views", [int(views.get((m, T), 0)) for m, T in zip(table.method, table["T"])])
+    return table
 
 
 _ORIENTATION_TEXT = {
@@ -147,7 +168,8 @@ def orientation_line(modes: list[str]) -> str:
     return f"Orientation: {_ORIENTATION_TEXT.get(modes[0], modes[0])}."
 
 
-def _write_markdown(folder: Path, main, latency, failures, figures, notes, config, modes) -> None:
+def _write_markdown(folder: Path, main, latency, failures, figures, notes, config, modes,
+                    partial=None) -> None:
     lines = ["# grasp-bench report", ""]
     if notes:
         lines += ["**Incomplete:**", "", *[f"- {n.strip()}" for n in notes], ""]
@@ -160,13 +182,21 @@ def _write_markdown(folder: Path, main, latency, failures, figures, notes, confi
         f"## Main table (SR over sampled grasps per object, mean ± std across objects; orientation: "
         f"{'/'.join(modes) or '-'})",
         "",
-        main.to_markdown(index=False),
+        main.to_markdown(index=False) if not main.empty else
+        "(no full-cloud jobs in this store" + ("; see Partial observation below)" if partial is not None else ")"),
         "",
         f"## Latency ({config.get('grasps', '?')} grasps per call, median after warm-up; `threads`: "
         "torch threads while timing; `busy`: other processes loaded the machine meanwhile)",
         "",
         latency.to_markdown(index=False),
         "",
+        *([] if partial is None else [
+            "## Partial observation (each method shown single-view clouds, one job per view; SR per "
+            "object averaged over its views and seeds, then mean ± std across objects)",
+            "",
+            partial.to_markdown(index=False),
+            "",
+        ]),
         "## Failure reasons (fraction of trials)",
         "",
         failures.to_markdown(index=False),

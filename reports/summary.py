@@ -15,7 +15,7 @@ import pandas as pd
 from grasp_bench.bench.store import ResultsStore
 
 __all__ = ["method_info", "reference_methods", "load_frames", "current_keys", "per_object", "per_budget",
-           "orientations", "summary_table"]
+           "orientations", "select_observation", "summary_table"]
 
 _KEYS = ["method", "T", "split"]
 # What qualifies a latency figure (store format 2): the torch threads it was timed with, and the
@@ -57,8 +57,23 @@ def current_keys(planned: pd.DataFrame) -> set[str]:
     """
     if planned.empty:
         return set()
-    latest = planned.sort_values("run_id").groupby([*_KEYS, "object", "seed"]).tail(1)
+    view = planned["view"] if "view" in planned else pd.Series(np.nan, index=planned.index)
+    latest = (planned.assign(view=view).sort_values("run_id")
+              .groupby([*_KEYS, "object", "seed", "view"], dropna=False).tail(1))
     return set(latest.job_key)
+
+
+def select_observation(frames: dict[str, pd.DataFrame], observation: str) -> dict[str, pd.DataFrame]:
+    """`frames` with `trials`, `samples`, `jobs` and `planned` kept to one observation mode:
+    "full" (rows whose `view` is NULL) or "partial" (single-view jobs, `bench.observation`)."""
+    if observation not in ("full", "partial"):
+        raise ValueError(f"observation must be full or partial, got {observation!r}")
+    out = dict(frames)
+    for t in ("trials", "samples", "jobs", "planned"):
+        frame = frames[t]
+        full = frame["view"].isna() if "view" in frame else pd.Series(True, index=frame.index)
+        out[t] = frame[full if observation == "full" else ~full].reset_index(drop=True)
+    return out
 
 
 def load_frames(store_path: str | Path, current_only: bool = True) -> dict[str, pd.DataFrame]:
@@ -122,11 +137,21 @@ def per_budget(objects: pd.DataFrame) -> pd.DataFrame:
 
 
 def summary_table(store_path: str | Path) -> str:
-    """The one-screen table printed at the end of a sweep."""
+    """The one-screen table printed at the end of a sweep (full-cloud jobs, then single-view
+    jobs under a heading of their own when the store has any)."""
     frames = load_frames(store_path)
-    budgets = per_budget(per_object(frames["trials"], frames["samples"]))
-    if budgets.empty:
-        return "(no finished jobs)"
+    parts = []
+    for observation in ("full", "partial"):
+        chosen = select_observation(frames, observation)
+        budgets = per_budget(per_object(chosen["trials"], chosen["samples"]))
+        if not budgets.empty:
+            heading = [] if observation == "full" else ["partial observation (single-view clouds; "
+                                                        "SR per object over its views and seeds):"]
+            parts.append("\n".join([*heading, _summary_lines(budgets)]))
+    return "\n\n".join(parts) if parts else "(no finished jobs)"
+
+
+def _summary_lines(budgets: pd.DataFrame) -> str:
     view = pd.DataFrame({
         "method": budgets.method, "T": budgets["T"], "split": budgets.split, "objects": budgets.objects,
         "SR %": [f"{100 * m:.1f} ± {100 * s:.1f}" for m, s in zip(budgets.sr_mean, budgets.sr_std)],

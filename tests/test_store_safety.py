@@ -1,6 +1,7 @@
 """The results store against other files, concurrent creators and a second sweep."""
 
 import hashlib
+import re
 import sqlite3
 import subprocess
 import sys
@@ -8,6 +9,7 @@ import textwrap
 import time
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from grasp_bench.bench import cli
@@ -26,6 +28,17 @@ from grasp_bench.bench.store import (
 
 def _digest(path):
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _old_schema(version):
+    """The tables as a grasp-bench of store format `version` (1 or 2) created them."""
+    schema = re.sub(r"\n    view INTEGER,(?=\n)", "", _SCHEMA)  # trials: before its PRIMARY KEY
+    schema = re.sub(r",\n    view INTEGER[^\n]*(?=\n\))", "", schema)  # the other tables: last
+    assert "view" not in schema
+    if version == 1:
+        schema = schema.replace(",\n    other_load REAL, latency_busy INTEGER", "")
+        assert "other_load" not in schema
+    return schema
 
 
 def test_a_foreign_sqlite_file_is_refused_and_left_untouched(tmp_path):
@@ -51,7 +64,7 @@ def test_a_file_that_is_not_sqlite_is_refused(tmp_path, capsys):
 def test_a_store_written_before_the_format_marker_is_recognised_and_stamped(tmp_path):
     path = tmp_path / "results.sqlite"
     with sqlite3.connect(path) as db:
-        db.executescript(_SCHEMA)
+        db.executescript(_old_schema(1))
         db.execute("INSERT INTO jobs VALUES ('k', 1, 'prior', 1, 'id', 'o', 0, 'done', NULL, 0)")
     db.close()
     with ResultsStore(path) as store:
@@ -110,11 +123,8 @@ def test_a_second_sweep_on_a_busy_store_stops_before_doing_anything(tmp_path, ti
 
 def test_a_format_1_store_is_upgraded_in_place_and_keeps_its_rows(tmp_path):
     path = tmp_path / "results.sqlite"
-    v1_samples = _SCHEMA[_SCHEMA.index("CREATE TABLE IF NOT EXISTS samples"):].replace(
-        ",\n    other_load REAL, latency_busy INTEGER", "")
-    assert "other_load" not in v1_samples  # the format-1 table, as a format-1 grasp-bench made it
     with sqlite3.connect(path) as db:
-        db.executescript(_SCHEMA[:_SCHEMA.index("CREATE TABLE IF NOT EXISTS samples")] + v1_samples)
+        db.executescript(_old_schema(1))
         db.execute("INSERT INTO samples VALUES ('old', 'prior', 1, 'id', 'o', 0, 2.5, 0.1, 0, 0.9, 0.4, 1)")
         db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
         db.execute("PRAGMA user_version = 1")
@@ -132,4 +142,27 @@ def test_a_format_1_store_is_upgraded_in_place_and_keeps_its_rows(tmp_path):
     assert samples.loc["new", "latency_busy"] == 1 and samples.loc["new", "other_load"] == 1.8
     assert samples.loc["old", "latency_busy"] == 0 and samples.loc["old", "latency_ms"] == 3.0
     with sqlite3.connect(path) as db:
-        assert db.execute("PRAGMA user_version").fetchone()[0] == FORMAT_VERSION == 2
+        assert db.execute("PRAGMA user_version").fetchone()[0] == FORMAT_VERSION == 3
+
+
+def test_a_format_2_store_gains_the_view_column_and_its_jobs_stay_full_cloud_jobs(tmp_path):
+    path = tmp_path / "results.sqlite"
+    with sqlite3.connect(path) as db:
+        db.executescript(_old_schema(2))
+        db.execute("INSERT INTO planned VALUES ('old', 1, 'prior', 1, 'id', 'o', 0)")
+        db.execute("INSERT INTO jobs VALUES ('old', 1, 'prior', 1, 'id', 'o', 0, 'done', NULL, 0)")
+        db.execute("INSERT INTO trials VALUES ('old', 'prior', 1, 'id', 'o', 0, 0, 1, 'success', ?)",
+                   (np.eye(4).tobytes(),))
+        db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+        db.execute("PRAGMA user_version = 2")
+    db.close()
+    with ResultsStore(path) as store:
+        run = store.start_run({}, {}, {}, {}, None)
+        job = JobSpec("prior", 1, "id", "o", 0, "new", view=2)
+        store.record_plan(run, [job])
+        store.write_job(run, job, [TrialRow(0, False, "collision_at_start", np.eye(4))], {})
+        frames = {t: store.frame(t).set_index("job_key") for t in ("planned", "jobs", "trials", "samples")}
+    for table in ("planned", "jobs", "trials"):
+        assert pd.isna(frames[table].loc["old", "view"]), table
+        assert frames[table].loc["new", "view"] == 2, table
+    assert frames["samples"].loc["new", "view"] == 2

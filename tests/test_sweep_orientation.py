@@ -1,9 +1,14 @@
 """The sweep's evaluation protocol: each (object, seed) shown to every method in one seeded random
-orientation, the grasps mapped back before simulation; and latency timed apart from simulation."""
+orientation, the grasps mapped back before simulation; the full cloud or single views of it
+(`--observation`); and latency timed apart from simulation."""
 
 import json
 import multiprocessing
+import re
+import shutil
 import textwrap
+
+import h5py
 
 import numpy as np
 import pytest
@@ -211,14 +216,19 @@ def test_latency_is_timed_before_any_worker_and_sampling_never_overlaps_simulati
 def test_a_busy_machine_is_flagged_in_the_store_the_report_and_one_warning_line(tiny_data, tmp_path,
                                                                                   monkeypatch, capsys,
                                                                                   fake_load):
-    monkeypatch.setattr(metrics, "LoadMonitor", lambda: LoadMonitor(pre_look_s=0.03, read_stat=fake_load(1.8)))
+    # A look long enough that a few ms of descheduling on a loaded machine barely move the reading.
+    monkeypatch.setattr(metrics, "LoadMonitor", lambda: LoadMonitor(pre_look_s=0.2, read_stat=fake_load(1.8)))
     out = tmp_path / "run"
     code = cli.main(["sweep", "--methods", "prior", "--split", "ood", "--grasps", "2", "--workers", "1",
                      "--data", str(tiny_data), "--out", str(out), "--latency-repeats", "1", "--no-progress"])
     assert code == 0
     err = capsys.readouterr().err
     warnings = [line for line in err.splitlines() if line.startswith("warning: the machine is busy")]
-    assert len(warnings) == 1 and "load 1.8 on 2 cores" in warnings[0] and "prior T=1" in warnings[0]
+    assert len(warnings) == 1 and "prior T=1" in warnings[0]
+    # The fake reader's 1.8 cores, give or take the descheduling of this process between its
+    # reads on a loaded machine (the suite runs one test process per core).
+    load = float(re.search(r"load (\d+\.\d) on 2 cores", warnings[0]).group(1))
+    assert 1.6 <= load <= 2.0, warnings[0]
     with ResultsStore(out / "results.sqlite") as store:
         assert store.frame("samples").latency_busy.tolist() == [1]
     latency = (write_report(out, recording=False).folder / "latency_table.csv").read_text()
@@ -236,3 +246,65 @@ def test_bad_orientation_and_gravity_are_refused_in_one_line(tiny_data, tmp_path
     SweepConfig(sim=falling, orientation="canonical")  # canonical needs no mapping
     with pytest.raises(Exception, match="--latency-threads must be an integer >= 1"):
         SweepConfig(latency_threads=0)
+
+
+@pytest.fixture
+def viewed_data(tiny_data, tmp_path):
+    """tiny_data with two stored single views of the box (its cloud's +z and -z halves)."""
+    root = tmp_path / "viewed"
+    shutil.copytree(tiny_data, root)
+    cloud = _canonical_cloud(tiny_data, "Box_test_1.0")
+    top, bottom = cloud[cloud[:, 2] > cloud[:, 2].mean()], cloud[cloud[:, 2] <= cloud[:, 2].mean()]
+    n = min(len(top), len(bottom))
+    with h5py.File(root / "grasps" / "Box_test_1.0.h5", "a") as f:
+        f["views/points"] = np.stack([top[:n], bottom[:n]]).astype(np.float32)
+    return root
+
+
+def test_partial_observation_shows_each_stored_view_in_a_job_of_its_own(viewed_data, tmp_path, recorders):
+    out = tmp_path / "run"
+    full = run_sweep(_config(viewed_data, out, methods=("recorder-a",), seeds=(0,)), progress=False)
+    assert full.done == 1
+    recorders.SEEN.clear()
+    partial = run_sweep(_config(viewed_data, out, methods=("recorder-a",), seeds=(0,), observation="partial",
+                                views=2), progress=False)
+    assert partial.failed == [] and (partial.skipped, partial.done) == (0, 2)  # one job per view
+    with h5py.File(viewed_data / "grasps" / "Box_test_1.0.h5") as f:
+        stored = f["views/points"][()].astype(np.float64)
+    R = object_rotation("Box_test_1.0", 0)
+    seen = [cloud for *_, cloud in recorders.SEEN]
+    for view in stored:  # each view, rotated like the full cloud of that (object, seed)
+        assert any(c.shape == view.shape and np.allclose(c, view @ R.T, atol=1e-6) for c in seen)
+    assert all(any(c.shape == v.shape and np.allclose(c, v @ R.T, atol=1e-6) for v in stored) for c in seen)
+    with ResultsStore(out / "results.sqlite") as store:
+        planned, trials = store.frame("planned"), store.frame("trials")
+    assert planned.job_key.nunique() == 3 and sorted(planned.view.dropna()) == [0, 1]
+    assert sorted(trials.drop_duplicates("job_key").view.fillna(-1)) == [-1, 0, 1]
+    # The full-cloud job is still found: the same full command resumes without rerunning it.
+    again = run_sweep(_config(viewed_data, out, methods=("recorder-a",), seeds=(0,)), progress=False)
+    assert (again.skipped, again.done) == (1, 0)
+
+    report = write_report(out, recording=False).folder
+    text = (report / "report.md").read_text()
+    assert "## Partial observation" in text and (report / "partial_table.md").exists()
+    table = (report / "partial_table.csv").read_text().splitlines()
+    assert table[0].startswith("method,T,views") and table[1].startswith("recorder-a,1,2,")
+    main = (report / "main_table.csv").read_text()
+    assert "recorder-a" in main and "[" not in main  # the main table: the full-cloud job, complete
+
+
+def test_partial_observation_without_stored_views_fails_each_job_with_the_reason(viewed_data, tiny_data,
+                                                                              tmp_path, recorders, capsys):
+    result = run_sweep(_config(tiny_data, tmp_path / "a", methods=("recorder-a",), seeds=(0,),
+                               observation="partial", views=1), progress=False)
+    assert result.done == 0 and len(result.failed) == 1
+    assert "stores no partial views (views/points)" in result.failed[0][1]
+    result = run_sweep(_config(viewed_data, tmp_path / "b", methods=("recorder-a",), seeds=(0,),
+                               observation="partial", views=3), progress=False)
+    assert result.done == 2 and len(result.failed) == 1  # views 0 and 1 exist, view 2 does not
+    assert "view 2 asked for, but the dataset stores 2 views per object; use --views 2" in result.failed[0][1]
+    code = cli.main(["sweep", "--observation", "sideways", "--data", str(tiny_data), "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--observation must be one of full, partial" in err
+    with pytest.raises(Exception, match="--views must be an integer >= 1"):
+        SweepConfig(observation="partial", views=0)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.observation import DEFAULT_VIEWS
 
 # The main job (`grasp-bench sweep` with no options) on 2 cores: every object of `id` and `ood`,
 # every method at T = 1, 2, 5, 10 and its native budget, in about 10 minutes (README).
@@ -66,6 +67,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="random: each (object, seed) is shown to every method in one seeded "
                              "random rotation and the grasps are mapped back before simulation; "
                              "canonical: objects as stored (default: random)")
+    parser.add_argument("--observation", default="full", metavar="{full,partial}",
+                        help="full: every method sees the object's surface cloud; partial: it sees "
+                             "each of the first --views stored single-view clouds, one job per view "
+                             "(default: full)")
+    parser.add_argument("--views", type=int, default=DEFAULT_VIEWS,
+                        help=f"single views per object with --observation partial (default: {DEFAULT_VIEWS})")
     add_device_argument(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
@@ -85,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
         objects=args.objects, grasps=args.grasps, seeds=args.seeds, workers=args.workers,
         backend=args.backend, address=args.address, data=args.data, checkpoints=args.checkpoints,
         latency_repeats=args.latency_repeats, latency_threads=args.latency_threads,
-        orientation=args.orientation, device=resolve_device(args.device),
+        orientation=args.orientation, observation=args.observation, views=args.views,
+        device=resolve_device(args.device),
     )  # fmt: skip
     try:
         result = run_sweep(config, progress=not args.no_progress)
@@ -97,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"not run (no checkpoint): {', '.join(result.skipped_methods)}")
     print(f"jobs: {result.planned} planned, {result.skipped} already done, "
           f"{result.done} run now, {len(result.failed)} failed  ->  {result.store} "
-          f"(orientation {config.orientation})")
+          f"(orientation {config.orientation}, observation {config.observation})")
     print(summary_table(result.store))
     if (warning := result.busy_warning()) is not None:
         print(warning, file=sys.stderr)
