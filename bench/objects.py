@@ -40,6 +40,9 @@ class BenchObject:
         positives: (p, 4, 4) ground-truth successful grasps, mesh frame.
         views: (V, P, 3) the dataset's single-view partial clouds (mesh frame), or None when
             the grasp file stores none (`bench.observation`).
+        observed: (V, p) bool, which positives each view observed (`bench.data.views.
+            observed_grasps`: enough of the view's points inside the grasp's centre region), or
+            None when the file stores no such mask.
     """
 
     object_id: str
@@ -49,6 +52,15 @@ class BenchObject:
     sim_object: SimObject
     positives: np.ndarray
     views: np.ndarray | None = None
+    observed: np.ndarray | None = None
+
+    def reference_grasps(self, view: int | None) -> np.ndarray:
+        """(q, 4, 4) the ground truth a job's EMD is measured against: every positive for the
+        full cloud; for single view `view`, the positives that view observed (as in the GraspMF
+        paper's partial-observation protocol), or every positive when the file has no mask."""
+        if view is None or self.observed is None:
+            return self.positives
+        return self.positives[self.observed[view]]
 
 
 def load_bench_object(grasp_file: GraspFile, split: str, seed: int = 0) -> BenchObject:
@@ -70,4 +82,14 @@ def load_bench_object(grasp_file: GraspFile, split: str, seed: int = 0) -> Bench
         sim_object=sim_object,
         positives=positives,
         views=grasp_file.extras.get("views/points"),
+        observed=_observed_positives(grasp_file),
     )
+
+
+def _observed_positives(grasp_file: GraspFile) -> np.ndarray | None:
+    """`views/observed` (V, n) over every candidate, kept to the positives: (V, p)."""
+    observed = grasp_file.extras.get("views/observed")
+    if observed is None:
+        return None
+    observed = np.asarray(observed, dtype=bool)
+    return observed[:, grasp_file.success] if observed.shape[1:] == grasp_file.success.shape else None

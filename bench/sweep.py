@@ -282,15 +282,14 @@ def _sample_job(
     poses = result.poses if job.orientation == "canonical" else grasps_to_object_frame(result.poses, rotation)
     sample: dict[str, Any] = {"nfe": result.nfe, "emd": None, "emd_floor": None, **_latency_columns(latency)}
     finite = np.isfinite(poses).all(axis=(1, 2))
-    if len(obj.positives) and finite.any():
+    truth = obj.reference_grasps(job.view)  # a single view: the positives it observed
+    if len(truth) and finite.any():
         # Streams of their own: a sampler seeded with job.seed (the oracle) must not draw the
         # very reference set it is compared with.
         rng = np.random.default_rng([job.seed, _EMD_STREAM])
-        reference = obj.positives[rng.integers(0, len(obj.positives), size=config.grasps)]
+        reference = truth[rng.integers(0, len(truth), size=config.grasps)]
         sample["emd"] = metrics.emd(poses[finite], reference)
-        sample["emd_floor"] = metrics.gt_emd_floor(
-            obj.positives, config.grasps, seed=[job.seed, _EMD_FLOOR_STREAM]
-        )
+        sample["emd_floor"] = metrics.gt_emd_floor(truth, config.grasps, seed=[job.seed, _EMD_FLOOR_STREAM])
     return poses, sample
 
 

@@ -258,7 +258,23 @@ def viewed_data(tiny_data, tmp_path):
     n = min(len(top), len(bottom))
     with h5py.File(root / "grasps" / "Box_test_1.0.h5", "a") as f:
         f["views/points"] = np.stack([top[:n], bottom[:n]]).astype(np.float32)
+        candidates = len(f["grasps/transforms"])
+        observed = np.zeros((2, candidates), dtype=bool)
+        observed[0, ::2] = True  # view 0 "observed" every other candidate, view 1 all of them
+        observed[1] = True
+        f["views/observed"] = observed
     return root
+
+
+def test_a_single_views_emd_is_measured_against_the_positives_it_observed(viewed_data):
+    manifest = load_manifest(viewed_data)
+    path = next(p for p in manifest.files("ood") if p.stem == "Box_test_1.0")
+    record = read_grasp_file(path, manifest.mesh_root)
+    obj = load_bench_object(record, "ood")
+    every = np.flatnonzero(record.success)
+    np.testing.assert_array_equal(obj.reference_grasps(None), obj.positives)
+    np.testing.assert_array_equal(obj.reference_grasps(1), obj.positives)
+    np.testing.assert_array_equal(obj.reference_grasps(0), record.transforms[every[every % 2 == 0]])
 
 
 def test_partial_observation_shows_each_stored_view_in_a_job_of_its_own(viewed_data, tmp_path, recorders):
