@@ -90,7 +90,7 @@ class MotionWorld(TrialWorld):
 
     def _held(self) -> bool:
         # Called once at the end of each phase: closing, lift, linear shake, the whole trial.
-        self._poses.append(self._object_pose(in_palm=not self._poses))
+        self._poses.append(self._object_pose(in_palm=bool(self._poses)))
         return super()._held()
 
     def motion(self, grasp: np.ndarray) -> tuple[Reason, dict[str, float]]:

@@ -49,8 +49,9 @@ def test_a_centred_box_barely_moves_and_an_offset_one_is_pushed_to_the_centre():
     finally:
         world.close()
     assert reason.value == "success"
-    assert still["close_lin"] < 1e-3 and 1e-3 < still["shake_lin"] < 1e-2
-    assert pushed["close_lin"] == pytest.approx(0.01, abs=2.5e-3)
+    assert still["close_lin"] < 1e-3 and still["close_ang"] < 0.01  # measured in the world frame
+    assert 1e-3 < still["shake_lin"] < 1e-2
+    assert pushed["close_lin"] == pytest.approx(0.01, abs=2.5e-3) and pushed["close_ang"] < 0.05
 
 
 def test_flex_motion_is_read_from_the_file_and_compared_per_category(mug, tmp_path):
@@ -65,7 +66,8 @@ def test_flex_motion_is_read_from_the_file_and_compared_per_category(mug, tmp_pa
     table = motion_table(trials)
     assert set(table.category) == {"Mug", "pooled"} and set(table.measure) == set(MEASURES)
     close = table[(table.category == "pooled") & (table.measure == "close_lin")].iloc[0]
-    assert close.n == (trials.close_lin.notna()).sum() and close.ratio > 0
+    assert close.n == (trials.close_lin.notna()).sum()
+    assert 0.3 < close.ratio < 3  # the same scale as FleX's (the 20 objects: 0.85, sim/CALIBRATION.md)
 
 
 def test_a_file_without_flex_motion_reads_as_none(tmp_path):
