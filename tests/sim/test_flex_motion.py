@@ -41,7 +41,7 @@ def test_a_centred_box_barely_moves_and_an_offset_one_is_pushed_to_the_centre():
     the first finger pushes it about 1 cm before the second one meets it. Held, it slips about
     5 mm in the hand: the rotational shake starts abruptly (its angular velocity jumps to its
     peak), and friction needs ~10 ms to bring the box up to the hand's speed (without that
-    shake it slips 0.3 mm; sim/CALIBRATION.md)."""
+    shake it slips 0.1 mm; sim/CALIBRATION.md)."""
     world = MotionWorld(box((0.04, 0.04, 0.04)), SimConfig())
     try:
         reason, still = world.motion(centred_grasp())
