@@ -20,6 +20,7 @@ from grasp_bench.bench.devices import synchronize
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.lie import pose_distance
 from grasp_bench.bench.machine_load import LoadMonitor, LoadReading, is_busy
+from grasp_bench.bench.success import SuccessSummary, summarize_success
 from grasp_bench.bench.threads import pinned_threads
 
 __all__ = [
@@ -34,33 +35,6 @@ __all__ = [
 
 # Rotation by pi about the approach (z) axis: the parallel-jaw gripper looks the same after it.
 _FLIP_Z = np.diag([-1.0, -1.0, 1.0, 1.0])
-
-
-@dataclass(frozen=True)
-class SuccessSummary:
-    """Success rate across objects: mean, std (ddof 0, as in the paper) and a bootstrap 95% CI."""
-
-    mean: float
-    std: float
-    ci_low: float
-    ci_high: float
-    n_objects: int
-
-
-def summarize_success(per_object_sr: Sequence[float], n_boot: int = 2000, seed: int = 0) -> SuccessSummary:
-    """Mean ± std of per-object success rates and a percentile bootstrap interval over objects.
-
-    Args:
-        per_object_sr: (K,) success rate of each object, in [0, 1].
-    """
-    sr = np.asarray(per_object_sr, dtype=np.float64)
-    if sr.size == 0:
-        nan = float("nan")
-        return SuccessSummary(nan, nan, nan, nan, 0)
-    rng = np.random.default_rng(seed)
-    boot = sr[rng.integers(0, sr.size, size=(n_boot, sr.size))].mean(axis=1)
-    low, high = np.percentile(boot, [2.5, 97.5])
-    return SuccessSummary(float(sr.mean()), float(sr.std()), float(low), float(high), int(sr.size))
 
 
 def grasp_cost_matrix(

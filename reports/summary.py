@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.bench.store import ResultsStore
+from grasp_bench.bench.success import summarize_success
 
 __all__ = ["method_info", "reference_methods", "load_frames", "current_keys", "per_object", "per_budget",
            "orientations", "select_observation", "summary_table"]
@@ -115,13 +116,15 @@ def per_object(trials: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
 
 
 def per_budget(objects: pd.DataFrame) -> pd.DataFrame:
-    """One row per (method, T, split): SR and EMD mean ± std across objects, latency, NFE."""
+    """One row per (method, T, split): SR and EMD mean ± std across objects, the SR's percentile
+    bootstrap 95% interval over objects (`sr_ci_low`, `sr_ci_high`), latency, NFE."""
     if objects.empty:
-        return pd.DataFrame(columns=[*_KEYS, "objects", "sr_mean", "sr_std", "emd_mean", "emd_std",
-                                     "emd_floor", "latency_ms", "latency_iqr_ms", "nfe", "collision_rate",
-                                     *_LATENCY_QUALIFIERS])
+        return pd.DataFrame(columns=[*_KEYS, "objects", "sr_mean", "sr_std", "sr_ci_low", "sr_ci_high",
+                                     "emd_mean", "emd_std", "emd_floor", "latency_ms", "latency_iqr_ms", "nfe",
+                                     "collision_rate", *_LATENCY_QUALIFIERS])
     grouped = objects.groupby(_KEYS)
-    return grouped.agg(
+    summaries = grouped.success_rate.apply(lambda sr: summarize_success(sr.to_numpy()))
+    table = grouped.agg(
         objects=("object", "nunique"),
         sr_mean=("success_rate", "mean"),
         sr_std=("success_rate", lambda x: float(np.std(x))),
@@ -133,7 +136,10 @@ def per_budget(objects: pd.DataFrame) -> pd.DataFrame:
         nfe=("nfe", "max"),
         collision_rate=("collision_rate", "mean"),
         **_QUALIFIER_AGG,
-    ).reset_index()
+    )
+    table.insert(table.columns.get_loc("sr_std") + 1, "sr_ci_low", [s.ci_low for s in summaries[table.index]])
+    table.insert(table.columns.get_loc("sr_ci_low") + 1, "sr_ci_high", [s.ci_high for s in summaries[table.index]])
+    return table.reset_index()
 
 
 def summary_table(store_path: str | Path) -> str:

@@ -18,6 +18,14 @@ def _pm(mean: float, std: float, scale: float = 1.0, digits: int = 1) -> str:
     return f"{scale * mean:.{digits}f} ± {scale * std:.{digits}f}"
 
 
+def _interval(row: pd.Series, scale: float = 1.0, digits: int = 1) -> str:
+    """"[low, high]" of a per-budget row's SR bootstrap interval, "-" where it has none."""
+    low, high = row.get("sr_ci_low", np.nan), row.get("sr_ci_high", np.nan)
+    if pd.isna(low) or pd.isna(high):
+        return "-"
+    return f"[{scale * low:.{digits}f}, {scale * high:.{digits}f}]"
+
+
 def _main_rows(budgets: pd.DataFrame, info: dict[str, dict]) -> list[tuple[str, int]]:
     rows = []
     bounds = reference_methods(info)
@@ -31,7 +39,8 @@ def _main_rows(budgets: pd.DataFrame, info: dict[str, dict]) -> list[tuple[str, 
 
 def main_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
     """Each method at its native T and the `report_budgets` it declares (GraspMF: T = 1 and 5):
-    SR % and EMD, ID and OOD.
+    SR % (mean ± std across objects, and its percentile bootstrap 95% interval over objects)
+    and EMD, ID and OOD.
 
     Args:
         info: `summary.method_info` of the run. Reference samplers (`is_reference`: oracle,
@@ -44,6 +53,7 @@ def main_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
             row = budgets[(budgets.method == method) & (budgets["T"] == T) & (budgets.split == split)]
             r = row.iloc[0] if len(row) else None
             rec[f"SR {split.upper()} (%)"] = _pm(r.sr_mean, r.sr_std, 100) if r is not None else "-"
+            rec[f"SR {split.upper()} 95% CI"] = _interval(r, 100) if r is not None else "-"
             rec[f"EMD {split.upper()}"] = _pm(r.emd_mean, r.emd_std, digits=4) if r is not None else "-"
         records.append(rec)
     return pd.DataFrame(records)
