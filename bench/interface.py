@@ -102,6 +102,8 @@ class TrainOptions:
         progress: show a progress bar with the losses.
         steps, lr, objects_per_batch, grasps_per_object, threads, budget_minutes,
         validate_every: overrides of the method's shipped training settings (None: keep it).
+        partial_views: True trains on single-view clouds (`TrainConfig.partial_views`); None
+            keeps the method's shipped setting (full clouds).
         device: torch device to train on (`bench.devices.resolve_device` output). Resuming
             is exact on the CPU; on a GPU the random draws of the loss come from the CUDA
             generator, which the state does not hold, so a resumed run continues but is not
@@ -120,6 +122,7 @@ class TrainOptions:
     threads: int | None = None
     budget_minutes: float | None = None
     validate_every: int | None = None
+    partial_views: bool | None = None
     device: str = "cpu"
 
 

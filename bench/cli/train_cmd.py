@@ -30,6 +30,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="stop after this much training time (resumes count what was spent)")
     parser.add_argument("--validate-every", type=int, default=None,
                         help="steps between rows of CHECKPOINT.validation.csv (0: none)")
+    parser.add_argument("--observation", default="full", metavar="{full,partial}",
+                        help="full: train on each object's surface cloud (the shipped recipe); partial: "
+                             "on one stored single view per object and step, with the positives it "
+                             "observed as targets (default: full)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     add_device_argument(parser)
     parser.add_argument("--fresh", action="store_true", help="start over instead of resuming")
@@ -54,13 +58,20 @@ def run(args: argparse.Namespace) -> int:
         raise GraspBenchError("--lr and --budget-minutes must be positive")
     if args.validate_every is not None and args.validate_every < 0:
         raise GraspBenchError("--validate-every must be >= 0")
+    if args.observation not in ("full", "partial"):
+        raise GraspBenchError(f"--observation must be one of full, partial, got {args.observation!r}")
+    partial = args.observation == "partial"
     device = resolve_device(args.device)
-    out = args.out or checkpoint_dir() / (cls.checkpoint_file or f"{cls.name}.pt")
+    # Single-view checkpoints go to a folder of their own by default (`grasp-bench sweep
+    # --checkpoints checkpoints/partial`), never over the shipped full-cloud ones.
+    default_dir = checkpoint_dir() / "partial" if partial else checkpoint_dir()
+    out = args.out or default_dir / (cls.checkpoint_file or f"{cls.name}.pt")
     options = TrainOptions(
         out=out, data=args.data, steps=args.steps, seed=args.seed, resume=not args.fresh,
         progress=not args.no_progress, lr=args.lr, objects_per_batch=args.objects_per_batch,
         grasps_per_object=args.grasps_per_object, threads=args.threads,
-        budget_minutes=args.budget_minutes, validate_every=args.validate_every, device=device,
+        budget_minutes=args.budget_minutes, validate_every=args.validate_every,
+        partial_views=True if partial else None, device=device,
     )  # fmt: skip
     path = cls.train(options)
     print(f"checkpoint written: {path}")

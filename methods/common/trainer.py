@@ -65,6 +65,11 @@ class TrainConfig:
         validate_every: steps between validation rows (0: no validation).
         budget_minutes: stop after this much training time, counted across resumes (None: no
             limit); the checkpoint records the step reached.
+        partial_views: train on single views (the GraspMF paper's partial-observation
+            protocol): each object's cloud is one of its stored single-view clouds, drawn per
+            step, and its target grasps are the positives that view observed. False (the
+            shipped recipe): the full surface cloud. Left out of `identity` while False, so the
+            full-cloud runs keep the identity (and resumable state) they had before it existed.
     """
 
     steps: int = 10_000
@@ -80,6 +85,7 @@ class TrainConfig:
     threads: int = 1
     validate_every: int = 0
     budget_minutes: float | None = None
+    partial_views: bool = False
 
     def __post_init__(self) -> None:
         for name in ("steps", "objects_per_batch", "grasps_per_object", "cloud_points", "sdf_points",
@@ -99,7 +105,7 @@ class TrainConfig:
     def with_options(self, options: TrainOptions) -> TrainConfig:
         """This config with every override `options` sets (fields left None keep their value)."""
         names = ("steps", "lr", "objects_per_batch", "grasps_per_object", "threads", "budget_minutes",
-                 "validate_every")  # fmt: skip
+                 "validate_every", "partial_views")  # fmt: skip
         return replace(self, **{k: getattr(options, k) for k in names if getattr(options, k) is not None})
 
     def lr_at(self, step: int) -> float:
@@ -115,6 +121,8 @@ class TrainConfig:
         """The settings that change the weights (validation and the time budget do not)."""
         out = asdict(self)
         del out["validate_every"], out["budget_minutes"]
+        if not self.partial_views:
+            del out["partial_views"]
         return out
 
 
@@ -234,7 +242,7 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
     with pinned_threads(config.threads):
         dataset = GraspDataset(options.data, "train", n_grasps=config.grasps_per_object,
                                n_points=config.cloud_points, n_sdf=config.sdf_points, rotate=True,
-                               seed=options.seed)  # fmt: skip
+                               partial=config.partial_views, seed=options.seed)  # fmt: skip
         if len(dataset) == 0:
             raise GraspBenchError("the train split has no object with a successful grasp")
         identity = {"method": run.method, "config": run.config.to_dict(), "train": config.identity(),

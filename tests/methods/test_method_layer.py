@@ -254,6 +254,9 @@ def test_train_config_overrides_and_identity():
     config = TrainConfig().with_options(TrainOptions(out=Path("x"), lr=3e-4, threads=2, budget_minutes=5))
     assert (config.lr, config.threads, config.budget_minutes, config.steps) == (3e-4, 2, 5, TrainConfig().steps)
     assert "budget_minutes" not in config.identity() and config.identity()["lr"] == 3e-4
+    assert "partial_views" not in config.identity()  # full-cloud runs keep their old identity
+    partial = config.with_options(TrainOptions(out=Path("x"), partial_views=True))
+    assert partial.partial_views and partial.identity()["partial_views"] is True
     with pytest.raises(GraspBenchError, match="steps"):
         TrainConfig(steps=0)
     for bad in (dict(lr_schedule="step"), dict(warmup_fraction=1.0), dict(grad_clip=0.0)):
@@ -365,3 +368,40 @@ def test_a_pickle_payload_is_refused_and_never_runs(train_data, tmp_path, capsys
                      "--no-progress"]) == 2  # fmt: skip
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "refused without running it" in err and not marker.exists()
+
+
+def test_single_view_training_reads_the_stored_views(train_data, tmp_path):
+    """`partial_views` reaches the dataset: a copy without stored views trains on full clouds
+    but refuses single-view training with the key it lacks."""
+    import shutil
+
+    import h5py
+
+    from grasp_bench.bench.data.acronym import DataFileError
+
+    data = tmp_path / "no_views"
+    shutil.copytree(train_data, data)
+    for h5 in (data / "grasps").glob("*.h5"):
+        with h5py.File(h5, "a") as f:
+            del f["views"]
+    TinyFlow.train(_options(tmp_path / "full.pt", data))
+    with pytest.raises(DataFileError, match="views/points"):
+        TinyFlow.train(_options(tmp_path / "partial.pt", data, partial_views=True))
+    out = TinyFlow.train(_options(tmp_path / "p.pt", train_data, partial_views=True))
+    state = load_torch_file(state_path(out))
+    assert state["identity"]["train"]["partial_views"] is True  # a full-cloud state never resumes it
+
+
+def test_train_observation_partial_writes_beside_not_over_the_shipped_checkpoints(train_data, tmp_path,
+                                                                                  monkeypatch, capsys):
+    from grasp_bench.bench import paths
+
+    monkeypatch.setattr(paths, "checkpoint_dir", lambda: tmp_path / "checkpoints")
+    assert cli.main(["train", "graspmf", "--data", str(train_data), "--observation", "partial",
+                     "--steps", "1", "--grasps-per-object", "4", "--no-progress"]) == 0
+    assert (tmp_path / "checkpoints" / "partial" / "graspmf.pt").is_file()
+    assert not (tmp_path / "checkpoints" / "graspmf.pt").exists()
+    capsys.readouterr()
+    assert cli.main(["train", "graspmf", "--observation", "sideways", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--observation must be one of full, partial" in err
