@@ -156,6 +156,10 @@ def simulate_motion(objects: Sequence[LabelledObject], indices: Sequence[np.ndar
                    for name, payload, chunk in tasks}
         for future in as_completed(futures):
             rows += [{"object": futures[future], **row} for row in future.result()]
+    columns = ["object", "category", "index", "label", "success", "reason", *MEASURES,
+               *(f"flex_{m}" for m in MEASURES)]
+    if not rows:
+        return pd.DataFrame(columns=columns)
     df = pd.DataFrame(rows)
     meta = {o.name: (o.category, o.data.labels, f) for o, f in zip(objects, flex)}
     df["category"] = [meta[n][0] for n in df.object]
@@ -166,7 +170,7 @@ def simulate_motion(objects: Sequence[LabelledObject], indices: Sequence[np.ndar
             df[m] = math.nan
         df[f"flex_{m}"] = [meta[n][2][m][i] if meta[n][2] is not None else math.nan
                            for n, i in zip(df.object, df["index"])]
-    return df.sort_values(["object", "index"]).reset_index(drop=True)
+    return df.sort_values(["object", "index"]).reset_index(drop=True)[columns]
 
 
 def motion_table(trials: pd.DataFrame) -> pd.DataFrame:

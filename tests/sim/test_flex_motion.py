@@ -77,3 +77,9 @@ def test_a_file_without_flex_motion_reads_as_none(tmp_path):
     with h5py.File(path, "w") as f:
         f["grasps/qualities/flex/object_in_gripper"] = np.ones(3, dtype=np.int8)
     assert read_flex_motion(path) is None
+
+
+def test_no_grasps_give_an_empty_table_with_every_column(mug):
+    obj = LabelledObject("Mug_test", "Mug", mug)
+    trials = simulate_motion([obj], [np.arange(0)], [None], SimConfig(), workers=1)
+    assert trials.empty and {"label", "success", *MEASURES, *(f"flex_{m}" for m in MEASURES)} <= set(trials.columns)
