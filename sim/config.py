@@ -11,7 +11,7 @@ from grasp_bench.sim.errors import SimConfigError
 
 
 OBJECT_COLLISIONS = ("mesh", "vhacd", "coacd")
-FINGER_COLLISIONS = ("mesh", "pad")
+FINGER_COLLISIONS = ("mesh", "pad", "spheres")
 
 # Fields added after the v2 calibration (fingerprint 2a98340b...), with their neutral values.
 # `to_dict` (and so the fingerprint) leaves a field out while it holds this value, so that adding
@@ -26,6 +26,7 @@ NEUTRAL_DEFAULTS: dict[str, object] = {
     "pad_contact": False,
     "pad_half_width": 0.009,
     "pad_length": 0.018,
+    "pad_sphere_radius": 0.002,
     "rotation_shake_ramp_time": 0.0,
     "rotation_shake_lever_ref": None,
     "rotation_shake_lever_exponent": 0.5,
@@ -181,9 +182,10 @@ class SimConfig:
 
     # --- finger pads ---------------------------------------------------------------------
     finger_collision: str = "mesh"
-    """Finger collision shape: "mesh", the Franka finger's convex collision mesh, or "pad", a
+    """Finger collision shape: "mesh", the Franka finger's convex collision mesh; "pad", a
     box over the pad only (`pad_half_width` x `pad_length` at the fingertip, 14 mm deep), so
-    that nothing touches the rest of the finger."""
+    that nothing touches the rest of the finger; or "spheres", a grid of spheres of
+    `pad_sphere_radius` on that pad's face (many small contacts, closer to an area contact)."""
     pad_contact: bool = False
     """Success (and every held test) also requires each finger to touch the object within its
     pad: |x| <= `pad_half_width` across the finger and within `pad_length` of the fingertip."""
@@ -191,6 +193,8 @@ class SimConfig:
     """Half-width (m) of the finger pad across the finger (the finger is 21 mm wide)."""
     pad_length: float = 0.018
     """Length (m) of the finger pad along the finger, from the fingertip (grasp-frame z 0.1122)."""
+    pad_sphere_radius: float = 0.002
+    """Radius (m) of the spheres of `finger_collision="spheres"` (pitch: one diameter)."""
 
     # --- tests ---------------------------------------------------------------------------
     precheck: bool = True
@@ -204,7 +208,7 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         positive = ("time_step", "finger_speed", "finger_mass", "arm_force", "close_time",
-                    "collision_margin")
+                    "collision_margin", "pad_sphere_radius")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise SimConfigError(f"SimConfig.{name} must be > 0, got {getattr(self, name)}")

@@ -123,9 +123,10 @@ class TrialWorld:
         )
         with tempfile.TemporaryDirectory() as tmp:
             pad = ((config.pad_half_width, config.pad_length)
-                   if config.finger_collision == "pad" else None)
+                   if config.finger_collision in ("pad", "spheres") else None)
+            spheres = config.pad_sphere_radius if config.finger_collision == "spheres" else None
             path = hand_urdf.write_hand_urdf(Path(tmp), config.rotation_shake_pivot_z,
-                                             config.finger_mass, pad)
+                                             config.finger_mass, pad, spheres)
             self.hand = c.loadURDF(str(path), useFixedBase=True)
         for link in range(-1, c.getNumJoints(self.hand)):
             c.changeDynamics(self.hand, link, linearDamping=0.0, angularDamping=0.0,

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from grasp_bench.sim import gripper
 
 # Joint indices in the loaded multibody, in URDF order.
@@ -47,6 +49,18 @@ def _pad_collision(half_width: float, length: float, side: float) -> str:
             f'<geometry><box size="{sx} {sy} {sz}"/></geometry></collision>')
 
 
+def _pad_spheres(half_width: float, length: float, radius: float, side: float) -> str:
+    """Spheres of `radius` tiling the pad face of `pad_box(half_width, length)`, touching it
+    from the finger's side, at a pitch of one diameter: many small contacts over the pad,
+    closer to an area contact than the hull's few points."""
+    (sx, _, sz), (_, _, cz) = pad_box(half_width, length)
+    xs = np.linspace(-0.5 * sx + radius, 0.5 * sx - radius, max(1, round(sx / (2 * radius))))
+    zs = np.linspace(cz - 0.5 * sz + radius, cz + 0.5 * sz - radius, max(1, round(sz / (2 * radius))))
+    return "\n".join(f'<collision><origin rpy="0 0 0" xyz="{x:.6f} {side * radius:.6f} {z:.6f}"/>'
+                   f'<geometry><sphere radius="{radius}"/></geometry></collision>'
+                   for x in xs for z in zs)
+
+
 def _link(name: str, mass: float, com: str, inertia: float, meshes: tuple[str, ...] = (),
           rpy: str = "0 0 0", collision: str | None = None) -> str:
     collision = collision if collision is not None else "".join(
@@ -59,7 +73,7 @@ def _link(name: str, mass: float, com: str, inertia: float, meshes: tuple[str, .
 
 
 def hand_urdf(pivot_z: float, finger_mass: float, palm_meshes: tuple[str, ...],
-              finger_pad: tuple[float, float] | None = None) -> str:
+              finger_pad: tuple[float, float] | None = None, pad_sphere_radius: float | None = None) -> str:
     """URDF text of the trial hand.
 
     Args:
@@ -68,9 +82,16 @@ def hand_urdf(pivot_z: float, finger_mass: float, palm_meshes: tuple[str, ...],
         palm_meshes: convex mesh files whose union is the palm (panda_hand link frame).
         finger_pad: (half_width, length) in m: each finger collides as its pad box only
             (`pad_box`); None: as the Franka finger's collision mesh.
+        pad_sphere_radius: with `finger_pad`, the pad is a grid of spheres of this radius (m)
+            on its face (`_pad_spheres`) instead of a box.
     """
-    pads = (None, None) if finger_pad is None else (_pad_collision(*finger_pad, 1.0),
-                                                    _pad_collision(*finger_pad, -1.0))
+    if finger_pad is None:
+        pads = (None, None)
+    elif pad_sphere_radius is None:
+        pads = (_pad_collision(*finger_pad, 1.0), _pad_collision(*finger_pad, -1.0))
+    else:
+        pads = (_pad_spheres(*finger_pad, pad_sphere_radius, 1.0),
+                _pad_spheres(*finger_pad, pad_sphere_radius, -1.0))
     finger = (str(gripper.mesh_dir() / "finger.obj"),)
     z = gripper.FINGER_JOINT_Z
     finger_inertia = finger_mass * 1e-4
@@ -111,7 +132,8 @@ def hand_urdf(pivot_z: float, finger_mass: float, palm_meshes: tuple[str, ...],
 
 
 def write_hand_urdf(folder: Path, pivot_z: float, finger_mass: float,
-                    finger_pad: tuple[float, float] | None = None) -> Path:
+                    finger_pad: tuple[float, float] | None = None,
+                    pad_sphere_radius: float | None = None) -> Path:
     """Write the URDF and its palm slabs (`gripper.palm_pieces`) into `folder`.
 
     Returns the URDF path; the files are only needed until pybullet has loaded them.
@@ -123,5 +145,5 @@ def write_hand_urdf(folder: Path, pivot_z: float, finger_mass: float,
         piece.export(mesh_path)
         palm.append(str(mesh_path))
     path = folder / "hand.urdf"
-    path.write_text(hand_urdf(pivot_z, finger_mass, tuple(palm), finger_pad))
+    path.write_text(hand_urdf(pivot_z, finger_mass, tuple(palm), finger_pad, pad_sphere_radius))
     return path

@@ -18,7 +18,8 @@ from .conftest import box, centred_grasp
 V2_FINGERPRINT = "2a98340bc76fb4c8aecba5fd66a54ef8d95d1b283dcc5fd7630b2fc2e85573e5"
 NON_NEUTRAL = {"early_exit": True, "contact_breaking_threshold": 0.005, "coacd_threshold": 0.1, "finger_collision": "pad", "pad_contact": True,
                "pad_half_width": 0.0105, "pad_length": 0.03, "rotation_shake_ramp_time": 0.02,
-               "rotation_shake_lever_ref": 0.05, "rotation_shake_lever_exponent": 1.0}
+               "rotation_shake_lever_ref": 0.05, "rotation_shake_lever_exponent": 1.0,
+               "pad_sphere_radius": 0.003}
 
 
 def test_defaults_keep_the_v2_fingerprint():
@@ -132,3 +133,22 @@ def test_fingers_closed_through_a_thin_object_do_not_end_the_trial():
     full, _, _ = _trials(data.obj, grasps, SimConfig())
     assert full == [Reason.SUCCESS, Reason.SUCCESS]
     assert _trials(data.obj, grasps, SimConfig(early_exit=True))[0] == full
+
+
+def test_sphere_pads_touch_a_held_box_in_many_points():
+    """`finger_collision="spheres"`: the pad face as a grid of small spheres holds a centred box
+    with many contact points per finger, where the convex finger mesh has a few."""
+    from grasp_bench.sim import hand_urdf
+
+    counts = {}
+    for name, config in {"mesh": SimConfig(),
+                         "spheres": SimConfig(finger_collision="spheres", pad_half_width=0.0105,
+                                              pad_length=0.0538)}.items():
+        world = TrialWorld(box((0.04, 0.04, 0.04)), config)
+        try:
+            assert world.trial(centred_grasp()) is Reason.SUCCESS
+            counts[name] = min(len(world._client.getContactPoints(world._body, world.hand, -1, link))
+                               for link in hand_urdf.FINGER_JOINTS)
+        finally:
+            world.close()
+    assert counts["mesh"] <= 4 < 10 <= counts["spheres"], counts
