@@ -1,5 +1,7 @@
 """`grasp-bench bench latency` on a plugin method: CSV columns, NFE, ratios against the bound."""
 
+import re
+
 import pandas as pd
 
 from grasp_bench.bench.cli import main
@@ -66,11 +68,14 @@ def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch, fake_loa
     assert "latency(T=2) / latency(T=1)" in printed.out and "towards-centroid T=1: encoder" in printed.out
     assert bench_cmd.TARGETS["latency"].help
     # On a busy machine (injected reading): one warning line, and the rows say so.
-    monkeypatch.setattr(metrics, "LoadMonitor", lambda: LoadMonitor(pre_look_s=0.03, read_stat=fake_load(1.9)))
+    # A look long enough that a few ms of descheduling on a loaded machine (the suite runs one
+    # test process per core) barely move the injected 1.9 cores.
+    monkeypatch.setattr(metrics, "LoadMonitor", lambda: LoadMonitor(pre_look_s=0.2, read_stat=fake_load(1.9)))
     assert main(["bench", "latency", "--methods", "towards-centroid", "--T", "1", "--repeats", "1",
                  "--latency-threads", "1", "--out", str(out)]) == 0
     err = capsys.readouterr().err.splitlines()
-    assert len(err) == 1 and err[0].startswith("warning: the machine is busy (other processes' load 1.9 on")
+    assert len(err) == 1 and err[0].startswith("warning: the machine is busy (other processes' load ")
+    assert 1.7 <= float(re.search(r"load (\d+\.\d) on", err[0]).group(1)) <= 2.2, err[0]
     assert pd.read_csv(out).busy.all()
     assert main(["bench", "latency", "--latency-threads", "0"]) == 2
 

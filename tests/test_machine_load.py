@@ -17,7 +17,7 @@ def test_busy_when_others_leave_fewer_free_cores_than_the_timed_threads(others, 
 
 
 def test_the_monitor_reads_other_processes_load_net_of_this_process(fake_load):
-    with LoadMonitor(pre_look_s=0.05, read_stat=fake_load(1.5)) as monitor:
+    with LoadMonitor(pre_look_s=0.2, read_stat=fake_load(1.5)) as monitor:  # long: robust to descheduling
         sum(i * i for i in range(300_000))  # this process's own work must not count
     assert monitor.reading.source == "/proc/stat" and monitor.reading.cores == 2
     assert monitor.reading.others == pytest.approx(1.5, abs=0.05)
@@ -42,7 +42,7 @@ def test_warning_line():
 def test_timing_pins_the_threads_restores_them_and_flags_a_busy_machine(monkeypatch, fake_load):
     before = torch.get_num_threads()
     seen = []
-    monkeypatch.setattr(metrics, "LoadMonitor", lambda: LoadMonitor(pre_look_s=0.03, read_stat=fake_load(1.9)))
+    monkeypatch.setattr(metrics, "LoadMonitor", lambda: LoadMonitor(pre_look_s=0.2, read_stat=fake_load(1.9)))
     stats = metrics.measure_latency(lambda: seen.append(torch.get_num_threads()), warmup=1, repeats=2, threads=1)
     assert seen == [1, 1, 1] and stats.torch_threads == 1 and torch.get_num_threads() == before
     assert stats.busy and stats.other_load == pytest.approx(1.9, abs=0.1)

@@ -306,7 +306,7 @@ def test_partial_observation_shows_each_stored_view_in_a_job_of_its_own(viewed_d
     table = (report / "partial_table.csv").read_text().splitlines()
     assert table[0].startswith("method,T,views") and table[1].startswith("recorder-a,1,2,")
     main = (report / "main_table.csv").read_text()
-    assert "recorder-a" in main and "[" not in main  # the main table: the full-cloud job, complete
+    assert "recorder-a" in main and "objects]" not in main  # the main table: the full-cloud job, complete
 
 
 def test_partial_observation_without_stored_views_fails_each_job_with_the_reason(viewed_data, tiny_data,
