@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from grasp_bench.bench.observation import OBSERVATIONS
 from grasp_bench.bench.store import ResultsStore
 from grasp_bench.bench.success import summarize_success
 
@@ -67,8 +68,8 @@ def current_keys(planned: pd.DataFrame) -> set[str]:
 def select_observation(frames: dict[str, pd.DataFrame], observation: str) -> dict[str, pd.DataFrame]:
     """`frames` with `trials`, `samples`, `jobs` and `planned` kept to one observation mode:
     "full" (rows whose `view` is NULL) or "partial" (single-view jobs, `bench.observation`)."""
-    if observation not in ("full", "partial"):
-        raise ValueError(f"observation must be full or partial, got {observation!r}")
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"observation must be one of {OBSERVATIONS}, got {observation!r}")
     out = dict(frames)
     for t in ("trials", "samples", "jobs", "planned"):
         frame = frames[t]
@@ -147,7 +148,7 @@ def summary_table(store_path: str | Path) -> str:
     jobs under a heading of their own when the store has any)."""
     frames = load_frames(store_path)
     parts = []
-    for observation in ("full", "partial"):
+    for observation in OBSERVATIONS:
         chosen = select_observation(frames, observation)
         budgets = per_budget(per_object(chosen["trials"], chosen["samples"]))
         if not budgets.empty:

@@ -74,10 +74,7 @@ def evaluate_objects(
     reasons: list[list[Reason | None]] = []
     tasks: list[tuple[int, np.ndarray]] = []  # (batch, indices still to simulate)
     for b, ((obj, _), grasps) in enumerate(zip(batches, arrays)):
-        if config.precheck:
-            checked = PreChecker(obj.vertices, obj.faces).check(grasps, config.pregrasp_offset)
-        else:
-            checked = [None if ok else Reason.INVALID_POSE for ok in valid_poses(grasps)]
+        checked = precheck(obj, grasps, config)
         reasons.append(checked)
         todo = np.array([i for i, r in enumerate(checked) if r is None], dtype=np.int64)
         if len(todo):
@@ -86,6 +83,15 @@ def evaluate_objects(
     for b, index, value in _simulate(objects, arrays, tasks, config, workers, progress):
         reasons[b][index] = Reason(value)
     return [[Verdict(i, r) for i, r in enumerate(rs)] for rs in reasons]  # type: ignore[arg-type]
+
+
+def precheck(obj: SimObject, grasps: np.ndarray, config: SimConfig = SimConfig()) -> list[Reason | None]:
+    """The verdict each (n, 4, 4) grasp gets before any physics (`collision_at_start`,
+    `nothing_between_fingers`, `invalid_pose`), or None for a grasp to simulate; with
+    `config.precheck` off, only invalid poses are caught."""
+    if config.precheck:
+        return PreChecker(obj.vertices, obj.faces).check(grasps, config.pregrasp_offset)
+    return [None if ok else Reason.INVALID_POSE for ok in valid_poses(grasps)]
 
 
 def _chunks(tasks: list[tuple[int, np.ndarray]], workers: int) -> list[tuple[int, np.ndarray]]:

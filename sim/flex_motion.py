@@ -38,10 +38,11 @@ from scipy.stats import spearmanr
 from grasp_bench.sim import hand_urdf
 from grasp_bench.sim.config import SimConfig, parse_options
 from grasp_bench.sim.engine import TrialWorld
-from grasp_bench.sim.flex_agreement import LabelledObject, load_labelled_objects, sample_indices
+from grasp_bench.sim.evaluate import precheck
+from grasp_bench.sim.flex_agreement import (LabelledObject, find_acronym_files, load_labelled_objects,
+                                            sample_indices)
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.pool import WorkerPool
-from grasp_bench.sim.precheck import PreChecker
 from grasp_bench.sim.verdict import Reason
 
 __all__ = ["MEASURES", "MotionWorld", "read_flex_motion", "simulate_motion", "motion_table"]
@@ -142,8 +143,7 @@ def simulate_motion(objects: Sequence[LabelledObject], indices: Sequence[np.ndar
     tasks, rows = [], []
     cfg = config.to_dict()
     for o, idx in zip(objects, indices):
-        checked = PreChecker(o.data.obj.vertices, o.data.obj.faces).check(o.data.grasps[idx],
-                                                                           config.pregrasp_offset)
+        checked = precheck(o.data.obj, o.data.grasps[idx], config)
         rows += [{"object": o.name, "index": int(i), "reason": r.value}
                  for i, r in zip(idx, checked) if r is not None]
         todo = np.array([i for i, r in zip(idx, checked) if r is None], dtype=np.int64)
@@ -211,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     objects = load_labelled_objects(args.acronym)
     indices = [sample_indices(o.data.labels, args.per_object or None, args.pool, args.seed)
                for o in objects]
-    files = {p.stem: p for folder in args.acronym for p in sorted((folder / "grasps").glob("*.h5"))}
+    files = {p.stem: p for folder in args.acronym for p in find_acronym_files(folder)}
     flex = [read_flex_motion(files[o.name]) for o in objects]
     trials = simulate_motion(objects, indices, flex, config, args.workers)
     if args.out:

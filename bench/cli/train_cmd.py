@@ -7,6 +7,7 @@ from pathlib import Path
 
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.observation import OBSERVATIONS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -58,8 +59,8 @@ def run(args: argparse.Namespace) -> int:
         raise GraspBenchError("--lr and --budget-minutes must be positive")
     if args.validate_every is not None and args.validate_every < 0:
         raise GraspBenchError("--validate-every must be >= 0")
-    if args.observation not in ("full", "partial"):
-        raise GraspBenchError(f"--observation must be one of full, partial, got {args.observation!r}")
+    if args.observation not in OBSERVATIONS:
+        raise GraspBenchError(f"--observation must be one of {', '.join(OBSERVATIONS)}, got {args.observation!r}")
     partial = args.observation == "partial"
     device = resolve_device(args.device)
     # Single-view checkpoints go to a folder of their own by default (`grasp-bench sweep
