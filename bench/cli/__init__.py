@@ -28,7 +28,7 @@ from grasp_bench.bench.interrupts import Terminated, sigterm_as_interrupt
 COMMANDS: dict[str, tuple[str, str]] = {
     "methods": ("grasp_bench.bench.cli.methods_cmd", "list registered methods"),
     "evaluate": ("grasp_bench.bench.cli.evaluate_cmd", "simulate grasps on an object and report the success rate"),
-    "bench": ("grasp_bench.bench.cli.bench_cmd", "throughput benchmarks"),
+    "bench": ("grasp_bench.bench.cli.bench_cmd", "benchmarks of the harness itself"),
     "data": ("grasp_bench.bench.cli.data_cmd", "build, summarise or show grasp datasets"),
     "toy": ("grasp_bench.bench.cli.toy_cmd", "run a small toy experiment"),
     "train": ("grasp_bench.bench.cli.train_cmd", "train a method's checkpoint"),

@@ -1,4 +1,5 @@
-"""`grasp-bench bench TARGET`: throughput benchmarks; each target is one entry in TARGETS."""
+"""`grasp-bench bench TARGET`: benchmarks of the harness itself (throughput, the simulator's
+tolerance to pose error); each target is one entry in TARGETS."""
 
 from __future__ import annotations
 
@@ -129,6 +130,48 @@ def _run_labels(args: argparse.Namespace) -> int:
           f"{config.fingerprint()[:12]} (dataset labelled with {manifest.data.get('build', {}).get('simulator', '?')[:12]})")
     print(f"{n / seconds:.1f} trials/s ({seconds:.1f} s, pre-check and pool start included); "
           f"verdict equals the stored label for {same}/{n} candidates")
+    return 0
+
+
+def _configure_tolerance(parser: argparse.ArgumentParser) -> None:
+    from grasp_bench.bench.tolerance import DEFAULT_LEVELS
+
+    parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded)")
+    parser.add_argument("--split", default="id", help="split whose positives are perturbed (default id)")
+    parser.add_argument("--objects", type=int, default=None, help="first K objects of the split (default: all)")
+    parser.add_argument("--grasps", type=int, default=24, help="positives per object, the same at every level (default 24)")
+    parser.add_argument("--levels", default=DEFAULT_LEVELS,
+                        help=f"comma-separated CM:DEG RMS centre and rotation errors (default {DEFAULT_LEVELS})")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the positives drawn and their perturbations")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
+    parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _run_tolerance(args: argparse.Namespace) -> int:
+    """The simulator's success rate on ground-truth positives under known pose errors
+    (`bench.tolerance`): which nearest-positive errors a sampler can afford."""
+    from grasp_bench.bench.data import load_manifest, read_grasp_file
+    from grasp_bench.bench.objects import load_bench_object
+    from grasp_bench.bench.tolerance import parse_levels, tolerance_table
+    from grasp_bench.sim import SimConfig
+
+    levels = parse_levels(args.levels)
+    manifest = load_manifest(args.data)
+    if args.split not in manifest.split_names():
+        raise GraspBenchError(f"no split {args.split!r} (splits: {', '.join(manifest.split_names())})")
+    if (args.workers is not None and args.workers < 1) or (args.objects is not None and args.objects < 1):
+        raise GraspBenchError("--workers and --objects must be >= 1")
+    paths = manifest.files(args.split)[: args.objects]
+    objects = [load_bench_object(read_grasp_file(path, manifest.mesh_root), args.split) for path in paths]
+    config = SimConfig()
+    table = tolerance_table(objects, levels, args.grasps, args.seed, config, args.workers, not args.no_progress)
+    print(f"{len(objects)} {args.split} objects x {args.grasps} positives per level, seed {args.seed}, "
+          f"config {config.fingerprint()[:12]}; RMS errors about the grasp centre")
+    print(table.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+    if args.out is not None:
+        table.to_csv(args.out, index=False)
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -276,14 +319,17 @@ TARGETS: dict[str, BenchTarget] = {
                           _configure_labels, _run_labels),
     "latency": BenchTarget("sampler latency per method and budget T, with ratios",
                            _configure_latency, _run_latency),
+    "tolerance": BenchTarget("simulator success rate on ground-truth positives under known pose errors",
+                             _configure_tolerance, _run_tolerance),
     "encoder": BenchTarget("VN point encoder vs its reference formulation: ms and speed-up",
                            _configure_encoder, _run_encoder),
 }
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("bench", help="throughput benchmarks",
-                                   description="Measure the throughput of one part of the harness.")
+    parser = subparsers.add_parser("bench", help="benchmarks of the harness itself",
+                                   description="Measure one part of the harness: its throughput, or "
+                                               "the simulator's tolerance to pose error.")
     targets = parser.add_subparsers(dest="target", metavar="TARGET")
     for name, target in TARGETS.items():
         sub = targets.add_parser(name, help=target.help, description=target.help)
