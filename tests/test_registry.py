@@ -75,7 +75,10 @@ def test_variants_run_only_when_asked_for():
     for name in variants:
         assert registry.load_class(name).variant_of in registry.names()
     default = {entry.name for entry, _, _ in registry.runnable(None)[0]}
-    everything = {entry.name for entry, _, _ in registry.runnable((registry.ALL,))[0]}
+    found, skipped = registry.runnable((registry.ALL,))
+    everything = {entry.name for entry, _, _ in found}
     assert default.isdisjoint(variants) and {"graspmf", "prior", "oracle"} <= default
-    assert everything == default | set(variants)
+    # `all` adds every variant that has its checkpoint; the others are named as left out.
+    assert everything | set(skipped) == default | set(variants) and set(skipped) <= set(variants)
+    assert everything.isdisjoint(skipped)
     assert [entry.name for entry, _, _ in registry.runnable(("graspmf-gs",))[0]] == ["graspmf-gs"]

@@ -8,10 +8,10 @@ from typing import Literal
 from grasp_bench.methods.common.backbone_config import KeypointBackboneConfig
 from grasp_bench.methods.common.config_io import SerialisableConfig
 
-__all__ = ["BridgerModelConfig", "InterpolantConfig", "IntegratorConfig", "BridgerConfig", "SOURCES",
-           "INTEGRATORS"]  # fmt: skip
+__all__ = ["BridgerModelConfig", "InterpolantConfig", "IntegratorConfig", "CVAESourceConfig", "BridgerConfig",
+           "BridgerCVAEConfig", "SOURCES", "INTEGRATORS"]  # fmt: skip
 
-SOURCES = ("heuristic", "gaussian")
+SOURCES = ("heuristic", "gaussian", "cvae")
 INTEGRATORS = ("sde_vs", "sde_bs", "ode")
 
 
@@ -35,8 +35,9 @@ class InterpolantConfig:
         t_clip: (low, high) clip of the time (0.001, 0.999).
         gamma_eps: the 1e-4 under the square root of gamma'(t).
         gamma_inv_max: clamp of 1 / gamma(t) (200).
-        source: "heuristic" (a gripper outside the object looking at its centre) or "gaussian"
-            (x0 ~ N(0, I_6)).
+        source: "heuristic" (a gripper outside the object looking at its centre), "gaussian"
+            (x0 ~ N(0, I_6)) or "cvae" (the learned source, `cvae`; only in a
+            `BridgerCVAEConfig`, which carries its sizes).
         source_margin: the heuristic source's distance beyond the farthest cloud point (0.5,
             normalised units).
         use_sdf: add the SDF regression on the trunk's point features (the public
@@ -49,7 +50,7 @@ class InterpolantConfig:
     t_clip: tuple[float, float] = (1e-3, 1.0 - 1e-3)
     gamma_eps: float = 1e-4
     gamma_inv_max: float = 200.0
-    source: Literal["heuristic", "gaussian"] = "heuristic"
+    source: Literal["heuristic", "gaussian", "cvae"] = "heuristic"
     source_margin: float = 0.5
     use_sdf: bool = True
     sdf_weight: float = 1.0
@@ -97,3 +98,47 @@ class BridgerConfig(SerialisableConfig):
     model: BridgerModelConfig = field(default_factory=BridgerModelConfig)
     interpolant: InterpolantConfig = field(default_factory=InterpolantConfig)
     integrator: IntegratorConfig = field(default_factory=IntegratorConfig)
+
+    def __post_init__(self) -> None:
+        if self.interpolant.source == "cvae" and getattr(self, "cvae", None) is None:
+            raise ValueError("the cvae source needs its sizes: use BridgerCVAEConfig (the bridger-cvae variant)")
+
+
+@dataclass(frozen=True)
+class CVAESourceConfig:
+    """The learned source (public `pcl_cvae`, at this project's CPU sizes): a conditional VAE over
+    the 6-D grasp coordinates, conditioned on the object code, trained with the interpolant in
+    the same steps (`methods.bridger.cvae`).
+
+    Attributes:
+        latent_dim: size of the latent (public: 128).
+        hidden_dim: width of the encoder's and decoder's two hidden layers (public: 512).
+        kl_rate: the KL weight beta grows by this much per step (public: 1e-4) ...
+        kl_max: ... up to this value (public: 0.1).
+        weight: factor of the CVAE loss (reconstruction MSE + beta KL) in the total.
+        std_clip: (low, high) clamp of the encoder's softplus standard deviation (public).
+    """
+
+    latent_dim: int = 16
+    hidden_dim: int = 256
+    kl_rate: float = 1e-4
+    kl_max: float = 0.1
+    weight: float = 1.0
+    std_clip: tuple[float, float] = (0.01, 10.0)
+
+    def __post_init__(self) -> None:
+        if self.latent_dim < 1 or self.hidden_dim < 1 or self.kl_rate < 0 or self.kl_max < 0:
+            raise ValueError("the CVAE needs latent_dim, hidden_dim >= 1 and kl_rate, kl_max >= 0")
+
+
+@dataclass(frozen=True)
+class BridgerCVAEConfig(BridgerConfig):
+    """BRIDGER with the learned CVAE source (the `bridger-cvae` variant). A subclass, so that the
+    shipped `bridger` config (and so its checkpoint and resumable state) is unchanged.
+
+    Attributes:
+        cvae: the source's sizes and loss weights.
+    """
+
+    interpolant: InterpolantConfig = field(default_factory=lambda: InterpolantConfig(source="cvae"))
+    cvae: CVAESourceConfig = field(default_factory=CVAESourceConfig)

@@ -5,7 +5,8 @@ enters as its 6-D coordinates x = [p, log R] in the object frame; the gripper ke
 (Exp(log R), p) go through the per-point trunk f(k) = trunk([z, emb(k) + emb_t(t), k]) (as in
 graspmf and se3dif), the keypoint features are flattened, and each head Linear -> LayerNorm ->
 ReLU -> Linear maps them to a 6-vector. One `forward` evaluates all three heads (one NFE). The
-trunk read at SDF query points gives the auxiliary SDF.
+trunk read at SDF query points gives the auxiliary SDF. With the learned source (`bridger-cvae`)
+the network also holds that source's CVAE (`source_model`, `methods.bridger.cvae`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from grasp_bench.bench.lie import so3_exp
 from grasp_bench.methods.common import MLP, SE3DIF_KEYPOINTS, KeypointEmbedding, TimeEmbedding, VNPointEncoder
 from grasp_bench.methods.common.keypoint_trunk import trunk_input
 from grasp_bench.methods.common.object_frame import context_dim, object_context
-from grasp_bench.methods.bridger.config import BridgerModelConfig
+from grasp_bench.methods.bridger.config import BridgerModelConfig, CVAESourceConfig
+from grasp_bench.methods.bridger.cvae import GraspCVAE
 
 __all__ = ["BridgerNet", "HEADS"]
 
@@ -32,9 +34,11 @@ class BridgerNet(nn.Module):
 
     Args:
         config: sizes and the backbone mode.
+        cvae: the learned source's sizes, or None (the heuristic and Gaussian sources need no
+            network; the shipped `bridger` has none).
     """
 
-    def __init__(self, config: BridgerModelConfig = BridgerModelConfig()) -> None:
+    def __init__(self, config: BridgerModelConfig = BridgerModelConfig(), cvae: CVAESourceConfig | None = None) -> None:
         super().__init__()
         self.config = config
         d = config.embed_dim
@@ -46,6 +50,8 @@ class BridgerNet(nn.Module):
         head_in = self.keypoints.num_keypoints * config.feature_dim
         self.heads = nn.ModuleDict({name: _head(head_in, config.head_dim) for name in HEADS})
         self.sdf_head = nn.Linear(config.feature_dim, 1)
+        code_dim = context_dim(config.encoder.out_channels, config.frame)
+        self.source_model = None if cvae is None else GraspCVAE(code_dim, cvae)
 
     def encode(self, cloud: Tensor) -> tuple[Tensor, Tensor | None]:
         """Object code of normalised clouds: (B, N, 3) -> z (B, D_z) and F (B, 3, 3) or None."""

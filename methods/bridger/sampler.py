@@ -2,7 +2,8 @@
 
 NFE: one network evaluation per step gives all three heads (velocity, score, drift share one
 trunk), so a step costs 1 NFE whatever the integrator; the native T = 40 (the public
-`generate_pcl_si.py`) costs 40.
+`generate_pcl_si.py`) costs 40. The `bridger-cvae` variant draws its source from a learned CVAE:
+one decoder pass per call, outside the T steps, like the encoder (in the latency, not in the NFE).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import torch
 
 from grasp_bench.bench.interface import ObjectObservation
 from grasp_bench.bench.lie import so3_exp
-from grasp_bench.methods.bridger.config import BridgerConfig
+from grasp_bench.methods.bridger.config import BridgerConfig, BridgerCVAEConfig
 from grasp_bench.methods.bridger.integrator import integrate
 from grasp_bench.methods.bridger.loss import InterpolantLoss
 from grasp_bench.methods.bridger.model import BridgerNet
@@ -25,7 +26,7 @@ from grasp_bench.methods.common.frame import ObjectCode, encode_object, poses_in
 from grasp_bench.methods.common.object_frame import pose_out_of_frame
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 
-__all__ = ["BridgerCode", "BridgerSampler"]
+__all__ = ["BridgerCode", "BridgerSampler", "BridgerCVAESampler"]
 
 # Sizes of the untrained network that `for_tests` builds (fast on a CPU).
 _TEST_SIZES = dict(BACKBONE_TEST_SIZES, head_dim=32)
@@ -53,7 +54,8 @@ class BridgerSampler(TorchSampler):
 
     @classmethod
     def build_network(cls, config: BridgerConfig) -> BridgerNet:
-        return BridgerNet(config.model)
+        """The network, with the CVAE source's module when the config has one."""
+        return BridgerNet(config.model, getattr(config, "cvae", None))
 
     @classmethod
     def build_loss(cls, config: BridgerConfig) -> InterpolantLoss:
@@ -62,7 +64,10 @@ class BridgerSampler(TorchSampler):
 
     @classmethod
     def test_config(cls) -> BridgerConfig:
-        return cls.default_config.with_changes(**_TEST_SIZES)
+        sizes = dict(_TEST_SIZES)
+        if hasattr(cls.default_config, "cvae"):
+            sizes.update(latent_dim=4, hidden_dim=32)
+        return cls.default_config.with_changes(**sizes)
 
     def encode(self, observation: ObjectObservation) -> BridgerCode:
         """Resamples the cloud to `num_points`, re-centres it, runs the encoder once, keeps r_max."""
@@ -76,11 +81,25 @@ class BridgerSampler(TorchSampler):
         generator = torch.Generator().manual_seed(seed)
         interpolant = self.config.interpolant
         radius = torch.tensor([encoding.radius], dtype=torch.float32)
-        x0 = sample_source(interpolant.source, radius, n, interpolant.source_margin, generator)[0]
         with torch.no_grad():
+            if interpolant.source == "cvae":
+                code = encoding.z.reshape(1, -1).to(self.device)
+                x0 = self.net.source_model.sample(code, n, generator)[0]
+            else:
+                x0 = sample_source(interpolant.source, radius, n, interpolant.source_margin, generator)[0]
             x = integrate(lambda x, t: self.net(encoding.z, x, t), x0.to(self.device), T, self.config.integrator,
                           interpolant, generator)  # fmt: skip
         R, p = so3_exp(x[:, 3:]), x[:, :3]
         if encoding.frame is not None:
             R, p = pose_out_of_frame(encoding.frame, R, p)
         return poses_in_metres(R, p, encoding.centroid, self.config.model.scale)
+
+
+class BridgerCVAESampler(BridgerSampler):
+    """BRIDGER from the learned CVAE source instead of the heuristic one (the public `cvae` prior)."""
+
+    name = "bridger-cvae"
+    variant_of = "bridger"
+    description = "BRIDGER variant: stochastic interpolant from a learned CVAE source"
+    checkpoint_file = "bridger-cvae.pt"
+    default_config = BridgerCVAEConfig()

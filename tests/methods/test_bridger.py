@@ -11,12 +11,19 @@ import torch
 
 from grasp_bench.bench.interface import ObjectObservation
 from grasp_bench.bench.lie import so3_exp
-from grasp_bench.methods.bridger.config import BridgerConfig, IntegratorConfig, InterpolantConfig
+from grasp_bench.methods.bridger.config import (
+    BridgerConfig,
+    BridgerCVAEConfig,
+    CVAESourceConfig,
+    IntegratorConfig,
+    InterpolantConfig,
+)
+from grasp_bench.methods.bridger.cvae import GraspCVAE, kl_weight
 from grasp_bench.methods.bridger.integrator import integrate
 from grasp_bench.methods.bridger.interpolant import gamma, gamma_dot, gamma_inv, interpolate, si_losses
 from grasp_bench.methods.bridger.loss import InterpolantLoss
 from grasp_bench.methods.bridger.model import BridgerNet
-from grasp_bench.methods.bridger.sampler import BridgerSampler
+from grasp_bench.methods.bridger.sampler import BridgerCVAESampler, BridgerSampler
 from grasp_bench.methods.bridger.source import sample_source
 
 from .conftest import asymmetric_cloud, rotation_deviation, toy_batch
@@ -133,5 +140,72 @@ def test_config_round_trips_and_rejects_unknown_choices():
     config = BridgerConfig().with_changes(integrator="ode", source="gaussian")
     assert BridgerConfig.from_dict(config.to_dict()) == config
     with pytest.raises(ValueError):
-        InterpolantConfig(source="cvae")
+        InterpolantConfig(source="nope")
+    with pytest.raises(ValueError, match="BridgerCVAEConfig"):
+        BridgerConfig().with_changes(source="cvae")  # the learned source needs its sizes
     assert np.isfinite(config.interpolant.noise_scale)
+    cvae = BridgerCVAEConfig().with_changes(latent_dim=8)
+    assert BridgerCVAEConfig.from_dict(cvae.to_dict()) == cvae and cvae.interpolant.source == "cvae"
+    # The shipped bridger's config, and so its checkpoint and resume identity, has no CVAE part.
+    assert "cvae" not in BridgerConfig().to_dict()
+    assert BridgerSampler.build_network(BridgerSampler.test_config()).source_model is None
+
+
+def test_kl_weight_grows_linearly_to_its_ceiling():
+    config = CVAESourceConfig(kl_rate=1e-3, kl_max=0.1)
+    assert [kl_weight(s, config) for s in (0, 50, 100, 5000)] == [0.0, 0.05, 0.1, 0.1]
+
+
+def test_cvae_learns_a_conditional_grasp_distribution():
+    """Fitted to two clusters of 6-D grasps, one per object code, the CVAE's samples for each
+    code lie near that code's cluster: far nearer than N(0, I) draws, and nearer their own
+    cluster than the other one."""
+    torch.manual_seed(0)
+    cvae = GraspCVAE(4, CVAESourceConfig(latent_dim=2, hidden_dim=64))
+    codes = torch.eye(4)[:2]  # (2, 4)
+    centres = torch.tensor([[1.0, 0.0, 0.0, 0.3, 0.0, 0.0], [-1.0, 0.5, 0.0, 0.0, -0.3, 0.0]])
+    data = centres[:, None] + 0.05 * torch.randn(2, 64, 6)
+    optimiser = torch.optim.Adam(cvae.parameters(), lr=3e-3)
+    for step in range(600):
+        _, _, loss = cvae.loss(data, codes[:, None].expand(2, 64, 4), beta=min(0.1, 1e-3 * step))
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+    with torch.no_grad():
+        samples = cvae.sample(codes, 200, generator=torch.Generator().manual_seed(1))  # (2, 200, 6)
+    assert samples.shape == (2, 200, 6)
+    own = (samples - centres[:, None]).norm(dim=-1).mean(-1)
+    other = (samples - centres.flip(0)[:, None]).norm(dim=-1).mean(-1)
+    gaussian = (torch.randn(2, 200, 6) - centres[:, None]).norm(dim=-1).mean(-1)
+    assert (own < 0.3).all() and (own < 0.25 * gaussian).all() and (own < 0.25 * other).all()
+
+
+def test_cvae_variant_loss_trains_the_source_without_shaping_the_encoder():
+    """Same draws, CVAE weight 1 or 0: the encoder's gradient is the same (the CVAE reads the
+    code detached), the CVAE's own gradient is not."""
+    config = BridgerCVAESampler.test_config().with_changes(num_points=48)
+    torch.manual_seed(0)
+    net = BridgerCVAESampler.build_network(config)
+    grads = {}
+    for weight in (1.0, 0.0):
+        net.zero_grad(set_to_none=True)
+        torch.manual_seed(1)
+        out = InterpolantLoss(config.with_changes(weight=weight))(net, toy_batch(), step=10, total_steps=10)
+        assert torch.isfinite(out.total) and out.log()["cvae"] > 0
+        out.total.backward()
+        grads[weight] = {n: None if p.grad is None else p.grad.clone() for n, p in net.named_parameters()}
+    encoder = [n for n in grads[1.0] if n.startswith("encoder.")]
+    source = [n for n in grads[1.0] if n.startswith("source_model.")]
+    assert encoder and all(torch.equal(grads[1.0][n], grads[0.0][n]) for n in encoder)
+    assert all(grads[1.0][n].abs().sum() > 0 for n in source)
+    assert all(grads[0.0][n] is None or grads[0.0][n].abs().sum() == 0 for n in source)
+
+
+def test_cvae_variant_is_equivariant_and_counts_only_the_interpolant_steps():
+    sampler = BridgerCVAESampler.for_tests()
+    assert rotation_deviation(sampler, T=4) < 1e-4
+    with sampler.grad_mode():
+        enc = sampler.encode(ObjectObservation("c", asymmetric_cloud()))
+        first = sampler.sample(enc, n=6, T=3, seed=2)
+        assert first.nfe == 3 == sampler.expected_nfe(3)
+        assert np.array_equal(first.poses, sampler.sample(enc, n=6, T=3, seed=2).poses)
