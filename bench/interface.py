@@ -149,6 +149,9 @@ class GraspSampler(abc.ABC):
             `graspmf-gs` of `graspmf`), or None. The default sweep and `bench latency` run the
             methods themselves and leave variants out; `--methods NAME` or `--methods all`
             runs them.
+        weights_of: for a sampling variant, the registered method whose checkpoint it samples
+            with other sampler settings (e.g. `se3dif-fit` of `se3dif`), so it trains nothing
+            of its own; None for every method with weights of its own.
     """
 
     name: ClassVar[str]
@@ -162,6 +165,7 @@ class GraspSampler(abc.ABC):
     ignores_budget: ClassVar[bool] = False
     report_budgets: ClassVar[tuple[int, ...]] = ()
     variant_of: ClassVar[str | None] = None
+    weights_of: ClassVar[str | None] = None
 
     def __init__(self) -> None:
         self.nfe = NFECounter()
@@ -191,8 +195,8 @@ class GraspSampler(abc.ABC):
 
     @classmethod
     def is_trainable(cls) -> bool:
-        """Whether the class overrides `train`."""
-        return cls.train.__func__ is not GraspSampler.train.__func__
+        """Whether the class overrides `train` and has weights of its own (`weights_of` is None)."""
+        return cls.weights_of is None and cls.train.__func__ is not GraspSampler.train.__func__
 
     @classmethod
     def report_info(cls) -> dict[str, Any]:

@@ -23,7 +23,11 @@ from torch import Tensor
 from grasp_bench.bench.lie import so3_exp, so3_log
 from grasp_bench.methods.common.noise_schedule import noise_std
 
-__all__ = ["LangevinConfig", "Energy", "energy_gradient", "annealed_langevin"]
+__all__ = ["PUBLIC_FIT_STEPS", "LangevinConfig", "Energy", "energy_gradient", "annealed_langevin"]
+
+# The noise-free steps the public sampling and evaluation scripts run after the annealed ones
+# (`Grasp_AnnealedLD(..., T=70, T_fit=50)`); the `-fit` variants of SE3Dif and VSIGD use them.
+PUBLIC_FIT_STEPS = 50
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,9 @@ class TorchSampler(GraspSampler):
         default_config: the shipped config (a frozen dataclass with `to_dict`/`from_dict`,
             e.g. a `SerialisableConfig`); its class parses checkpoint configs.
         train_config: the shipped training settings.
+        sampling_changes: for a sampling variant (`weights_of` set), the config fields it
+            changes on the checkpoint's config when loading (`config.with_changes(**...)`), e.g.
+            `{"fit_steps": 50}`; they must be sampler settings, since the weights are not its own.
 
     Args:
         net: the network; its forward calls are counted as NFE, so route every network
@@ -45,6 +48,7 @@ class TorchSampler(GraspSampler):
     # The shipped training settings, the same for every method (fairness), with the validation
     # curve every 1000 steps.
     train_config: ClassVar[TrainConfig] = TrainConfig(validate_every=1000)
+    sampling_changes: ClassVar[dict[str, Any]] = {}
 
     def __init__(self, net: nn.Module, config: Any, device: str = "cpu") -> None:
         super().__init__()
@@ -81,10 +85,11 @@ class TorchSampler(GraspSampler):
         if checkpoint is None:
             raise CheckpointMissingError(f"{cls.name} needs trained weights (a {cls.checkpoint_file} checkpoint)")
         ckpt = read_checkpoint(checkpoint, device)
-        if ckpt.method != cls.name:
-            raise GraspBenchError(f"{checkpoint} holds a {ckpt.method!r} model, not {cls.name!r}")
+        owner = cls.weights_of or cls.name
+        if ckpt.method != owner:
+            raise GraspBenchError(f"{checkpoint} holds a {ckpt.method!r} model, not {owner!r}")
         try:
-            config = type(cls.default_config).from_dict(ckpt.config)
+            config = cls._with_sampling_changes(type(cls.default_config).from_dict(ckpt.config))
             net = cls.build_network(config)
             net.load_state_dict(ckpt.weights)
         except (TypeError, ValueError, KeyError, RuntimeError) as exc:
@@ -95,11 +100,16 @@ class TorchSampler(GraspSampler):
     @classmethod
     def for_tests(cls) -> TorchSampler:
         """An untrained `test_config()` instance with fixed initial weights (seed 0)."""
-        config = cls.test_config()
+        config = cls._with_sampling_changes(cls.test_config())
         with torch.random.fork_rng():
             torch.manual_seed(0)
             net = cls.build_network(config)
         return cls(net, config)
+
+    @classmethod
+    def _with_sampling_changes(cls, config: Any) -> Any:
+        """`config` with this class's `sampling_changes` applied (unchanged for most methods)."""
+        return config.with_changes(**cls.sampling_changes) if cls.sampling_changes else config
 
     @classmethod
     def training_run(cls, config: Any | None = None, data: Path | None = None) -> TrainingRun:

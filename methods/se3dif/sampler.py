@@ -8,12 +8,13 @@ from typing import ClassVar
 from grasp_bench.bench.interface import ObjectObservation
 from grasp_bench.methods.common.backbone_config import BACKBONE_TEST_SIZES
 from grasp_bench.methods.common.frame import ObjectCode, encode_object
+from grasp_bench.methods.common.langevin import PUBLIC_FIT_STEPS
 from grasp_bench.methods.common.langevin_sampler import LangevinSampler
 from grasp_bench.methods.se3dif.config import SE3DifConfig
 from grasp_bench.methods.se3dif.loss import DenoisingLoss
 from grasp_bench.methods.se3dif.model import EnergyNet
 
-__all__ = ["SE3DifSampler"]
+__all__ = ["SE3DifSampler", "SE3DifFitSampler"]
 
 # Sizes of the untrained network that `for_tests` builds (fast on a CPU).
 _TEST_SIZES = dict(BACKBONE_TEST_SIZES, head_dim=32)
@@ -52,3 +53,15 @@ class SE3DifSampler(LangevinSampler):
         model = self.config.model
         return encode_object(self.net, observation.object_id, observation.cloud, model.num_points, model.scale,
                              self.device)[0]  # fmt: skip
+
+
+class SE3DifFitSampler(SE3DifSampler):
+    """SE3Dif's weights sampled as its public scripts do: the annealed Langevin run, then 50
+    noise-free fitting steps (`T_fit = 50`; 190 NFE at T = 70). A sampling variant: it reads
+    `se3dif.pt` and trains nothing of its own."""
+
+    name: ClassVar[str] = "se3dif-fit"
+    variant_of: ClassVar[str | None] = "se3dif"
+    weights_of: ClassVar[str | None] = "se3dif"
+    description: ClassVar[str] = "SE3Dif sampled with the public 50 noise-free fitting steps after Langevin"
+    sampling_changes: ClassVar[dict[str, int]] = {"fit_steps": PUBLIC_FIT_STEPS}

@@ -8,12 +8,13 @@ import torch
 
 from grasp_bench.bench.interface import ObjectObservation
 from grasp_bench.methods.common.frame import ObjectCode, network_cloud
+from grasp_bench.methods.common.langevin import PUBLIC_FIT_STEPS
 from grasp_bench.methods.common.langevin_sampler import LangevinSampler
 from grasp_bench.methods.vsigd.config import VSIGDConfig
 from grasp_bench.methods.vsigd.loss import VSIGDLoss
 from grasp_bench.methods.vsigd.model import VSIGDNet
 
-__all__ = ["VSIGDSampler"]
+__all__ = ["VSIGDSampler", "VSIGDFitSampler"]
 
 _TEST_SIZES = dict(num_points=256, point_dims=(16, 32), latent_dim=8, decoder_dims=(32,), embed_dim=16,
                    fourier_dim=8, trunk_dims=(32,), feature_dim=4, head_dim=32)  # fmt: skip
@@ -54,3 +55,15 @@ class VSIGDSampler(LangevinSampler):
         with torch.no_grad():
             code = self.net.encode(cloud)
         return ObjectCode(observation.object_id, code.mean[0], None if code.frame is None else code.frame[0], centroid)
+
+
+class VSIGDFitSampler(VSIGDSampler):
+    """VSIGD's weights sampled with SE3Dif's public fitting steps: the annealed Langevin run,
+    then 50 noise-free steps (190 NFE at T = 70). A sampling variant: it reads `vsigd.pt` and
+    trains nothing of its own."""
+
+    name: ClassVar[str] = "vsigd-fit"
+    variant_of: ClassVar[str | None] = "vsigd"
+    weights_of: ClassVar[str | None] = "vsigd"
+    description: ClassVar[str] = "VSIGD sampled with SE3Dif's public 50 noise-free fitting steps after Langevin"
+    sampling_changes: ClassVar[dict[str, int]] = {"fit_steps": PUBLIC_FIT_STEPS}
