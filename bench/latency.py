@@ -104,22 +104,25 @@ def format_shares(frame: pd.DataFrame) -> list[str]:
 
 def format_ratios(frame: pd.DataFrame) -> list[str]:
     """Each method's latency at T relative to its own smallest budget, measured in this run, next
-    to the bound (encoder + T step) / (encoder + step) implied by its encoder time and the
-    sampling time of that smallest budget (both timed alone)."""
+    to the bound (encoder + NFE(T) eval) / (encoder + NFE(T0) eval) implied by its encoder time
+    and the cost of one network evaluation at that smallest budget (both timed alone). Counting
+    evaluations rather than steps keeps the bound right for samplers with a fixed number of
+    evaluations on top of the T steps (e.g. `se3dif-fit`'s fitting steps)."""
     lines = []
     for method, rows in frame.groupby("method", sort=False):
         rows = rows.sort_values("T")
         base = rows.iloc[0]
         encoder = float(base.encoder_ms)
-        step = float(base.sample_ms) / int(base["T"])  # sampling timed alone, not call - encoder
-        networked = bool((rows.nfe > 0).any())
+        networked = bool((rows.nfe > 0).any()) and int(base.nfe) > 0
         if networked:
-            lines.append(f"{method}: encoder {encoder:.2f} ms, one step ~{step:.2f} ms (from T={base['T']})")
+            evaluation = float(base.sample_ms) / int(base.nfe)  # sampling timed alone, not call - encoder
+            lines.append(f"{method}: encoder {encoder:.2f} ms, one network evaluation ~{evaluation:.2f} ms "
+                         f"(from T={base['T']}, {int(base.nfe)} NFE)")
         for r in rows.iloc[1:].itertuples():
             ratio = r.latency_ms_median / base.latency_ms_median if base.latency_ms_median > 0 else float("nan")
             line = f"{method}: latency(T={r.T}) / latency(T={base['T']}) = {ratio:.2f}"
             if networked:
-                expected = (encoder + r.T * step) / (encoder + base["T"] * step)
-                line += f" (encoder + T step predicts {expected:.2f})"
+                expected = (encoder + r.nfe * evaluation) / (encoder + int(base.nfe) * evaluation)
+                line += f" (encoder + NFE evaluations predicts {expected:.2f})"
             lines.append(line)
     return lines

@@ -85,3 +85,15 @@ class _Manifest:
 
     def files(self, split):
         return ["box.h5"]
+
+
+def test_the_bound_counts_network_evaluations_not_steps():
+    """A sampler with a fixed 50 evaluations on top of 2 per step (`se3dif-fit`): the bound from
+    its T = 1 call (52 NFE) predicts its T = 70 call (190 NFE), not 70 times its T = 1 sampling."""
+    frame = pd.DataFrame([
+        dict(method="fit", T=1, nfe=52, latency_ms_median=62.0, encoder_ms=10.0, sample_ms=52.0),
+        dict(method="fit", T=70, nfe=190, latency_ms_median=200.0, encoder_ms=10.0, sample_ms=190.0),
+    ], columns=CSV_COLUMNS)  # fmt: skip
+    lines = format_ratios(frame)
+    assert lines[0] == "fit: encoder 10.00 ms, one network evaluation ~1.00 ms (from T=1, 52 NFE)"
+    assert lines[1] == "fit: latency(T=70) / latency(T=1) = 3.23 (encoder + NFE evaluations predicts 3.23)"
