@@ -17,6 +17,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from grasp_bench.bench.errors import GraspBenchError
+
 __all__ = ["ObjectObservation", "SampleResult", "NFECounter", "TrainOptions", "GraspSampler"]
 
 
@@ -197,6 +199,15 @@ class GraspSampler(abc.ABC):
     def is_trainable(cls) -> bool:
         """Whether the class overrides `train` and has weights of its own (`weights_of` is None)."""
         return cls.weights_of is None and cls.train.__func__ is not GraspSampler.train.__func__
+
+    @classmethod
+    def check_trainable(cls) -> None:
+        """Raise `GraspBenchError` saying why this method cannot be trained; nothing if it can."""
+        if cls.weights_of is not None:
+            raise GraspBenchError(f"method {cls.name!r} trains nothing: it samples the weights of "
+                                  f"{cls.weights_of!r} with other sampler settings; train {cls.weights_of!r} instead")
+        if not cls.is_trainable():
+            raise GraspBenchError(f"method {cls.name!r} has no trainer (it needs no weights)")
 
     @classmethod
     def report_info(cls) -> dict[str, Any]:

@@ -113,7 +113,7 @@ def format_ratios(frame: pd.DataFrame) -> list[str]:
         rows = rows.sort_values("T")
         base = rows.iloc[0]
         encoder = float(base.encoder_ms)
-        networked = bool((rows.nfe > 0).any()) and int(base.nfe) > 0
+        networked = int(base.nfe) > 0  # the smallest budget's NFE: zero only without a network
         if networked:
             evaluation = float(base.sample_ms) / int(base.nfe)  # sampling timed alone, not call - encoder
             lines.append(f"{method}: encoder {encoder:.2f} ms, one network evaluation ~{evaluation:.2f} ms "

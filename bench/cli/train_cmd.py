@@ -50,11 +50,7 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.methods.common.trainer import validation_path
 
     cls = registry.load_class(args.method)
-    if cls.weights_of is not None:
-        raise GraspBenchError(f"method {args.method!r} trains nothing: it samples the weights of "
-                              f"{cls.weights_of!r} with other sampler settings; train {cls.weights_of!r} instead")
-    if not cls.is_trainable():
-        raise GraspBenchError(f"method {args.method!r} has no trainer (it needs no weights)")
+    cls.check_trainable()
     for flag in ("steps", "objects_per_batch", "grasps_per_object", "threads"):
         if getattr(args, flag) is not None and getattr(args, flag) < 1:
             raise GraspBenchError(f"--{flag.replace('_', '-')} must be positive")

@@ -126,5 +126,10 @@ class TorchSampler(GraspSampler):
     @classmethod
     def train(cls, options: TrainOptions, config: Any | None = None, train_config: TrainConfig | None = None) -> Path:
         """Train on the dataset's train split with the shipped settings (`options` overrides
-        them; `config` and `train_config` replace the shipped ones, e.g. for small tests)."""
+        them; `config` and `train_config` replace the shipped ones, e.g. for small tests).
+
+        Raises:
+            GraspBenchError: a sampling variant (`weights_of`), which has no weights of its own.
+        """
+        cls.check_trainable()
         return run_training(cls.training_run(config, options.data), train_config or cls.train_config, options)
