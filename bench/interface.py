@@ -211,9 +211,11 @@ class GraspSampler(abc.ABC):
 
     @classmethod
     def report_info(cls) -> dict[str, Any]:
-        """The metadata a sweep stores for its report: budgets, reference or not."""
+        """The metadata a sweep stores for its report: budgets, reference or not, and the method
+        a variant belongs to (its table of variants)."""
         return {"native_T": cls.native_T, "is_reference": cls.is_reference,
-                "ignores_budget": cls.ignores_budget, "report_budgets": list(cls.report_budgets)}  # fmt: skip
+                "ignores_budget": cls.ignores_budget, "report_budgets": list(cls.report_budgets),
+                "variant_of": cls.variant_of}  # fmt: skip
 
     def grad_mode(self) -> contextlib.AbstractContextManager:
         """The autograd mode `encode` and `sample` run under (see `needs_grad`)."""

@@ -19,7 +19,8 @@ import pandas as pd
 from grasp_bench.bench import metrics, registry
 from grasp_bench.bench.interface import ObjectObservation
 
-__all__ = ["LatencyRow", "CSV_COLUMNS", "measure_methods", "latency_frame", "format_ratios", "format_shares"]
+__all__ = ["LatencyRow", "CSV_COLUMNS", "measure_methods", "latency_frame", "format_ratios", "format_shares",
+           "parse_against", "against_column", "cpu_description"]
 
 
 @dataclass(frozen=True)
@@ -126,3 +127,39 @@ def format_ratios(frame: pd.DataFrame) -> list[str]:
                 line += f" (encoder + NFE evaluations predicts {expected:.2f})"
             lines.append(line)
     return lines
+
+
+def parse_against(text: str) -> tuple[str, int]:
+    """`METHOD:T` (the call every latency is divided by, e.g. `graspmf:5`) as (method, T).
+
+    Raises:
+        ValueError: not of that form, or T not a positive integer.
+    """
+    method, sep, T = text.rpartition(":")
+    if not sep or not method or not T.strip().isdigit() or int(T) < 1:
+        raise ValueError(f"expected METHOD:T with T a positive integer (e.g. graspmf:5), got {text!r}")
+    return method.strip(), int(T)
+
+
+def against_column(frame: pd.DataFrame, method: str, T: int) -> pd.Series | None:
+    """Each row's latency divided by that of (`method`, `T`) in the same run (the speed-up of
+    that call over each row's is its inverse); None when the run did not time that call."""
+    match = frame[(frame.method == method) & (frame["T"] == T)]
+    if match.empty or not match.latency_ms_median.iloc[0] > 0:
+        return None
+    return frame.latency_ms_median / float(match.latency_ms_median.iloc[0])
+
+
+def cpu_description() -> str:
+    """The CPU model (from /proc/cpuinfo where there is one) and the cores this process may use."""
+    import platform
+
+    from grasp_bench.bench.machine_load import machine_cores
+
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), model)
+    except OSError:
+        pass
+    return f"{model}, {machine_cores()} cores"

@@ -13,9 +13,6 @@ import pandas as pd  # noqa: E402
 
 __all__ = ["budget_plot", "pareto_front", "pareto_plot"]
 
-_SPLIT_STYLE = {"id": "-", "ood": "--"}
-
-
 def _colors(methods: list[str]) -> dict[str, tuple]:
     cmap = plt.get_cmap("tab10")
     return {m: cmap(i % 10) for i, m in enumerate(methods)}
@@ -23,31 +20,33 @@ def _colors(methods: list[str]) -> dict[str, tuple]:
 
 def budget_plot(budgets: pd.DataFrame, column: str, ylabel: str, path: Path, log_y: bool = False,
                 scale: float = 1.0, err: str | None = None) -> Path:
-    """`column` against T (log x), one line per method, solid ID and dashed OOD."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    methods = sorted(budgets.method.unique())
-    colors = _colors(methods)
+    """`column` against T (log x), one panel per split, one line per method (a level across
+    the budgets for a sampler that ran once), with a ±`err` band."""
+    splits = sorted(budgets.split.unique())
+    fig, axes = plt.subplots(1, len(splits), figsize=(5.6 * len(splits), 4.2), squeeze=False, sharey=True)
+    colors = _colors(sorted(budgets.method.unique()))
     all_T = sorted(budgets["T"].unique())
-    for (method, split), rows in budgets.sort_values("T").groupby(["method", "split"]):
-        y = scale * rows[column].to_numpy(dtype=float)
-        if len(rows) == 1 and len(all_T) > 1:
-            # A sampler that ignores T (oracle, prior) ran once: a level across all budgets.
-            ax.hlines(y[0], all_T[0], all_T[-1], colors=[colors[method]], linestyles=_SPLIT_STYLE.get(split, ":"),
-                      alpha=0.7, label=f"{method} ({split}, any T)")
-            continue
-        ax.plot(rows["T"], y, _SPLIT_STYLE.get(split, ":"), marker="o", color=colors[method],
-                label=f"{method} ({split})")
-        if err is not None:
-            e = scale * rows[err].to_numpy(dtype=float)
-            ax.fill_between(rows["T"], y - e, y + e, color=colors[method], alpha=0.12)
-    ax.set_xscale("log")
-    if log_y:
-        ax.set_yscale("log")
-    ax.set_xticks(all_T, [str(t) for t in all_T])
-    ax.set_xlabel("budget T (steps)")
-    ax.set_ylabel(ylabel)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    for ax, split in zip(axes[0], splits):
+        for method, rows in budgets[budgets.split == split].sort_values("T").groupby("method"):
+            y = scale * rows[column].to_numpy(dtype=float)
+            if len(rows) == 1 and len(all_T) > 1:
+                # A sampler that ignores T (oracle, prior) ran once: a level across all budgets.
+                ax.hlines(y[0], all_T[0], all_T[-1], colors=[colors[method]], linestyles=":", alpha=0.8,
+                          label=f"{method} (any T)")
+                continue
+            ax.plot(rows["T"], y, "-", marker="o", ms=3, color=colors[method], label=method)
+            if err is not None:
+                e = scale * rows[err].to_numpy(dtype=float)
+                ax.fill_between(rows["T"], y - e, y + e, color=colors[method], alpha=0.08)
+        ax.set_xscale("log")
+        if log_y:
+            ax.set_yscale("log")
+        ax.set_xticks(all_T, [str(t) for t in all_T])
+        ax.set_xlabel("budget T (steps)")
+        ax.set_title(split.upper())
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel(ylabel)
+    axes[0][-1].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

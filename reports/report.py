@@ -11,6 +11,8 @@ import pandas as pd
 
 from grasp_bench.bench.atomic import atomic_dir
 from grasp_bench.reports import plots, tables
+from grasp_bench.reports.paper_results import PAPER_SOURCE, paper_table
+from grasp_bench.reports.provenance import provenance_lines
 from grasp_bench.reports.completeness import (
     completeness_notes,
     failed_jobs,
@@ -18,13 +20,14 @@ from grasp_bench.reports.completeness import (
     missing_jobs,
 )
 from grasp_bench.reports.summary import (
+    is_variant,
     load_frames,
-    method_info,
     orientations,
     per_budget,
     per_object,
     reference_methods,
     select_observation,
+    store_method_info,
 )
 
 __all__ = ["ReportResult", "write_report"]
@@ -72,11 +75,12 @@ def _record_grasps(path: Path, trials: pd.DataFrame, data_dir: str | None, max_o
     return path
 
 
-def write_report(run_dir: Path, recording: bool = True) -> ReportResult:
-    """Write RUN/report/ from RUN/results.sqlite; works on a partial store and says what's missing."""
+def write_report(run_dir: Path, recording: bool = True, out: Path | None = None) -> ReportResult:
+    """Write RUN/report/ (or `out`) from RUN/results.sqlite, replacing the folder whole; works on
+    a partial store and says what's missing."""
     store = Path(run_dir) / "results.sqlite"
     frames = load_frames(store)
-    final = Path(run_dir) / "report"
+    final = Path(out) if out is not None else Path(run_dir) / "report"
     with atomic_dir(final) as folder:  # a report that fails half-way leaves the old one in place
         result = _write_into(folder, frames, recording)
     result.folder = final
@@ -96,8 +100,15 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     objects = per_object(frames["trials"], frames["samples"])
     budgets = per_budget(objects)
 
-    info = method_info(config)
-    main = mark_partial_rows(tables.main_table(budgets, info), budgets, frames["planned"])
+    info = store_method_info(every["runs"])
+    main = mark_partial_rows(tables.main_table(budgets, info), budgets, frames["planned"], frames["jobs"])
+    variants = mark_partial_rows(tables.variants_table(budgets, info), budgets, frames["planned"], frames["jobs"])
+    if not variants.empty:
+        result.files += tables.write_table(variants, folder / "variants_table")
+    against_paper = {name: paper_table(budgets, name) for name in ("main", "ablation")}
+    for name, table in against_paper.items():
+        if not table.empty:
+            result.files += tables.write_table(table, folder / f"paper_{name}_table", ("md", "csv"))
     partial = _partial_table(select_observation(every, "partial"), info)
     if partial is not None:
         result.files += tables.write_table(partial, folder / "partial_table")
@@ -118,14 +129,17 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
 
     figures = []
     grasps = config.get("grasps", "?")
-    if not budgets.empty:
+    # The plots draw the methods; their variants have their table (a plot of every ablation
+    # beside every method would be unreadable).
+    plotted = budgets[[not is_variant(info, m) for m in budgets.method]]
+    if not plotted.empty:
         figures = [
-            plots.budget_plot(budgets, "sr_mean", "success rate (%)", folder / "budget_sr.png", scale=100,
+            plots.budget_plot(plotted, "sr_mean", "success rate (%)", folder / "budget_sr.png", scale=100,
                               err="sr_std"),
-            plots.budget_plot(budgets, "emd_mean", "EMD to ground truth", folder / "budget_emd.png", err="emd_std"),
-            plots.budget_plot(budgets, "latency_ms", f"latency for {grasps} grasps (ms)",
+            plots.budget_plot(plotted, "emd_mean", "EMD to ground truth", folder / "budget_emd.png", err="emd_std"),
+            plots.budget_plot(plotted, "latency_ms", f"latency for {grasps} grasps (ms)",
                               folder / "budget_latency.png", log_y=True),
-            plots.pareto_plot(budgets, folder / "pareto.png", grasps, reference_methods(info)),
+            plots.pareto_plot(plotted, folder / "pareto.png", grasps, reference_methods(info)),
         ]  # fmt: skip
         result.files += figures
     if recording and not frames["trials"].empty:
@@ -135,9 +149,36 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     result.missing_jobs, result.failed_jobs = len(missing), len(failed)
     result.notes += completeness_notes(missing, failed)
     modes = orientations(every["runs"], every["planned"])
-    _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial)
+    sections = _MarkdownSections(variants, against_paper, provenance_lines(every["runs"], every["planned"]))
+    _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial, sections)
     result.files.append(folder / "report.md")
     return result
+
+
+@dataclass
+class _MarkdownSections:
+    """The report's optional sections: variants, the paper's numbers, where the numbers come from."""
+
+    variants: pd.DataFrame
+    against_paper: dict[str, pd.DataFrame]
+    provenance: list[str]
+
+    def table_lines(self) -> list[str]:
+        """The variants' and the paper's tables, for after the main table."""
+        out = []
+        if not self.variants.empty:
+            out += ["## Variants (each method with variants, then its ablations and sampling variants)", "",
+                    self.variants.to_markdown(index=False), ""]
+        titles = {"main": "Against the paper: main table", "ablation": "Against the paper: ablations (T = 5)"}
+        for name, table in self.against_paper.items():
+            if not table.empty:
+                out += [f"## {titles[name]}", "",
+                        f"`paper` columns: {PAPER_SOURCE}; copied, not measured here. The others: this "
+                        "store (SR mean across objects).", "", table.to_markdown(index=False), ""]
+        return out
+
+    def provenance_lines(self) -> list[str]:
+        return ["## Provenance (the sweeps that planned the current jobs)", "", *self.provenance, ""]
 
 
 def _partial_table(frames: dict[str, pd.DataFrame], info: dict[str, dict]) -> pd.DataFrame | None:
@@ -146,7 +187,7 @@ def _partial_table(frames: dict[str, pd.DataFrame], info: dict[str, dict]) -> pd
     if frames["trials"].empty:
         return None
     budgets = per_budget(per_object(frames["trials"], frames["samples"]))
-    table = mark_partial_rows(tables.main_table(budgets, info), budgets, frames["planned"])
+    table = mark_partial_rows(tables.main_table(budgets, info), budgets, frames["planned"], frames["jobs"])
     views = frames["trials"].groupby(["method", "T"])["view"].nunique()
     table.insert(2, "views", [int(views.get((m, T), 0)) for m, T in zip(table.method, table["T"])])
     return table
@@ -169,7 +210,7 @@ def orientation_line(modes: list[str]) -> str:
 
 
 def _write_markdown(folder: Path, main, latency, failures, figures, notes, config, modes,
-                    partial=None) -> None:
+                    partial=None, sections: _MarkdownSections | None = None) -> None:
     lines = ["# grasp-bench report", ""]
     if notes:
         lines += ["**Incomplete:**", "", *[f"- {n.strip()}" for n in notes], ""]
@@ -185,6 +226,7 @@ def _write_markdown(folder: Path, main, latency, failures, figures, notes, confi
         main.to_markdown(index=False) if not main.empty else
         "(no full-cloud jobs in this store" + ("; see Partial observation below)" if partial is not None else ")"),
         "",
+        *(sections.table_lines() if sections is not None else []),
         f"## Latency ({config.get('grasps', '?')} grasps per call, median after warm-up; `threads`: "
         "torch threads while timing; `busy`: other processes loaded the machine meanwhile)",
         "",
@@ -204,4 +246,6 @@ def _write_markdown(folder: Path, main, latency, failures, figures, notes, confi
     ]
     for fig in figures:
         lines += [f"![{fig.stem}]({fig.name})", ""]
+    if sections is not None:
+        lines += sections.provenance_lines()
     (folder / "report.md").write_text("\n".join(lines))

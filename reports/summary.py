@@ -16,8 +16,8 @@ from grasp_bench.bench.observation import OBSERVATIONS
 from grasp_bench.bench.store import ResultsStore
 from grasp_bench.bench.success import summarize_success
 
-__all__ = ["method_info", "reference_methods", "load_frames", "current_keys", "per_object", "per_budget",
-           "orientations", "select_observation", "summary_table"]
+__all__ = ["method_info", "store_method_info", "is_variant", "reference_methods", "load_frames",
+           "current_keys", "per_object", "per_budget", "orientations", "select_observation", "summary_table"]
 
 _KEYS = ["method", "T", "split"]
 # What qualifies a latency figure (store format 2): the torch threads it was timed with, and the
@@ -28,12 +28,27 @@ _QUALIFIER_AGG = {c: (c, "max") for c in _LATENCY_QUALIFIERS}
 
 def method_info(run_config: dict) -> dict[str, dict]:
     """Per method, what its sampler class declared when the sweep ran (`report_info`):
-    `native_T`, `is_reference`, `ignores_budget`, `report_budgets`. Stores written before the
-    sweep recorded it give the native budgets only."""
+    `native_T`, `is_reference`, `ignores_budget`, `report_budgets`, `variant_of`. Stores
+    written before the sweep recorded it give the native budgets only."""
     info = {m: dict(i) for m, i in run_config.get("method_info", {}).items()}
     for m, T in run_config.get("native_T", {}).items():
         info.setdefault(m, {"native_T": T})
     return info
+
+
+def store_method_info(runs: pd.DataFrame) -> dict[str, dict]:
+    """`method_info` over every run of a store, oldest first, so that each method keeps what
+    the latest run that swept it recorded: a store filled by several sweeps of different
+    methods (e.g. the methods, then their ablations) knows all of them."""
+    info: dict[str, dict] = {}
+    for config in runs.sort_values("run_id").config if len(runs) else []:
+        info.update(method_info(json.loads(config)))
+    return info
+
+
+def is_variant(info: dict[str, dict], method: str) -> bool:
+    """Whether `method` was recorded as a variant of another method (`variant_of`)."""
+    return bool(info.get(method, {}).get("variant_of"))
 
 
 def orientations(runs: pd.DataFrame, planned: pd.DataFrame) -> list[str]:

@@ -1,4 +1,4 @@
-"""The paper's tables from per-budget rows: main (SR/EMD, ID vs OOD), latency, budget sweep."""
+"""The paper's tables from per-budget rows: main (SR/EMD per split), variants, latency, failures."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from grasp_bench.reports.summary import reference_methods
+from grasp_bench.reports.summary import is_variant, reference_methods
 
-__all__ = ["main_table", "latency_table", "write_table", "failure_table"]
+__all__ = ["main_table", "variants_table", "table_splits", "latency_table", "write_table", "failure_table"]
 
 
 def _pm(mean: float, std: float, scale: float = 1.0, digits: int = 1) -> str:
@@ -26,30 +26,39 @@ def _interval(row: pd.Series, scale: float = 1.0, digits: int = 1) -> str:
     return f"[{scale * low:.{digits}f}, {scale * high:.{digits}f}]"
 
 
+_FIRST_SPLITS = ("id", "ood")  # always columns of the main table, in this order
+
+
+def table_splits(budgets: pd.DataFrame) -> list[str]:
+    """The splits a table shows: `id` and `ood` always, then any other split the rows have
+    (`real`, `train`, ...) in alphabetical order."""
+    others = sorted(set(budgets.split) - set(_FIRST_SPLITS)) if len(budgets) else []
+    return [*_FIRST_SPLITS, *others]
+
+
+def _rows_of(method: str, budgets: pd.DataFrame, info: dict[str, dict]) -> list[tuple[str, int]]:
+    """(method, T) at its native T and the `report_budgets` it declares, where the rows have them."""
+    declared = info.get(method, {})
+    Ts = {declared.get("native_T", int(budgets[budgets.method == method]["T"].min()))}
+    Ts |= set(declared.get("report_budgets", ()))
+    return [(method, T) for T in sorted(Ts) if ((budgets.method == method) & (budgets["T"] == T)).any()]
+
+
 def _main_rows(budgets: pd.DataFrame, info: dict[str, dict]) -> list[tuple[str, int]]:
     rows = []
     bounds = reference_methods(info)
     for method in sorted(budgets.method.unique(), key=lambda m: (m in bounds, m)):
-        declared = info.get(method, {})
-        Ts = {declared.get("native_T", int(budgets[budgets.method == method]["T"].min()))}
-        Ts |= set(declared.get("report_budgets", ()))
-        rows += [(method, T) for T in sorted(Ts) if ((budgets.method == method) & (budgets["T"] == T)).any()]
+        if not is_variant(info, method):
+            rows += _rows_of(method, budgets, info)
     return rows
 
 
-def main_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
-    """Each method at its native T and the `report_budgets` it declares (GraspMF: T = 1 and 5):
-    SR % (mean ± std across objects, and its percentile bootstrap 95% interval over objects)
-    and EMD, ID and OOD.
-
-    Args:
-        info: `summary.method_info` of the run. Reference samplers (`is_reference`: oracle,
-            prior) come last, as the bounds the other rows sit between.
-    """
+def _records(rows: list[tuple[str, int]], budgets: pd.DataFrame) -> pd.DataFrame:
+    """One record per (method, T): SR (mean ± std, 95% interval) and EMD for each split."""
     records = []
-    for method, T in _main_rows(budgets, info):
+    for method, T in rows:
         rec: dict[str, object] = {"method": method, "T": T}
-        for split in ("id", "ood"):
+        for split in table_splits(budgets):
             row = budgets[(budgets.method == method) & (budgets["T"] == T) & (budgets.split == split)]
             r = row.iloc[0] if len(row) else None
             rec[f"SR {split.upper()} (%)"] = _pm(r.sr_mean, r.sr_std, 100) if r is not None else "-"
@@ -57,6 +66,34 @@ def main_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
             rec[f"EMD {split.upper()}"] = _pm(r.emd_mean, r.emd_std, digits=4) if r is not None else "-"
         records.append(rec)
     return pd.DataFrame(records)
+
+
+def main_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
+    """Each method at its native T and the `report_budgets` it declares (GraspMF: T = 1 and 5):
+    SR % (mean ± std across objects, and its percentile bootstrap 95% interval over objects)
+    and EMD, for `id`, `ood` and any other split swept (`table_splits`).
+
+    Args:
+        info: `summary.method_info` of the run. Reference samplers (`is_reference`: oracle,
+            prior) come last, as the bounds the other rows sit between. Variants
+            (`variant_of` set) are left to `variants_table`.
+    """
+    return _records(_main_rows(budgets, info), budgets)
+
+
+def variants_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
+    """Each method that has variants in the rows (ablations such as `graspmf-gs`, sampling
+    variants such as `se3dif-fit`), then its variants, each at the budgets the main table would
+    show it: the columns of `main_table`, with the parent's rows repeated for comparison.
+    Empty when no variant was swept."""
+    methods = set(budgets.method)
+    family: dict[str, list[str]] = {}
+    for method in sorted(methods):
+        parent = info.get(method, {}).get("variant_of")
+        if parent and parent in methods:
+            family.setdefault(parent, []).append(method)
+    rows = [r for parent in sorted(family) for m in [parent, *family[parent]] for r in _rows_of(m, budgets, info)]
+    return _records(rows, budgets)
 
 
 def latency_table(budgets: pd.DataFrame) -> pd.DataFrame:

@@ -3,6 +3,7 @@
 import re
 
 import pandas as pd
+import pytest
 
 from grasp_bench.bench.cli import main
 from grasp_bench.bench.contract import contract_observation
@@ -78,6 +79,16 @@ def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch, fake_loa
     assert 1.7 <= float(re.search(r"load (\d+\.\d) on", err[0]).group(1)) <= 2.2, err[0]
     assert pd.read_csv(out).busy.all()
     assert main(["bench", "latency", "--latency-threads", "0"]) == 2
+    assert main(["bench", "latency", "--against", "graspmf"]) == 2
+    # Against a call the run timed: every latency over that one, and the CPU named.
+    monkeypatch.setattr(metrics, "LoadMonitor", LoadMonitor)
+    assert main(["bench", "latency", "--methods", "towards-centroid", "--T", "1", "--repeats", "1",
+                 "--against", "towards-centroid:4", "--out", str(out)]) == 0
+    frame = pd.read_csv(out).set_index("T")
+    assert list(frame.columns)[-1] == "x_against" and frame.x_against[4] == 1.0
+    assert frame.x_against[1] == round(frame.latency_ms_median[1] / frame.latency_ms_median[4], 3)
+    printed = capsys.readouterr().out
+    assert "x_against: latency / latency(towards-centroid T=4)" in printed and " cores), torch pinned" in printed
 
 
 class _Manifest:
@@ -97,3 +108,16 @@ def test_the_bound_counts_network_evaluations_not_steps():
     lines = format_ratios(frame)
     assert lines[0] == "fit: encoder 10.00 ms, one network evaluation ~1.00 ms (from T=1, 52 NFE)"
     assert lines[1] == "fit: latency(T=70) / latency(T=1) = 3.23 (encoder + NFE evaluations predicts 3.23)"
+
+
+def test_against_reads_method_and_budget():
+    from grasp_bench.bench.latency import against_column, parse_against
+
+    assert parse_against("graspmf:5") == ("graspmf", 5)
+    assert parse_against("my:method:2") == ("my:method", 2)
+    for bad in ("graspmf", "graspmf:", ":5", "graspmf:0", "graspmf:x"):
+        with pytest.raises(ValueError, match="METHOD:T"):
+            parse_against(bad)
+    frame = pd.DataFrame({"method": ["a", "a", "b"], "T": [1, 5, 1], "latency_ms_median": [10.0, 20.0, 40.0]})
+    assert against_column(frame, "a", 5).tolist() == [0.5, 1.0, 2.0]
+    assert against_column(frame, "a", 2) is None

@@ -66,3 +66,31 @@ def test_a_report_that_fails_half_way_leaves_the_previous_one(tmp_path, monkeypa
         write_report(tmp_path, recording=False)
     assert {p.name: p.read_bytes() for p in (tmp_path / "report").iterdir()} == before
     assert [p.name for p in tmp_path.iterdir() if not p.name.startswith("results.sqlite")] == ["report"]
+
+
+def test_a_cell_missing_some_seeds_of_its_objects_says_so():
+    from grasp_bench.reports.completeness import mark_partial_rows
+
+    keys = [("id", o, s) for o in "ab" for s in (0, 1)]
+    planned = pd.DataFrame([{"method": "m", "T": 1, "split": sp, "object": o, "seed": s} for sp, o, s in keys])
+    jobs = planned.iloc[:3].assign(status="done")  # b's seed 1 is not back yet
+    budgets = pd.DataFrame([{"method": "m", "T": 1, "split": "id", "objects": 2}])
+    main = pd.DataFrame([{"method": "m", "T": 1, "SR ID (%)": "50.0 ± 0.0", "EMD ID": "0.5", "SR REAL (%)": "-"}])
+    marked = mark_partial_rows(main, budgets, planned, jobs)
+    assert marked["SR ID (%)"].iloc[0] == "50.0 ± 0.0 [3/4 jobs]" and marked["EMD ID"].iloc[0] == "0.5 [3/4 jobs]"
+    assert mark_partial_rows(main, budgets, planned)["SR ID (%)"].iloc[0] == "50.0 ± 0.0"  # objects only
+    everything = pd.concat([jobs, planned.iloc[3:].assign(status="done")])
+    assert mark_partial_rows(main, budgets, planned, everything)["SR ID (%)"].iloc[0] == "50.0 ± 0.0"
+
+
+def test_many_gaps_are_summed_per_method_and_split():
+    from grasp_bench.reports.completeness import completeness_notes
+
+    few = pd.DataFrame([{"method": "m", "T": T, "split": "id"} for T in (1, 2)])
+    assert completeness_notes(few, few.iloc[:0]) == ["2 planned job(s) have no result yet (sweep running or "
+                                                     "interrupted):", "  m T=1 id: 1 missing", "  m T=2 id: 1 missing"]
+    many = pd.DataFrame([{"method": m, "T": T, "split": s} for m in "ab" for T in (1, 2, 5, 10, 20, 40, 70, 100)
+                         for s in ("id", "ood") for _ in range(3)])  # fmt: skip
+    notes = completeness_notes(many, many.iloc[:0])
+    assert notes[0].startswith("96 planned job(s)") and len(notes) == 5
+    assert notes[1] == "  a id: 24 missing (T = 1,2,5,10,20,40,70,100)"

@@ -187,9 +187,12 @@ def _configure_latency(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--latency-threads", dest="threads", type=int, default=1,
                         help="torch threads for every timing, restored after (default 1)")
     add_device_argument(parser)
+    parser.add_argument("--against", default="graspmf:5", metavar="METHOD:T",
+                        help="the call every latency is compared with, in the column x_against (default "
+                             "graspmf:5; left out when the run does not time it)")
     parser.add_argument("--out", type=Path, default=None,
                         help="CSV: method,T,nfe,latency_ms_median,latency_ms_iqr,torch_threads,"
-                             "encoder_ms,sample_ms,encoder_share,other_load,busy")
+                             "encoder_ms,sample_ms,encoder_share,other_load,busy[,x_against]")
 
 
 def _run_latency(args: argparse.Namespace) -> int:
@@ -199,7 +202,15 @@ def _run_latency(args: argparse.Namespace) -> int:
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
     from grasp_bench.bench.devices import resolve_device
-    from grasp_bench.bench.latency import format_ratios, format_shares, latency_frame, measure_methods
+    from grasp_bench.bench.latency import (
+        against_column,
+        cpu_description,
+        format_ratios,
+        format_shares,
+        latency_frame,
+        measure_methods,
+        parse_against,
+    )
     from grasp_bench.bench.machine_load import LoadReading, busy_warning, machine_cores
     from grasp_bench.bench.objects import load_bench_object
 
@@ -209,6 +220,10 @@ def _run_latency(args: argparse.Namespace) -> int:
         raise GraspBenchError(f"--T must be comma-separated integers, got {args.budgets!r}") from None
     if args.grasps < 1 or args.repeats < 1 or min(budgets) < 1 or args.threads < 1:
         raise GraspBenchError("--grasps, --repeats, --T and --latency-threads must be positive")
+    try:
+        against = parse_against(args.against)
+    except ValueError as exc:
+        raise GraspBenchError(f"--against: {exc}") from None
     device = resolve_device(args.device)
     manifest = load_manifest(args.data)
     split = "id" if manifest.files("id") else manifest.split_names()[0]
@@ -217,9 +232,16 @@ def _run_latency(args: argparse.Namespace) -> int:
     rows = measure_methods(methods, budgets, obj.observation, args.checkpoints, args.grasps,
                            warmup=10, repeats=args.repeats, threads=args.threads, device=device)  # fmt: skip
     frame = latency_frame(rows)
-    print(f"object {obj.object_id}, {args.grasps} grasps per call, on {device}, torch pinned to "
-          f"{args.threads} thread(s) while timing")
+    ratio = against_column(frame, *against)
+    if ratio is not None:
+        frame["x_against"] = ratio.round(3)
+    print(f"object {obj.object_id}, {args.grasps} grasps per call, on {device} ({cpu_description()}), "
+          f"torch pinned to {args.threads} thread(s) while timing")
     print(frame.to_string(index=False))
+    if ratio is not None:
+        print(f"x_against: latency / latency({against[0]} T={against[1]}) in this run")
+    else:
+        print(f"x_against left out: {against[0]} T={against[1]} was not timed in this run")
     for line in [*format_shares(frame), *format_ratios(frame)]:
         print(line)
     busy = frame[frame.busy]

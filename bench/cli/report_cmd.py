@@ -12,11 +12,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "report",
         help="write the tables, plots and recording of a run",
-        description="Read RUN/results.sqlite and write RUN/report/: main_table.{md,csv,tex}, "
+        description="Read RUN/results.sqlite and write RUN/report/ (or --out): main_table.{md,csv,tex}, "
+        "variants_table and the tables against the paper when the store has those rows, "
         "latency_table.{md,csv}, budget_table.csv, per_object.csv, failures.csv, the budget and "
-        "Pareto plots, grasps.rrd and report.md. Works on a partial store and says what is missing.",
+        "Pareto plots, grasps.rrd and report.md (with the commands and revisions behind the numbers). "
+        "Works on a partial store and says what is missing.",
     )
     parser.add_argument("--run", type=Path, default=Path("runs/default"), help="run folder (default: runs/default)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="report folder, replaced whole (default: RUN/report)")
     parser.add_argument("--no-recording", action="store_true", help="skip grasps.rrd")
     parser.set_defaults(func=run)
 
@@ -26,7 +30,9 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.run / "results.sqlite").is_file():
         raise GraspBenchError(f"{args.run}: no results.sqlite (run `grasp-bench sweep --out {args.run}` first)")
-    result = write_report(args.run, recording=not args.no_recording)
+    if args.out is not None and args.out.resolve() in (args.run.resolve(), *args.run.resolve().parents):
+        raise GraspBenchError(f"--out {args.out} would replace the run folder it reads; name a folder of its own")
+    result = write_report(args.run, recording=not args.no_recording, out=args.out)
     for note in result.notes:
         print(note)
     print(f"wrote {len(result.files)} files to {result.folder}")

@@ -5,10 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.observation import DEFAULT_VIEWS
+
+if TYPE_CHECKING:
+    from grasp_bench.bench.sweep import SweepConfig
 
 # The main job (`grasp-bench sweep` with no options) on 2 cores: every object of `id` and `ood`,
 # every method at T = 1, 2, 5, 10 and its native budget, in about 10 minutes (README).
@@ -78,16 +82,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
+def sweep_config(args: argparse.Namespace) -> SweepConfig:
+    """The `SweepConfig` of parsed `grasp-bench sweep` arguments (bad values are one-line errors)."""
     from grasp_bench.bench.devices import resolve_device
-    from grasp_bench.bench.sweep import SweepConfig, iter_failures, run_sweep
-    from grasp_bench.reports.summary import summary_table
+    from grasp_bench.bench.sweep import SweepConfig
 
     if args.grasps < 1 or (args.objects is not None and args.objects < 1):
         raise GraspBenchError("--grasps and --objects must be positive")
     if min(args.budgets) < 1:
         raise GraspBenchError("--T budgets must be positive")
-    config = SweepConfig(
+    return SweepConfig(
         out=args.out, methods=args.methods, budgets=args.budgets, splits=args.splits,
         objects=args.objects, grasps=args.grasps, seeds=args.seeds, workers=args.workers,
         backend=args.backend, address=args.address, data=args.data, checkpoints=args.checkpoints,
@@ -95,6 +99,13 @@ def run(args: argparse.Namespace) -> int:
         orientation=args.orientation, observation=args.observation, views=args.views,
         device=resolve_device(args.device),
     )  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.sweep import iter_failures, run_sweep
+    from grasp_bench.reports.summary import summary_table
+
+    config = sweep_config(args)
     try:
         result = run_sweep(config, progress=not args.no_progress)
     except KeyboardInterrupt:
