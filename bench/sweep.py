@@ -57,7 +57,7 @@ from grasp_bench.sim.evaluate import evaluate_grasps
 from grasp_bench.sim.inputs import check_mesh_limits
 from grasp_bench.sim.objects import SimObject
 
-__all__ = ["SweepConfig", "SweepResult", "run_sweep", "plan_jobs", "simulate_chunk"]
+__all__ = ["SweepConfig", "SweepResult", "run_sweep", "plan_jobs", "planned_jobs", "simulate_chunk"]
 
 _EMD_STREAM, _EMD_FLOOR_STREAM = 0x454D44, 0x464C52  # seed-sequence keys of the EMD draws
 _VERSIONED = ("numpy", "torch", "pybullet", "trimesh", "python-fcl", "pot", "scipy")
@@ -310,6 +310,22 @@ def _progress(total: int) -> Any:
     return tqdm(total=total, unit="job", desc="sweep", dynamic_ncols=True)
 
 
+def _plan(config: SweepConfig, skipped: list[str]) -> tuple[Manifest, list[_Method], dict[str, list[Path]],
+                                                             list[JobSpec]]:
+    """The dataset, the methods (appending those without a checkpoint to `skipped`), each
+    split's files and every job of a sweep."""
+    manifest = load_manifest(config.data)
+    methods = _resolve_methods(config, skipped)
+    split_files = {s: _split_files(manifest, s, config.objects) for s in config.splits}
+    objects = {s: [(p.stem, _object_digest(p, manifest)) for p in files] for s, files in split_files.items()}
+    return manifest, methods, split_files, plan_jobs(config, methods, objects)
+
+
+def planned_jobs(config: SweepConfig) -> list[JobSpec]:
+    """The jobs `run_sweep(config)` plans, without running any or opening the store."""
+    return _plan(config, [])[3]
+
+
 def run_sweep(
     config: SweepConfig,
     progress: bool = True,
@@ -320,12 +336,8 @@ def run_sweep(
     Args:
         on_job: called after each job is written (tests use it to interrupt a sweep).
     """
-    manifest = load_manifest(config.data)
     skipped: list[str] = []
-    methods = _resolve_methods(config, skipped)
-    split_files = {s: _split_files(manifest, s, config.objects) for s in config.splits}
-    objects = {s: [(p.stem, _object_digest(p, manifest)) for p in files] for s, files in split_files.items()}
-    jobs = plan_jobs(config, methods, objects)
+    manifest, methods, split_files, jobs = _plan(config, skipped)
     store_path = Path(config.out) / "results.sqlite"
     result = SweepResult(store=store_path, planned=len(jobs), skipped_methods=skipped)
     with one_sweep_at_a_time(store_path), contextlib.closing(ResultsStore(store_path)) as store:

@@ -71,7 +71,8 @@ def mark_partial_rows(main: pd.DataFrame, budgets: pd.DataFrame, planned: pd.Dat
     done = jobs[jobs.status == "done"] if jobs is not None else None
     have_jobs = done.groupby(_KEYS).size() if done is not None and len(done) else pd.Series(dtype=int)
     marked = main.copy()
-    splits = [c[len("SR "):-len(" (%)")].lower() for c in main.columns if c.startswith("SR ") and c.endswith("(%)")]
+    splits = [sp for sp in dict.fromkeys([*planned.split, *budgets.get("split", [])])
+              if f"SR {sp.upper()} (%)" in main.columns]  # fmt: skip
     for i, row in main.iterrows():
         for split in splits:
             key = (row["method"], row["T"], split)

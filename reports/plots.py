@@ -46,11 +46,21 @@ def budget_plot(budgets: pd.DataFrame, column: str, ylabel: str, path: Path, log
         ax.set_title(split.upper())
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel(ylabel)
-    axes[0][-1].legend(fontsize=7, ncol=2)
+    _legend_of_all_panels(axes[0])
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _legend_of_all_panels(axes) -> None:
+    """One legend, on the last panel, with every label drawn on any panel (a method swept on
+    one split only still gets its entry)."""
+    labelled: dict[str, object] = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            labelled.setdefault(label, handle)
+    axes[-1].legend(list(labelled.values()), list(labelled), fontsize=7, ncol=2)
 
 
 def pareto_front(latency: np.ndarray, score: np.ndarray) -> np.ndarray:

@@ -1,14 +1,15 @@
-"""Where a report's numbers come from: the sweeps that planned its current jobs.
+"""Where a report's numbers come from: the sweeps that computed its current jobs.
 
 Every `grasp-bench sweep` invocation is one row of the store's `runs` table (its arguments,
-git revision, package versions, checkpoint digests and simulator settings). A report lists the
-runs its current jobs were last planned by, each with the command that repeats it, so a
-published table can be regenerated and audited.
+git revision, package versions, checkpoint digests and simulator settings), and every job
+records the run that computed it. A report lists those runs, each with the command that
+repeats it, so a published table can be regenerated and audited.
 """
 
 from __future__ import annotations
 
 import json
+import shlex
 from datetime import datetime, timezone
 
 import pandas as pd
@@ -24,51 +25,65 @@ def _joined(values) -> str:
 
 def sweep_command(config: dict) -> str:
     """The `grasp-bench sweep` command line that plans the same jobs as a run with `config`
-    (its `runs.config`): methods, budgets, splits, objects, grasps, seeds, presentation,
-    observation, device and the folders it read; settings that change no result (workers,
-    backend, latency repeats) are left out."""
-    parts = ["grasp-bench sweep"]
-    methods = config.get("methods")
+    (its `runs.config`) and times them alike: the methods it ran (those it resolved, when it was
+    given none), budgets, splits, objects, grasps, seeds, presentation, observation, device, the
+    folders it read and wrote, and the latency settings. Left out: what changes no stored
+    figure (workers, backend, progress)."""
+    parts = ["grasp-bench", "sweep"]
+    methods = config.get("methods") or list(config.get("method_info", {})) or list(config.get("native_T", {}))
     if methods:
-        parts.append(f"--methods {_joined(methods)}")
-    parts += [f"--T {_joined(config.get('budgets', ()))}", f"--split {_joined(config.get('splits', ()))}"]
+        parts += ["--methods", _joined(methods)]
+    parts += ["--T", _joined(config.get("budgets", ())), "--split", _joined(config.get("splits", ()))]
     if config.get("objects") is not None:
-        parts.append(f"--objects {config['objects']}")
-    parts += [f"--grasps {config.get('grasps', '?')}", f"--seeds {_joined(config.get('seeds', (0,)))}"]
+        parts += ["--objects", str(config["objects"])]
+    parts += ["--grasps", str(config.get("grasps", "?")), "--seeds", _joined(config.get("seeds", (0,)))]
     if config.get("orientation", "canonical") != "random":
-        parts.append(f"--orientation {config.get('orientation', 'canonical')}")
+        parts += ["--orientation", str(config.get("orientation", "canonical"))]
     if config.get("observation", "full") != "full":
-        parts.append(f"--observation {config['observation']} --views {config.get('views')}")
+        parts += ["--observation", str(config["observation"]), "--views", str(config.get("views"))]
     if config.get("device", "cpu") != "cpu":
-        parts.append(f"--device {config['device']}")
+        parts += ["--device", str(config["device"])]
     for flag in ("data", "checkpoints", "out"):
         if config.get(flag) is not None:
-            parts.append(f"--{flag} {config[flag]}")
-    return " ".join(parts)
+            parts += [f"--{flag}", str(config[flag])]
+    for key, flag in (("latency_repeats", "--latency-repeats"), ("latency_threads", "--latency-threads")):
+        if config.get(key) is not None:
+            parts += [flag, str(config[key])]
+    return shlex.join(parts)
 
 
 def _started(seconds: float) -> str:
     return datetime.fromtimestamp(float(seconds), tz=timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
 
 
-def provenance_lines(runs: pd.DataFrame, planned: pd.DataFrame) -> list[str]:
-    """Markdown lines: one entry per run that planned a current job (oldest first) with its
-    date, revision, command, job count, checkpoint digests and simulator fingerprint, then the
-    package versions of the newest of them."""
+def provenance_lines(runs: pd.DataFrame, planned: pd.DataFrame, jobs: pd.DataFrame | None = None) -> list[str]:
+    """Markdown lines: one entry per run that computed a current job (`jobs.run_id`), or that
+    planned one still without a result, oldest first, with its date, revision, command, job
+    counts, checkpoint digests and simulator fingerprint; then the package versions of the
+    newest of them. A job keeps the run that computed it even when a later sweep (another
+    revision, say) planned it again and found it done."""
     if runs.empty or planned.empty:
         return ["(no runs)"]
-    counts = planned.groupby("run_id").size()
-    used = runs[runs.run_id.isin(counts.index)].sort_values("run_id")
+    done = jobs[jobs.status == "done"] if jobs is not None and len(jobs) else planned.iloc[:0]
+    computed = done.groupby("run_id").size() if len(done) else pd.Series(dtype=int)
+    waiting = planned[~planned.job_key.isin(set(jobs.job_key))] if jobs is not None else planned
+    pending = waiting.groupby("run_id").size() if len(waiting) else pd.Series(dtype=int)
+    used = runs[runs.run_id.isin(set(computed.index) | set(pending.index))].sort_values("run_id")
+    if used.empty:
+        return ["(no runs)"]
     lines = []
     for _, run in used.iterrows():
         config = json.loads(run.config)
         checkpoints = json.loads(run.checkpoints) if isinstance(run.checkpoints, str) else {}
-        digests = ", ".join(f"`{m}` {sha[:12]}" for m, sha in sorted(checkpoints.items()) if sha)
+        digests = ", ".join(f"`{m}` {sha[:12]}" for m, sha in sorted((checkpoints or {}).items()) if sha)
         sim = json.loads(run.sim_config) if isinstance(run.sim_config, str) else {}
         revision = run.git_revision[:12] if isinstance(run.git_revision, str) else "unknown"
+        counts = f"{int(computed.get(run.run_id, 0))} current jobs computed"
+        if pending.get(run.run_id, 0):
+            counts += f", {int(pending[run.run_id])} planned without a result yet"
         lines += [
-            f"- run {int(run.run_id)}, {_started(run.started)}, revision `{revision}`, "
-            f"{int(counts[run.run_id])} current jobs: `{sweep_command(config)}`",
+            f"- run {int(run.run_id)}, {_started(run.started)}, revision `{revision}`, {counts}: "
+            f"`{sweep_command(config)}`",
             f"  - checkpoints (sha256): {digests or '-'}; simulator {sha256_json(sim)[:8]}",
         ]
     versions = json.loads(used.versions.iloc[-1]) if isinstance(used.versions.iloc[-1], str) else {}

@@ -128,7 +128,13 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     result.files.append(folder / "failures.csv")
 
     figures = []
-    grasps = config.get("grasps", "?")
+    counts = sorted({int(n) for n in frames["trials"].groupby("job_key").size()}) if len(frames["trials"]) else []
+    grasps = counts[0] if len(counts) == 1 else config.get("grasps", "?")
+    if len(counts) > 1:  # grasps per job is part of the job key, so one store can hold several
+        result.notes.append(f"the jobs sampled different numbers of grasps ({', '.join(map(str, counts))}): "
+                            "latencies, and EMDs above all, compare only within one count")
+        grasps = "/".join(map(str, counts))
+    config = {**config, "grasps": grasps}
     # The plots draw the methods; their variants have their table (a plot of every ablation
     # beside every method would be unreadable).
     plotted = budgets[[not is_variant(info, m) for m in budgets.method]]
@@ -149,7 +155,7 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     result.missing_jobs, result.failed_jobs = len(missing), len(failed)
     result.notes += completeness_notes(missing, failed)
     modes = orientations(every["runs"], every["planned"])
-    sections = _MarkdownSections(variants, against_paper, provenance_lines(every["runs"], every["planned"]))
+    sections = _MarkdownSections(variants, against_paper, provenance_lines(every["runs"], every["planned"], every["jobs"]))
     _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial, sections)
     result.files.append(folder / "report.md")
     return result

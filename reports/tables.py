@@ -82,17 +82,17 @@ def main_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
 
 
 def variants_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
-    """Each method that has variants in the rows (ablations such as `graspmf-gs`, sampling
-    variants such as `se3dif-fit`), then its variants, each at the budgets the main table would
-    show it: the columns of `main_table`, with the parent's rows repeated for comparison.
-    Empty when no variant was swept."""
+    """The swept variants (ablations such as `graspmf-gs`, sampling variants such as
+    `se3dif-fit`) grouped by the method they are variants of, each group led by that method's
+    own rows when it was swept too, each at the budgets the main table would show it: the
+    columns of `main_table`. Empty when no variant was swept."""
     methods = set(budgets.method)
     family: dict[str, list[str]] = {}
     for method in sorted(methods):
-        parent = info.get(method, {}).get("variant_of")
-        if parent and parent in methods:
-            family.setdefault(parent, []).append(method)
-    rows = [r for parent in sorted(family) for m in [parent, *family[parent]] for r in _rows_of(m, budgets, info)]
+        if is_variant(info, method):
+            family.setdefault(info[method]["variant_of"], []).append(method)
+    rows = [r for parent in sorted(family) for m in [parent, *family[parent]] if m in methods
+            for r in _rows_of(m, budgets, info)]  # fmt: skip
     return _records(rows, budgets)
 
 

@@ -94,3 +94,16 @@ def test_many_gaps_are_summed_per_method_and_split():
     notes = completeness_notes(many, many.iloc[:0])
     assert notes[0].startswith("96 planned job(s)") and len(notes) == 5
     assert notes[1] == "  a id: 24 missing (T = 1,2,5,10,20,40,70,100)"
+
+
+def test_a_store_of_several_grasp_counts_says_so(tmp_path):
+    _store(tmp_path, done=[("id", "a")], failed=[], planned=[("id", "a"), ("id", "b")])
+    with ResultsStore(tmp_path / "results.sqlite") as store:  # a later sweep with --grasps 3
+        run = store.start_run({"grasps": 3, "seeds": [0], "native_T": {"oracle": 1}}, {}, {}, {}, None)
+        store.record_plan(run, [_job("id", "b")])
+        store.write_job(run, _job("id", "b"), [TrialRow(g, True, "success", np.eye(4)) for g in range(3)],
+                        {"latency_ms": 1.0, "nfe": 0, "emd": 0.5})
+    result = write_report(tmp_path, recording=False)
+    assert result.notes == ["the jobs sampled different numbers of grasps (2, 3): latencies, and EMDs above "
+                            "all, compare only within one count"]
+    assert "Grasps per job: 2/3;" in (tmp_path / "report" / "report.md").read_text()

@@ -46,10 +46,12 @@ def test_variants_leave_the_main_table_for_a_table_of_their_family():
     assert list(zip(main.method, main["T"])) == [("a", 1), ("a", 5), ("c", 20)]
     assert "SR REAL (%)" in main and main["SR REAL (%)"].iloc[0] == "30.0 ± 10.0"
     variants = variants_table(budgets, info)
-    # Each parent is repeated above its variants; a variant whose parent was not swept is left out.
+    # Each parent leads its variants; a variant whose parent was not swept still has its rows.
     assert list(zip(variants.method, variants["T"])) == [("a", 1), ("a", 5), ("a-x", 1), ("a-x", 5), ("c", 20),
-                                                         ("c-fit", 20)]  # fmt: skip
+                                                         ("c-fit", 20), ("lonely-v", 3)]  # fmt: skip
     assert variants_table(_budgets([("a", 5, 0.5)]), info).empty
+    only_variants = _budgets([("a-x", 5, 0.4)])
+    assert main_table(only_variants, info).empty and variants_table(only_variants, info).method.tolist() == ["a-x"]
 
 
 def test_table_splits_put_id_and_ood_first():
@@ -74,57 +76,82 @@ def test_the_paper_table_sets_the_published_rows_beside_the_stores():
 def test_the_sweep_command_replays_the_run_config():
     config = {"methods": ["graspmf", "se3dif"], "budgets": [1, 5], "splits": ["id", "real"], "objects": None,
               "grasps": 100, "seeds": [0, 1], "orientation": "random", "observation": "full", "views": 3,
-              "device": "cpu", "data": None, "checkpoints": None, "out": "runs/published", "workers": 2}
+              "device": "cpu", "data": None, "checkpoints": None, "out": "runs/published", "workers": 2,
+              "latency_repeats": 5, "latency_threads": 1}
     assert sweep_command(config) == ("grasp-bench sweep --methods graspmf,se3dif --T 1,5 --split id,real "
-                                     "--grasps 100 --seeds 0,1 --out runs/published")
-    config |= {"methods": None, "objects": 2, "orientation": "canonical", "observation": "partial"}
-    assert sweep_command(config) == ("grasp-bench sweep --T 1,5 --split id,real --objects 2 --grasps 100 "
-                                     "--seeds 0,1 --orientation canonical --observation partial --views 3 "
-                                     "--out runs/published")
+                                     "--grasps 100 --seeds 0,1 --out runs/published --latency-repeats 5 "
+                                     "--latency-threads 1")
+    # No --methods given: the methods the run resolved; paths are quoted for the shell.
+    config |= {"methods": None, "method_info": {"oracle": {}, "prior": {}}, "objects": 2,
+               "orientation": "canonical", "observation": "partial", "out": "my runs/x"}
+    assert sweep_command(config) == ("grasp-bench sweep --methods oracle,prior --T 1,5 --split id,real --objects 2 "
+                                     "--grasps 100 --seeds 0,1 --orientation canonical --observation partial "
+                                     "--views 3 --out 'my runs/x' --latency-repeats 5 --latency-threads 1")
 
 
-def test_the_sweep_command_plans_the_jobs_the_run_planned(tiny_data, tmp_path):
-    """The replayed command, parsed by the real CLI, gives back the run's own sweep settings."""
+@pytest.mark.parametrize("settings", [
+    dict(methods=("oracle",), objects=1, seeds=(0, 2)),
+    dict(methods=None, orientation="canonical", latency_repeats=2, latency_threads=2),
+    dict(methods=("prior",), observation="partial", views=2, out_name="a run"),
+])  # fmt: skip
+def test_the_sweep_command_plans_the_jobs_the_run_planned(tiny_data, tmp_path, settings):
+    """The replayed command, parsed by the real CLI, plans the very jobs (same keys) the run did."""
+    import shlex
+
+    from grasp_bench.bench import registry
     from grasp_bench.bench.cli import build_parser
     from grasp_bench.bench.cli.sweep_cmd import sweep_config
-    from grasp_bench.bench.sweep import SweepConfig
+    from grasp_bench.bench.sweep import SweepConfig, planned_jobs
 
-    ran = SweepConfig(out=tmp_path / "run", methods=("oracle",), budgets=(1, 3), splits=("id",), grasps=4,
-                      seeds=(0, 2), data=tiny_data, objects=1)  # fmt: skip
-    args = build_parser().parse_args(sweep_command(ran.describe()).split()[1:])
+    settings = dict(settings)
+    out = tmp_path / settings.pop("out_name", "run")
+    ran = SweepConfig(out=out, budgets=(1, 3), splits=("id",), grasps=4, data=tiny_data, **settings)
+    described = ran.describe()
+    if ran.methods is None:  # what the sweep records beside its arguments: the methods it resolved
+        described["method_info"] = {entry.name: {} for entry, _, _ in registry.runnable(None)[0]}
+    args = build_parser().parse_args(shlex.split(sweep_command(described))[1:])
     replayed = sweep_config(args)
-    for name in ("methods", "budgets", "splits", "grasps", "seeds", "objects", "orientation", "observation",
-                 "device", "out", "data"):
-        assert getattr(replayed, name) == getattr(ran, name), name
+    assert [j.key for j in planned_jobs(replayed)] == [j.key for j in planned_jobs(ran)]
+    assert (replayed.latency_repeats, replayed.latency_threads) == (ran.latency_repeats, ran.latency_threads)
 
 
-def test_the_provenance_names_each_run_behind_a_current_job():
+def test_the_provenance_names_the_run_that_computed_each_job():
     config = {"methods": ["a"], "budgets": [1], "splits": ["id"], "grasps": 4, "seeds": [0], "out": "r",
               "orientation": "random"}
-    runs = pd.DataFrame({"run_id": [1, 2, 3], "started": [0.0, 86400.0, 90000.0],
-                         "config": [json.dumps(config)] * 3, "git_revision": ["abc123def4567890", None, "x"],
-                         "versions": ['{"torch": "2.13.0"}'] * 3, "checkpoints": ['{"a": "0123456789abcdef"}'] * 3,
-                         "sim_config": ['{"dt": 0.01}'] * 3})  # fmt: skip
-    planned = pd.DataFrame({"run_id": [1, 1, 2], "job_key": ["k1", "k2", "k3"]})
-    lines = provenance_lines(runs, planned)
-    assert lines[0].startswith("- run 1, 1970-01-01 00:00 UTC, revision `abc123def456`, 2 current jobs: "
+    runs = pd.DataFrame({"run_id": [1, 2, 3, 4], "started": [0.0, 86400.0, 90000.0, 95000.0],
+                         "config": [json.dumps(config)] * 4,
+                         "git_revision": ["abc123def4567890", None, "x", "newer0000000"],
+                         "versions": ['{"torch": "2.13.0"}'] * 4,
+                         "checkpoints": ['{"a": "0123456789abcdef"}', "null", "{}", "{}"],
+                         "sim_config": ['{"dt": 0.01}'] * 4})  # fmt: skip
+    # Run 4 (a newer revision) planned every job again and found k1, k2 done by run 1, k3 by run 2.
+    planned = pd.DataFrame({"run_id": [4, 4, 4, 4], "job_key": ["k1", "k2", "k3", "k4"]})
+    jobs = pd.DataFrame({"run_id": [1, 1, 2], "job_key": ["k1", "k2", "k3"], "status": ["done"] * 3})
+    lines = provenance_lines(runs, planned, jobs)
+    assert lines[0].startswith("- run 1, 1970-01-01 00:00 UTC, revision `abc123def456`, 2 current jobs computed: "
                                "`grasp-bench sweep --methods a --T 1 --split id --grasps 4 --seeds 0 --out r`")
     assert "`a` 0123456789ab" in lines[1]
-    assert lines[2].startswith("- run 2, 1970-01-02") and "revision `unknown`" in lines[2]
-    assert not any("run 3" in line for line in lines)  # it planned none of the current jobs
+    assert lines[2].startswith("- run 2, 1970-01-02") and "revision `unknown`, 1 current jobs computed:" in lines[2]
+    assert "checkpoints (sha256): -" in lines[3]  # a null column reads as none
+    assert lines[4].startswith("- run 4,") and "0 current jobs computed, 1 planned without a result yet" in lines[4]
+    assert not any("run 3" in line for line in lines)  # it computed and awaits none of the current jobs
     assert lines[-1] == "- versions: torch 2.13.0"
-    assert provenance_lines(runs.iloc[:0], planned) == ["(no runs)"]
+    assert provenance_lines(runs.iloc[:0], planned, jobs) == ["(no runs)"]
 
 
-def test_report_out_must_not_be_the_run_folder(tmp_path):
+def test_report_out_must_not_replace_what_is_not_a_report(tmp_path):
     run = tmp_path / "run"
     run.mkdir()
     (run / "results.sqlite").write_bytes(b"")
-    for out in (run, tmp_path):
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "keep.txt").write_text("mine")
+    refusals = {run: "would replace the run folder", tmp_path: "would replace the run folder",
+                run / "results.sqlite": "is a file", tmp_path / "notes": "holds files that are not a report"}
+    for out, message in refusals.items():
         done = subprocess.run([sys.executable, "-m", "grasp_bench.bench", "report", "--run", str(run), "--out", str(out)],
                               capture_output=True, text=True)  # fmt: skip
-        assert done.returncode != 0 and "would replace the run folder" in done.stderr
-        assert (run / "results.sqlite").exists()
+        assert done.returncode != 0 and message in done.stderr, (out, done.stderr)
+    assert (run / "results.sqlite").exists() and (tmp_path / "notes" / "keep.txt").read_text() == "mine"
 
 
 @pytest.mark.parametrize("table", ["main", "ablation"])

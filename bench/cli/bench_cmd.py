@@ -235,7 +235,7 @@ def _run_latency(args: argparse.Namespace) -> int:
     ratio = against_column(frame, *against)
     if ratio is not None:
         frame["x_against"] = ratio.round(3)
-    print(f"object {obj.object_id}, {args.grasps} grasps per call, on {device} ({cpu_description()}), "
+    print(f"object {obj.object_id}, {args.grasps} grasps per call, on {device} (host: {cpu_description()}), "
           f"torch pinned to {args.threads} thread(s) while timing")
     print(frame.to_string(index=False))
     if ratio is not None:

@@ -30,10 +30,23 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.run / "results.sqlite").is_file():
         raise GraspBenchError(f"{args.run}: no results.sqlite (run `grasp-bench sweep --out {args.run}` first)")
-    if args.out is not None and args.out.resolve() in (args.run.resolve(), *args.run.resolve().parents):
-        raise GraspBenchError(f"--out {args.out} would replace the run folder it reads; name a folder of its own")
+    if args.out is not None:
+        _check_out(args.out, args.run)
     result = write_report(args.run, recording=not args.no_recording, out=args.out)
     for note in result.notes:
         print(note)
     print(f"wrote {len(result.files)} files to {result.folder}")
     return 0
+
+
+def _check_out(out: Path, run: Path) -> None:
+    """Refuse an --out that replacing whole would destroy something that is not a report: the
+    run folder or a folder above it, a file, or a folder holding anything but a report."""
+    resolved = out.resolve()
+    if resolved in (run.resolve(), *run.resolve().parents):
+        raise GraspBenchError(f"--out {out} would replace the run folder it reads; name a folder of its own")
+    if resolved.exists() and not resolved.is_dir():
+        raise GraspBenchError(f"--out {out} is a file; name a folder for the report")
+    if resolved.is_dir() and any(resolved.iterdir()) and not (resolved / "report.md").is_file():
+        raise GraspBenchError(f"--out {out} holds files that are not a report (it would be replaced whole); "
+                              "name a new folder or an earlier report's")
