@@ -133,15 +133,17 @@ def per_object(trials: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
 
 def per_budget(objects: pd.DataFrame) -> pd.DataFrame:
     """One row per (method, T, split): SR and EMD mean ± std across objects, the SR's percentile
-    bootstrap 95% interval over objects (`sr_ci_low`, `sr_ci_high`), latency, NFE."""
+    bootstrap 95% interval over objects (`sr_ci_low`, `sr_ci_high`), latency, NFE, and `seeds`,
+    the fewest seeds any of its objects has a result for."""
     if objects.empty:
-        return pd.DataFrame(columns=[*_KEYS, "objects", "sr_mean", "sr_std", "sr_ci_low", "sr_ci_high",
+        return pd.DataFrame(columns=[*_KEYS, "objects", "seeds", "sr_mean", "sr_std", "sr_ci_low", "sr_ci_high",
                                      "emd_mean", "emd_std", "emd_floor", "latency_ms", "latency_iqr_ms", "nfe",
                                      "collision_rate", *_LATENCY_QUALIFIERS])
     grouped = objects.groupby(_KEYS)
     summaries = grouped.success_rate.apply(lambda sr: summarize_success(sr.to_numpy()))
     table = grouped.agg(
         objects=("object", "nunique"),
+        seeds=("seeds", "min"),  # every object has results for at least this many seeds
         sr_mean=("success_rate", "mean"),
         sr_std=("success_rate", lambda x: float(np.std(x))),
         emd_mean=("emd", "mean"),

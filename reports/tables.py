@@ -58,6 +58,9 @@ def _records(rows: list[tuple[str, int]], budgets: pd.DataFrame) -> pd.DataFrame
     records = []
     for method, T in rows:
         rec: dict[str, object] = {"method": method, "T": T}
+        if "seeds" in budgets:  # how many seeds each SR averages (a store can be filled seed by seed)
+            seeds = budgets[(budgets.method == method) & (budgets["T"] == T)].seeds
+            rec["seeds"] = int(seeds.min()) if seeds.notna().any() else "-"
         for split in table_splits(budgets):
             row = budgets[(budgets.method == method) & (budgets["T"] == T) & (budgets.split == split)]
             r = row.iloc[0] if len(row) else None

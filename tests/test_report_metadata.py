@@ -56,7 +56,8 @@ def test_the_main_table_carries_the_bootstrap_interval_of_each_success_rate():
     from grasp_bench.reports.summary import per_budget
 
     srs = [0.2, 0.4, 0.9, 1.0]
-    objects = pd.DataFrame({"method": "m", "T": 1, "split": "id", "object": list("abcd"), "success_rate": srs,
+    objects = pd.DataFrame({"method": "m", "T": 1, "split": "id", "object": list("abcd"), "seeds": [3, 3, 3, 2],
+                            "success_rate": srs,
                             "emd": 1.0, "emd_floor": 0.5, "latency_ms": 1.0, "latency_iqr_ms": 0.1, "nfe": 1,
                             "collision_rate": 0.0, "torch_threads": 1, "other_load": 0.0, "latency_busy": 0})
     budgets = per_budget(objects)
@@ -66,6 +67,7 @@ def test_the_main_table_carries_the_bootstrap_interval_of_each_success_rate():
     assert row.sr_ci_low < row.sr_mean < row.sr_ci_high
     table = main_table(budgets, {"m": {"native_T": 1}})
     assert table["SR ID 95% CI"].iloc[0] == f"[{100 * expected.ci_low:.1f}, {100 * expected.ci_high:.1f}]"
+    assert table.seeds.iloc[0] == 2  # the fewest seeds of any object: "d" has 2, the others 3
     assert table["SR OOD 95% CI"].iloc[0] == "-"  # no ood rows
     # Per-budget rows without the interval (older callers) read "-" rather than failing.
     assert main_table(_budgets([("m", 1)]), {"m": {"native_T": 1}})["SR ID 95% CI"].iloc[0] == "-"
