@@ -52,6 +52,11 @@ def sweep_command(config: dict) -> str:
     return shlex.join(parts)
 
 
+def _json(column: object) -> dict:
+    """A JSON-object column of `runs` as a dict ({} where it is missing or null)."""
+    return (json.loads(column) or {}) if isinstance(column, str) else {}
+
+
 def _started(seconds: float) -> str:
     return datetime.fromtimestamp(float(seconds), tz=timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
 
@@ -74,9 +79,8 @@ def provenance_lines(runs: pd.DataFrame, planned: pd.DataFrame, jobs: pd.DataFra
     lines = []
     for _, run in used.iterrows():
         config = json.loads(run.config)
-        checkpoints = json.loads(run.checkpoints) if isinstance(run.checkpoints, str) else {}
-        digests = ", ".join(f"`{m}` {sha[:12]}" for m, sha in sorted((checkpoints or {}).items()) if sha)
-        sim = json.loads(run.sim_config) if isinstance(run.sim_config, str) else {}
+        digests = ", ".join(f"`{m}` {sha[:12]}" for m, sha in sorted(_json(run.checkpoints).items()) if sha)
+        sim = _json(run.sim_config)
         revision = run.git_revision[:12] if isinstance(run.git_revision, str) else "unknown"
         counts = f"{int(computed.get(run.run_id, 0))} current jobs computed"
         if pending.get(run.run_id, 0):
@@ -86,6 +90,6 @@ def provenance_lines(runs: pd.DataFrame, planned: pd.DataFrame, jobs: pd.DataFra
             f"`{sweep_command(config)}`",
             f"  - checkpoints (sha256): {digests or '-'}; simulator {sha256_json(sim)[:8]}",
         ]
-    versions = json.loads(used.versions.iloc[-1]) if isinstance(used.versions.iloc[-1], str) else {}
+    versions = _json(used.versions.iloc[-1])
     lines.append("- versions: " + ", ".join(f"{k} {v}" for k, v in sorted(versions.items())))
     return lines

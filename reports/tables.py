@@ -55,14 +55,15 @@ def _main_rows(budgets: pd.DataFrame, info: dict[str, dict]) -> list[tuple[str, 
 
 def _records(rows: list[tuple[str, int]], budgets: pd.DataFrame) -> pd.DataFrame:
     """One record per (method, T): SR (mean ± std, 95% interval) and EMD for each split."""
+    splits = table_splits(budgets)
     records = []
     for method, T in rows:
         rec: dict[str, object] = {"method": method, "T": T}
-        if "seeds" in budgets:  # how many seeds each SR averages (a store can be filled seed by seed)
-            seeds = budgets[(budgets.method == method) & (budgets["T"] == T)].seeds
-            rec["seeds"] = int(seeds.min()) if seeds.notna().any() else "-"
-        for split in table_splits(budgets):
-            row = budgets[(budgets.method == method) & (budgets["T"] == T) & (budgets.split == split)]
+        mine = budgets[(budgets.method == method) & (budgets["T"] == T)]
+        if "seeds" in mine:  # how many seeds each SR averages (a store can be filled seed by seed)
+            rec["seeds"] = int(mine.seeds.min()) if mine.seeds.notna().any() else "-"
+        for split in splits:
+            row = mine[mine.split == split]
             r = row.iloc[0] if len(row) else None
             rec[f"SR {split.upper()} (%)"] = _pm(r.sr_mean, r.sr_std, 100) if r is not None else "-"
             rec[f"SR {split.upper()} 95% CI"] = _interval(r, 100) if r is not None else "-"
