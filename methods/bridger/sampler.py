@@ -4,6 +4,7 @@ NFE: one network evaluation per step gives all three heads (velocity, score, dri
 trunk), so a step costs 1 NFE whatever the integrator; the native T = 40 (the public
 `generate_pcl_si.py`) costs 40. The `bridger-cvae` variant draws its source from a learned CVAE:
 one decoder pass per call, outside the T steps, like the encoder (in the latency, not in the NFE).
+The `bridger-flat` sampling variant reads `bridger.pt` and drops the public score-weight ramp.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from grasp_bench.methods.common.frame import ObjectCode, encode_object, poses_in
 from grasp_bench.methods.common.object_frame import pose_out_of_frame
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 
-__all__ = ["BridgerCode", "BridgerSampler", "BridgerCVAESampler"]
+__all__ = ["BridgerCode", "BridgerSampler", "BridgerCVAESampler", "BridgerFlatSampler"]
 
 # Sizes of the untrained network that `for_tests` builds (fast on a CPU).
 _TEST_SIZES = dict(BACKBONE_TEST_SIZES, head_dim=32)
@@ -103,3 +104,17 @@ class BridgerCVAESampler(BridgerSampler):
     description = "BRIDGER variant: stochastic interpolant from a learned CVAE source"
     checkpoint_file = "bridger-cvae.pt"
     default_config = BridgerCVAEConfig()
+
+
+class BridgerFlatSampler(BridgerSampler):
+    """BRIDGER's weights sampled with a flat score weight (5 at every step) instead of the public
+    ramp 5 x (5 -> 1). A sampling variant, a diagnosis of the public sampler at small T: with the
+    ramp, T = 2 takes its one real step at t = 0.5 with weight 5 x 3 over dt = 0.5 and overshoots,
+    and the last step (t = 0.999, where the power-3 velocity and the noise vanish) cannot undo it.
+    Same NFE as `bridger`; it reads `bridger.pt` and trains nothing."""
+
+    name: ClassVar[str] = "bridger-flat"
+    variant_of: ClassVar[str | None] = "bridger"
+    weights_of: ClassVar[str | None] = "bridger"
+    description: ClassVar[str] = "BRIDGER sampled with a flat score weight (no public 5 -> 1 ramp)"
+    sampling_changes: ClassVar[dict[str, tuple[float, float]]] = {"score_ramp": (1.0, 1.0)}

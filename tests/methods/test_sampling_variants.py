@@ -1,5 +1,5 @@
 """Sampling variants (`GraspSampler.weights_of`), parametrised over every registered one: each
-reads its parent's checkpoint, changes only sampler settings, counts the extra evaluations in its
+reads its parent's checkpoint, changes only sampler settings, counts any extra evaluations in its
 NFE, refuses another method's weights, and trains nothing (`grasp-bench train` says which method
 to train instead)."""
 
@@ -14,8 +14,8 @@ from grasp_bench.methods.common.checkpoint import save_checkpoint
 SAMPLING_VARIANTS = [n for n in registry.names() if registry.load_class(n).weights_of is not None]
 
 
-def test_the_score_based_baselines_have_their_public_fit_variants():
-    assert {"se3dif-fit", "vsigd-fit"} <= set(SAMPLING_VARIANTS)
+def test_the_shipped_sampling_variants_are_registered():
+    assert {"se3dif-fit", "vsigd-fit", "bridger-flat"} <= set(SAMPLING_VARIANTS)
 
 
 @pytest.fixture(scope="module")
@@ -40,8 +40,10 @@ def test_variant_samples_its_parents_weights_with_its_sampler_changes(name, obse
         out = variant.sample(variant.encode(observation), n=4, T=2, seed=1)
     with plain.grad_mode():
         base = plain.sample(plain.encode(observation), n=4, T=2, seed=1)
-    assert out.nfe == variant.expected_nfe(2) > base.nfe == plain.expected_nfe(2)
-    assert not np.allclose(out.poses, base.poses)  # the extra steps move the grasps
+    assert out.nfe == variant.expected_nfe(2) >= base.nfe == plain.expected_nfe(2)
+    if name.endswith("-fit"):  # the public fitting steps: extra evaluations, counted
+        assert out.nfe > base.nfe
+    assert not np.allclose(out.poses, base.poses)  # the changed sampler moves the grasps
 
 
 @pytest.mark.parametrize("name", SAMPLING_VARIANTS)
