@@ -41,7 +41,7 @@ def test_variant_samples_its_parents_weights_with_its_sampler_changes(name, obse
     with plain.grad_mode():
         base = plain.sample(plain.encode(observation), n=4, T=2, seed=1)
     assert out.nfe == variant.expected_nfe(2) >= base.nfe == plain.expected_nfe(2)
-    if name.endswith("-fit"):  # the public fitting steps: extra evaluations, counted
+    if cls.sampling_changes.get("fit_steps"):  # noise-free fitting steps: extra evaluations, counted
         assert out.nfe > base.nfe
     assert not np.allclose(out.poses, base.poses)  # the changed sampler moves the grasps
 
