@@ -1,4 +1,4 @@
-"""`grasp-bench data {build,info,show}`: make, summarise and look at grasp datasets."""
+"""`grasp-bench data {build,info,show,subset}`: make, summarise, look at and subset grasp datasets."""
 
 from __future__ import annotations
 
@@ -36,6 +36,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--data", type=Path, default=None, help="dataset folder (default: embedded)")
     s.add_argument("--acronym", action="store_true", help="as for `info`")
     s.add_argument("--out", type=Path, default=Path("."), help="folder for OBJECT.rrd/.png")
+
+    u = sub.add_parser("subset", help="write a dataset whose splits all hold the named objects")
+    u.add_argument("objects", nargs="+", metavar="OBJECT", help="object ids, e.g. Mug_00_1.0")
+    u.add_argument("--out", type=Path, required=True, help="folder for the subset's manifest.json")
+    u.add_argument("--data", type=Path, default=None, help="source dataset (default: embedded)")
+    u.add_argument("--splits", default="train,id,real",
+                   help="comma-separated splits that each list the objects (default train,id,real: "
+                        "train on them, sweep them, validate on them)")  # fmt: skip
     parser.set_defaults(func=run, _parser=parser)
 
 
@@ -44,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     if action is None:
         args._parser.print_help()
         return 2
-    return {"build": _build, "info": _info, "show": _show}[action](args)
+    return {"build": _build, "info": _info, "show": _show, "subset": _subset}[action](args)
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -101,4 +109,16 @@ def _show(args: argparse.Namespace) -> int:
     rrd = write_rerun(g, args.out / f"{g.object_id}.rrd")
     png = write_png(g, args.out / f"{g.object_id}.png")
     print(f"wrote {rrd} and {png}")
+    return 0
+
+
+def _subset(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.data.manifest import load_manifest, subset_manifest, write_manifest
+
+    splits = [s for s in args.splits.split(",") if s]
+    data = subset_manifest(load_manifest(args.data), args.objects, splits)
+    args.out.mkdir(parents=True, exist_ok=True)
+    manifest = write_manifest(args.out, data)
+    print(f"wrote {args.out / 'manifest.json'}: {len(data['splits'][splits[0]])} objects in "
+          f"{', '.join(splits)} (manifest {manifest.hash[:16]})")
     return 0

@@ -37,6 +37,7 @@ __all__ = [
     "manifest_hash",
     "load_manifest",
     "write_manifest",
+    "subset_manifest",
     "build_acronym_manifest",
 ]
 
@@ -140,6 +141,34 @@ def write_manifest(data_dir: str | Path, data: dict) -> Manifest:
     with atomic_path(root / MANIFEST_NAME) as tmp:
         tmp.write_text(json.dumps(data, sort_keys=True, indent=1) + "\n")
     return Manifest(root=root, data=data)
+
+
+def subset_manifest(source: Manifest, object_ids: Sequence[str], splits: Sequence[str]) -> dict:
+    """A manifest whose every split in `splits` lists exactly `object_ids` of `source`.
+
+    It points at the source's h5 files and meshes by absolute path, so nothing is copied. It is
+    how a one-object overfit study trains and tests on the same object (`grasp-bench data
+    subset`); the source's per-object summaries are kept.
+
+    Raises:
+        DataFileError: an object is not in `source`, or no object or split is given.
+    """
+    if not object_ids or not splits:
+        raise DataFileError("a subset needs at least one object and one split")
+    bad = [s for s in splits if s not in SPLITS]
+    if bad:
+        raise DataFileError(f"unknown split {bad[0]!r} (splits: {', '.join(SPLITS)})")
+    paths = [source.find(object_id)[1].resolve() for object_id in dict.fromkeys(object_ids)]
+    by_path = {str((source.root / rel).resolve()): s for rel, s in source.data.get("objects", {}).items()}
+    names = ", ".join(dict.fromkeys(object_ids))
+    return {
+        "format": MANIFEST_FORMAT,
+        "name": f"{source.name} subset: {names}",
+        "mesh_root": str(source.mesh_root.resolve()),
+        "splits": {split: [str(p) for p in paths] for split in splits},
+        "objects": {str(p): by_path[str(p)] for p in paths if str(p) in by_path},
+        "source": {"root": str(source.root.resolve()), "manifest_hash": source.hash},
+    }
 
 
 def build_acronym_manifest(
