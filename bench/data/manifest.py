@@ -158,12 +158,12 @@ def subset_manifest(source: Manifest, object_ids: Sequence[str], splits: Sequenc
     bad = [s for s in splits if s not in SPLITS]
     if bad:
         raise DataFileError(f"unknown split {bad[0]!r} (splits: {', '.join(SPLITS)})")
-    paths = [source.find(object_id)[1].resolve() for object_id in dict.fromkeys(object_ids)]
+    unique = list(dict.fromkeys(object_ids))
+    paths = [source.find(object_id)[1].resolve() for object_id in unique]
     by_path = {str((source.root / rel).resolve()): s for rel, s in source.data.get("objects", {}).items()}
-    names = ", ".join(dict.fromkeys(object_ids))
     return {
         "format": MANIFEST_FORMAT,
-        "name": f"{source.name} subset: {names}",
+        "name": f"{source.name} subset: {', '.join(unique)}",
         "mesh_root": str(source.mesh_root.resolve()),
         "splits": {split: [str(p) for p in paths] for split in splits},
         "objects": {str(p): by_path[str(p)] for p in paths if str(p) in by_path},

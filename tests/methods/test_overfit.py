@@ -4,13 +4,10 @@ learning rate brings the samples' nearest-positive rotation and centre errors, s
 orientations, well below the prior's, and for the methods listed in `MIN_WITHIN` the share of
 samples within 20 degrees and 2 cm of a positive far above the prior's."""
 
-import json
-import shutil
-
 import pytest
 
 from grasp_bench.bench import registry
-from grasp_bench.bench.data.manifest import load_manifest
+from grasp_bench.bench.data.manifest import load_manifest, subset_manifest, write_manifest
 from grasp_bench.bench.interface import ObjectObservation, TrainOptions
 from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation, rotate_observation
 from grasp_bench.methods.common.torch_sampler import TorchSampler
@@ -38,13 +35,8 @@ def _base_methods() -> list[str]:
 @pytest.fixture(scope="module")
 def one_object(tmp_path_factory):
     """A dataset whose train and validation (`real`) splits are the same embedded object."""
-    embedded = load_manifest()
-    _, h5 = embedded.find(OBJECT)
     root = tmp_path_factory.mktemp("one_object")
-    shutil.copy(h5, root / h5.name)
-    manifest = {"format": "grasp-bench/manifest-v1", "name": "one-object", "mesh_root": str(embedded.mesh_root),
-                "splits": {"train": [h5.name], "real": [h5.name]}}
-    (root / "manifest.json").write_text(json.dumps(manifest))
+    write_manifest(root, subset_manifest(load_manifest(), [OBJECT], ["train", "real"]))
     return root
 
 
