@@ -10,18 +10,21 @@ from grasp_bench.bench.hashing import sha256_json
 from grasp_bench.sim.errors import SimConfigError
 
 
-OBJECT_COLLISIONS = ("mesh", "vhacd", "coacd")
+OBJECT_COLLISIONS = ("mesh", "decimated", "vhacd", "coacd")
 FINGER_COLLISIONS = ("mesh", "pad", "spheres")
 
 # Fields added after the v2 calibration (fingerprint 2a98340b...), with their neutral values.
 # `to_dict` (and so the fingerprint) leaves a field out while it holds this value, so that adding
 # an option does not change the fingerprint of configs that do not use it: the shipped labels,
 # checkpoints and results made without it stay valid. Set to anything else, it is included.
-# A new field's neutral value must reproduce the behaviour from before the field existed.
+# A new field's neutral value must reproduce the behaviour from before the field existed; its
+# default may differ (`early_exit` is on by default since simulator v3).
 NEUTRAL_DEFAULTS: dict[str, object] = {
     "early_exit": False,
     "contact_breaking_threshold": None,
     "coacd_threshold": 0.05,
+    "decimation_faces": 1000,
+    "decimation_max_distance": 0.001,
     "finger_collision": "mesh",
     "pad_contact": False,
     "pad_half_width": 0.009,
@@ -31,6 +34,12 @@ NEUTRAL_DEFAULTS: dict[str, object] = {
     "rotation_shake_lever_ref": None,
     "rotation_shake_lever_exponent": 0.5,
 }
+
+
+# Fields that change what a trial costs, never its verdict: `verdict_fingerprint` leaves them
+# out, so data labelled before they were turned on stays valid (the early exit ends a trial only
+# once its verdict is certain; it changed none of the 3000 calibration verdicts).
+COST_ONLY_FIELDS = ("early_exit",)
 
 
 @dataclass(frozen=True)
@@ -69,14 +78,24 @@ class SimConfig:
 
     object_collision: str = "mesh"
     """Collision shape of the moving object: "mesh", its exact triangle mesh (calibrated, the
-    default), "vhacd", a V-HACD convex decomposition cached on disk (faster, less faithful;
-    see sim/CALIBRATION.md), or "coacd", a CoACD decomposition cached likewise. The fcl
-    pre-check always uses the exact mesh."""
+    default), "decimated", that mesh simplified to `decimation_faces` triangles within
+    `decimation_max_distance` (cached on disk), "vhacd", a V-HACD convex decomposition cached on
+    disk (faster, less faithful; see sim/CALIBRATION.md), or "coacd", a CoACD decomposition cached
+    likewise. The object's mass properties and the fcl pre-check always use the exact mesh."""
     vhacd_resolution: int = 100_000
     """V-HACD voxel resolution for `object_collision="vhacd"`."""
     coacd_threshold: float = 0.05
     """CoACD concavity threshold for `object_collision="coacd"` (a CoACD decomposition cached on
     disk, `sim/decomposition.py`; needs the `coacd` extra)."""
+    decimation_faces: int = 1000
+    """Face budget of `object_collision="decimated"`: the exact mesh is simplified by quadric
+    edge collapse to this many triangles (a mesh with fewer is used as it is). Bullet's narrow
+    phase tests every triangle near a finger, so fewer triangles make each contact step cheaper
+    while the mesh keeps its concavities and thin walls, which a convex decomposition does not."""
+    decimation_max_distance: float = 0.001
+    """Bound (m) on the symmetric Hausdorff distance between the decimated and the exact surface
+    (estimated on seeded surface samples). A simplification over the bound is redone with twice
+    the faces until it holds, up to the exact mesh itself."""
 
     palm_collision: bool = False
     """Whether the palm collides with the object during the trial. The fcl pre-check always
@@ -172,7 +191,7 @@ class SimConfig:
     """Exponent of the lever scaling of `rotation_shake_lever_ref`."""
 
     # --- speed ---------------------------------------------------------------------------
-    early_exit: bool = False
+    early_exit: bool = True
     """End a trial as soon as its verdict is certain, with the failure its phase's held test
     would give: the fingers have closed fully with no part of the object within 1 cm of them
     (nothing can be held again), or, with zero gravity, the object has moved beyond the reach of
@@ -219,6 +238,10 @@ class SimConfig:
             raise SimConfigError("SimConfig.vhacd_resolution must be >= 10000")
         if self.contact_breaking_threshold is not None and not self.contact_breaking_threshold > 0:
             raise SimConfigError("SimConfig.contact_breaking_threshold must be > 0 or None")
+        if self.decimation_faces < 4:
+            raise SimConfigError("SimConfig.decimation_faces must be >= 4")
+        if not self.decimation_max_distance > 0:
+            raise SimConfigError("SimConfig.decimation_max_distance must be > 0")
         if not 0 < self.coacd_threshold <= 1:
             raise SimConfigError("SimConfig.coacd_threshold must lie in (0, 1]")
         if self.solver_iterations < 1:
@@ -272,8 +295,9 @@ class SimConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, object]) -> SimConfig:
-        """Inverse of `to_dict` (unknown keys are an error; missing new fields are neutral)."""
-        data = dict(data)
+        """Inverse of `to_dict` (unknown keys are an error; missing new fields are neutral, not
+        default: `to_dict` leaves a field out exactly when it holds its neutral value)."""
+        data = {**NEUTRAL_DEFAULTS, **data}
         if "gravity" in data:
             data["gravity"] = tuple(data["gravity"])  # type: ignore[arg-type]
         return cls(**data)  # type: ignore[arg-type]
@@ -293,6 +317,12 @@ class SimConfig:
     def fingerprint(self) -> str:
         """sha256 hex digest of the canonical JSON of `to_dict()` (sorted keys, no spaces)."""
         return sha256_json(self.to_dict())
+
+    def verdict_fingerprint(self) -> str:
+        """The fingerprint of this config with the `COST_ONLY_FIELDS` at their neutral values:
+        equal for two configs whose trials give the same verdicts at different cost (what a
+        dataset's labels depend on)."""
+        return self.replace(**{name: NEUTRAL_DEFAULTS[name] for name in COST_ONLY_FIELDS}).fingerprint()
 
 
 

@@ -1,5 +1,6 @@
-"""Convex decompositions of an object mesh (pybullet's V-HACD, or CoACD), computed once,
-cached on disk.
+"""Simplified collision geometry of an object mesh, computed once, cached on disk: a decimated
+triangle mesh (quadric edge collapse with a surface-distance bound), or a convex decomposition
+(pybullet's V-HACD, or CoACD).
 
 The cache key is a hash of the mesh (vertices and faces as float64/int64 bytes) and the
 method's settings, so a changed mesh or setting never reuses a stale decomposition. A cached
@@ -106,11 +107,81 @@ def coacd_decomposition(vertices: np.ndarray, faces: np.ndarray, threshold: floa
     return path
 
 
+# Surface samples per mesh for the Hausdorff estimate of a decimation (seeded: deterministic).
+_HAUSDORFF_SAMPLES = 4000
+_DECIMATION_VERSION = 1  # part of the cache key: bump when the algorithm below changes
+
+
+def hausdorff_distance(a: trimesh.Trimesh, b: trimesh.Trimesh,
+                       samples: int = _HAUSDORFF_SAMPLES) -> float:
+    """Symmetric Hausdorff distance (m) between two surfaces, estimated from below on each one's
+    vertices and `samples` seeded area-uniform surface points (closest points on the other)."""
+    worst = 0.0
+    for source, target in ((a, b), (b, a)):
+        points, _ = trimesh.sample.sample_surface(source, samples, seed=0)
+        points = np.concatenate([np.asarray(source.vertices), np.asarray(points)])
+        _, distance, _ = trimesh.proximity.closest_point(target, points)
+        worst = max(worst, float(np.max(distance)))
+    return worst
+
+
+def decimated_mesh(vertices: np.ndarray, faces: np.ndarray, face_budget: int,
+                   max_distance: float, cache: Path | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The object's triangle mesh simplified to about `face_budget` faces (quadric edge collapse,
+    the `fast-simplification` library through trimesh), cached on disk.
+
+    A simplification whose symmetric Hausdorff distance to the exact surface exceeds
+    `max_distance` is redone with twice the budget, until the bound holds or the budget reaches
+    the mesh's own face count (then the exact mesh is returned). A mesh with no more faces than
+    the budget is returned as it is.
+
+    Args:
+        vertices: (V, 3) float64 mesh vertices (m). faces: (F, 3) int64 triangle indices.
+        face_budget: target number of triangles. max_distance: surface-distance bound (m).
+        cache: cache folder (default `cache_dir()`).
+    Returns:
+        (vertices (V', 3) float64, faces (F', 3) int64), F' <= F.
+    """
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    if len(faces) <= face_budget:
+        return vertices, faces
+    folder = Path(cache) if cache is not None else cache_dir()
+    digest = hashlib.sha256(decomposition_key(vertices, faces, 0).encode())
+    digest.update(f"decimated:{_DECIMATION_VERSION}:{int(face_budget)}:{float(max_distance)!r}"
+                  .encode())
+    path = folder / f"{digest.hexdigest()}.npz"
+    if path.is_file():
+        with np.load(path, allow_pickle=False) as stored:
+            return stored["vertices"], stored["faces"]
+    exact = trimesh.Trimesh(vertices, faces, process=False)
+    budget, result = int(face_budget), (vertices, faces)
+    while budget < len(faces):
+        simple = exact.simplify_quadric_decimation(face_count=budget)
+        if len(simple.faces) and hausdorff_distance(exact, simple) <= max_distance:
+            result = (np.ascontiguousarray(simple.vertices, dtype=np.float64),
+                      np.ascontiguousarray(simple.faces, dtype=np.int64))
+            break
+        budget *= 2
+    with atomic_path(path) as target, target.open("wb") as handle:
+        np.savez(handle, vertices=result[0], faces=result[1])
+    return result
+
+
 def decomposition_path(vertices: np.ndarray, faces: np.ndarray, config) -> Path:  # noqa: ANN001
-    """The cached decomposition `config.object_collision` asks for ("vhacd" or "coacd")."""
+    """The cached convex decomposition `config.object_collision` asks for ("vhacd" or "coacd")."""
     if config.object_collision == "coacd":
         return coacd_decomposition(vertices, faces, config.coacd_threshold)
     return convex_decomposition(vertices, faces, config.vhacd_resolution)
+
+
+def prepare_collision(vertices: np.ndarray, faces: np.ndarray, config) -> None:  # noqa: ANN001
+    """Fill the cache with the collision geometry `config.object_collision` needs (nothing for
+    "mesh"), so that worker processes find it instead of computing it each."""
+    if config.object_collision == "decimated":
+        decimated_mesh(vertices, faces, config.decimation_faces, config.decimation_max_distance)
+    elif config.object_collision != "mesh":
+        decomposition_path(vertices, faces, config)
 
 
 def convex_pieces(path: Path) -> list[trimesh.Trimesh]:

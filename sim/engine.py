@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from grasp_bench.sim import gripper, hand_urdf
 from grasp_bench.sim.config import SimConfig
-from grasp_bench.sim.decomposition import decomposition_path
+from grasp_bench.sim.decomposition import decimated_mesh, decomposition_path
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.quiet import native_output_silenced
 from grasp_bench.sim.verdict import Reason
@@ -68,6 +68,8 @@ def early_exit_reach(obj: SimObject, config: SimConfig) -> tuple[float, float, f
     hand = max(float(np.linalg.norm(meshes[n].vertices - pivot, axis=1).max()) for n in names)
     body = float(np.linalg.norm(obj.vertices - obj.com, axis=1).max())
     low = -(config.pregrasp_offset + config.lift_distance + config.linear_shake_amplitude)
+    if config.object_collision == "decimated":  # its surface lies within this of the exact one
+        body += config.decimation_max_distance
     radius = hand + body + config.contact_distance + 2.0 * config.collision_margin + 0.01
     return config.rotation_shake_pivot_z + low, config.rotation_shake_pivot_z, radius
 
@@ -151,17 +153,21 @@ class TrialWorld:
         """How often `early_exit` ended a trial, by criterion (diagnostics)."""
 
     def _object_shape(self) -> int:
-        obj, c = self.obj, self._client
-        if self.config.object_collision != "mesh":
+        obj, c, cfg = self.obj, self._client, self.config
+        vertices, faces = obj.vertices, obj.faces
+        if cfg.object_collision == "decimated":
+            vertices, faces = decimated_mesh(vertices, faces, cfg.decimation_faces,
+                                             cfg.decimation_max_distance)
+        elif cfg.object_collision != "mesh":
             # A multi-object OBJ loads as a compound of its convex hulls.
-            path = decomposition_path(obj.vertices, obj.faces, self.config)
+            path = decomposition_path(vertices, faces, cfg)
             return c.createCollisionShape(p.GEOM_MESH, fileName=str(path))
         # With indices, GEOM_MESH is the exact (concave) triangle mesh; Bullet collides a moving
         # one correctly against the convex hand pieces (no decomposition needed).
         return c.createCollisionShape(
             p.GEOM_MESH,
-            vertices=obj.vertices.tolist(),
-            indices=obj.faces.reshape(-1).tolist(),
+            vertices=vertices.tolist(),
+            indices=faces.reshape(-1).tolist(),
             flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
         )
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from grasp_bench.sim import jobs
 from grasp_bench.sim.config import SimConfig
-from grasp_bench.sim.decomposition import decomposition_path
+from grasp_bench.sim.decomposition import prepare_collision
 from grasp_bench.sim.inputs import as_grasp_array, check_mesh_limits
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.pool import WorkerPool
@@ -110,7 +110,7 @@ def _simulate(objects: list[SimObject], grasps: list[np.ndarray],
     workers = max(1, min(workers or os.cpu_count() or 1, total))
     if config.object_collision != "mesh":  # fill the cache once, before workers need it
         for b, _ in tasks:
-            decomposition_path(objects[b].vertices, objects[b].faces, config)
+            prepare_collision(objects[b].vertices, objects[b].faces, config)
     bar = _bar(total) if progress else None
     cfg = config.to_dict()
     results: list[tuple[int, int, str]] = []

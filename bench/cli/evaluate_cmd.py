@@ -54,10 +54,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "folder for trials.csv, per_object.csv and per_category.csv")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
-    parser.add_argument("--object-collision", choices=OBJECT_COLLISIONS, default="mesh",
-                        help="object collision shape: the exact mesh (calibrated, default) or a "
-                             "cached V-HACD decomposition (faster)")
-    parser.add_argument("--vhacd-resolution", type=int, default=SimConfig.vhacd_resolution,
+    parser.add_argument("--object-collision", choices=OBJECT_COLLISIONS, default=None,
+                        help="object collision shape (default: SimConfig's, "
+                             f"{SimConfig.object_collision!r}): the exact mesh, a decimated copy "
+                             "of it, or a cached V-HACD or CoACD decomposition")
+    parser.add_argument("--vhacd-resolution", type=int, default=None,
                         help=f"V-HACD voxel resolution (default {SimConfig.vhacd_resolution}; "
                              "1000000 agreed best with FleX, see sim/CALIBRATION.md)")
     add_sim_option(parser)
@@ -94,13 +95,25 @@ def _read_npy_input(mesh: Path, scale: float, grasps_path: Path):  # noqa: ANN20
     return SimObject.from_mesh(mesh, scale=scale), grasps, None
 
 
+def _collision_options(args: argparse.Namespace) -> dict[str, object]:
+    """The SimConfig changes that --object-collision and --vhacd-resolution ask for (none when
+    they are not given, so `--sim object_collision=…` may set the field instead)."""
+    options: dict[str, object] = {}
+    if args.object_collision is not None:
+        options["object_collision"] = args.object_collision
+    if args.vhacd_resolution is not None:
+        options["vhacd_resolution"] = args.vhacd_resolution
+    clash = sorted(set(options) & set(parse_options(args.sim)))
+    if clash:
+        raise GraspBenchError(f"--sim {clash[0]}=… repeats an option given on its own; give one")
+    return options
+
+
 def run(args: argparse.Namespace) -> int:
     from grasp_bench.sim import evaluate_grasps
     from grasp_bench.sim.agreement import Agreement
 
-    config = SimConfig().replace(object_collision=args.object_collision,
-                                 vhacd_resolution=args.vhacd_resolution,
-                                 **parse_options(args.sim))
+    config = SimConfig().replace(**_collision_options(args), **parse_options(args.sim))
     if args.workers is not None and args.workers < 1:
         raise GraspBenchError("--workers must be >= 1")
     if args.acronym is not None:

@@ -25,9 +25,10 @@ def _sim():  # noqa: ANN202 - returns the three simulator entry points
 
 
 def simulator_fingerprint() -> str:
-    """Fingerprint of the default simulator settings that label the embedded dataset."""
+    """Verdict fingerprint of the default simulator settings that label the embedded dataset
+    (`SimConfig.verdict_fingerprint`: options that only change a trial's cost leave it alone)."""
     SimConfig, _, _ = _sim()
-    return SimConfig().fingerprint()
+    return SimConfig().verdict_fingerprint()
 
 
 def label_grasps(

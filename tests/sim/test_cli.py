@@ -27,7 +27,7 @@ def test_evaluate_h5_prints_agreement_last_and_writes_csv(tmp_path, capsys):
     assert set(rows[0]) == {"index", "success", "reason", "label"}
 
 
-@pytest.mark.parametrize("collision", ["mesh", "vhacd"])
+@pytest.mark.parametrize("collision", ["mesh", "decimated", "vhacd"])
 def test_evaluate_mesh_and_npy(tmp_path, capsys, monkeypatch, collision):
     monkeypatch.setenv("GRASP_BENCH_CACHE", str(tmp_path / "cache"))
     mesh_path, grasps_path = tmp_path / "box.obj", tmp_path / "grasps.npy"
@@ -77,7 +77,8 @@ def test_bench_sim_small(capsys, tmp_path, monkeypatch):
     monkeypatch.setenv("GRASP_BENCH_CACHE", str(tmp_path))
     assert main(["bench", "sim", "--n", "2", "--workers", "1"]) == 0
     out = capsys.readouterr().out
-    assert "cylinder" in out and "check/no" in out and "us/step" in out and "vhacd/mesh" in out
+    assert "cylinder" in out and "check/no" in out and "us/step" in out and "vhacd/dflt" in out
+    assert "decimated" in out
     assert f"takes {full_trial_steps(SimConfig())} physics steps" in out
 
 

@@ -67,7 +67,8 @@ def test_mug_mass_properties_match_the_h5(mug):
     np.testing.assert_allclose(mug.obj.com, [6.8594e-06, -2.12206e-03, 9.38568e-02], atol=1e-7)
 
 
-_BOUNDED = {"pad_half_width": 0.0105, "pad_length": 0.03, "coacd_threshold": 0.1}
+_BOUNDED = {"pad_half_width": 0.0105, "pad_length": 0.03, "coacd_threshold": 0.1,
+            "decimation_max_distance": 0.003}
 
 
 def test_fingerprint_is_stable_and_tracks_every_field():

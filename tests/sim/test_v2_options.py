@@ -1,5 +1,6 @@
-"""Options added after the v2 calibration: they leave `SimConfig()` (and its fingerprint) alone,
-and each does what it says (early exit keeps verdicts, pad contact and pad boxes reject
+"""Options added after the v2 calibration: at their neutral values they leave the v2 fingerprint
+alone (the early exit, on by default, changes only the cost, so the defaults keep v2's verdict
+fingerprint), and each does what it says (early exit keeps verdicts, pad contact and pad boxes reject
 grasps held below the pad, the shake's lever scaling and fade-in)."""
 
 from pathlib import Path
@@ -9,31 +10,42 @@ import pytest
 
 from grasp_bench.sim import Reason, SimConfig, evaluate_grasps
 from grasp_bench.sim.acronym_h5 import read_acronym_h5
-from grasp_bench.sim.config import NEUTRAL_DEFAULTS
+from grasp_bench.sim.config import COST_ONLY_FIELDS, NEUTRAL_DEFAULTS
 from grasp_bench.sim.engine import TrialWorld, _fade_in
 
 from .conftest import box, centred_grasp
 
 # The fingerprint of the defaults that made the shipped labels, checkpoints and results.
 V2_FINGERPRINT = "2a98340bc76fb4c8aecba5fd66a54ef8d95d1b283dcc5fd7630b2fc2e85573e5"
-NON_NEUTRAL = {"early_exit": True, "contact_breaking_threshold": 0.005, "coacd_threshold": 0.1, "finger_collision": "pad", "pad_contact": True,
+NON_NEUTRAL = {"early_exit": True, "contact_breaking_threshold": 0.005, "coacd_threshold": 0.1,
+               "decimation_faces": 500, "decimation_max_distance": 0.002,
+               "finger_collision": "pad", "pad_contact": True,
                "pad_half_width": 0.0105, "pad_length": 0.03, "rotation_shake_ramp_time": 0.02,
                "rotation_shake_lever_ref": 0.05, "rotation_shake_lever_exponent": 1.0,
                "pad_sphere_radius": 0.003}
 
 
-def test_defaults_keep_the_v2_fingerprint():
-    assert SimConfig().fingerprint() == V2_FINGERPRINT
-    assert not set(NEUTRAL_DEFAULTS) & set(SimConfig().to_dict())
+def test_defaults_keep_the_v2_verdicts():
+    """The defaults differ from v2 in cost-only options alone (the early exit), so their verdict
+    fingerprint, which the embedded dataset's labels are stamped with, is still v2's."""
+    defaults = SimConfig()
+    assert defaults.verdict_fingerprint() == V2_FINGERPRINT
+    assert defaults.fingerprint() != V2_FINGERPRINT
+    assert set(NEUTRAL_DEFAULTS) & set(defaults.to_dict()) == set(COST_ONLY_FIELDS)
+    assert defaults.replace(early_exit=False).fingerprint() == V2_FINGERPRINT
 
 
 @pytest.mark.parametrize("name", sorted(NEUTRAL_DEFAULTS))
 def test_a_new_option_set_enters_the_fingerprint(name):
-    assert getattr(SimConfig(), name) == NEUTRAL_DEFAULTS[name]
-    changed = SimConfig().replace(**{name: NON_NEUTRAL[name]})
+    neutral = SimConfig().replace(**{n: NEUTRAL_DEFAULTS[n] for n in COST_ONLY_FIELDS})
+    assert neutral.fingerprint() == V2_FINGERPRINT
+    assert getattr(neutral, name) == NEUTRAL_DEFAULTS[name]
+    changed = neutral.replace(**{name: NON_NEUTRAL[name]})
     assert changed.to_dict()[name] == NON_NEUTRAL[name]
     assert changed.fingerprint() != V2_FINGERPRINT
     assert SimConfig.from_dict(changed.to_dict()) == changed
+    # Only cost-only options keep the verdict fingerprint.
+    assert (changed.verdict_fingerprint() == V2_FINGERPRINT) == (name in COST_ONLY_FIELDS)
 
 
 def _reasons(obj, grasps, config):
@@ -58,9 +70,9 @@ def _trials(obj, grasps, config):
 
 def test_early_exit_keeps_every_verdict_and_saves_steps(mug):
     grasps = mug.grasps[_MUG_FAILURES + _MUG_SUCCESSES]
-    full, full_steps, _ = _trials(mug.obj, grasps, SimConfig())
+    full, full_steps, _ = _trials(mug.obj, grasps, SimConfig(early_exit=False))
     assert full.count(Reason.SUCCESS) == 2 and Reason.SUCCESS not in full[:6]
-    early, steps, exits = _trials(mug.obj, grasps, SimConfig(early_exit=True))
+    early, steps, exits = _trials(mug.obj, grasps, SimConfig())
     assert early == full
     assert exits["fingers_closed"] > 0 and steps < full_steps
 
@@ -130,9 +142,9 @@ def test_fingers_closed_through_a_thin_object_do_not_end_the_trial():
     holds. The early exit must wait (closed fingers end a trial only with nothing near)."""
     data = read_acronym_h5(SHARED_FLEX / "grasps" / _SCISSORS, SHARED_FLEX)
     grasps = data.grasps[[213, 1319]]
-    full, _, _ = _trials(data.obj, grasps, SimConfig())
+    full, _, _ = _trials(data.obj, grasps, SimConfig(early_exit=False))
     assert full == [Reason.SUCCESS, Reason.SUCCESS]
-    assert _trials(data.obj, grasps, SimConfig(early_exit=True))[0] == full
+    assert _trials(data.obj, grasps, SimConfig())[0] == full
 
 
 def test_sphere_pads_touch_a_held_box_in_many_points():
