@@ -52,11 +52,13 @@ def _time(obj, grasps, config, workers) -> float:  # noqa: ANN001
 
 
 def _run_sim(args: argparse.Namespace) -> int:
-    """Full-protocol trials per second (pool start-up included), in one run for fair ratios."""
+    """Full-protocol trials per second (pool start-up included), in one run for fair ratios:
+    the default config on one worker and on all, without the pre-check, and each other object
+    representation (the exact mesh, a decimated copy, V-HACD) on all workers."""
     from grasp_bench.bench.cli.evaluate_cmd import read_h5_input
     from grasp_bench.sim import SimConfig, SimObject
     from grasp_bench.sim.config import parse_options
-    from grasp_bench.sim.decomposition import convex_decomposition
+    from grasp_bench.sim.decomposition import prepare_collision
     from grasp_bench.sim.engine import full_trial_steps
     from grasp_bench.sim.procedural import cylinder_with_grasps
 
@@ -70,28 +72,36 @@ def _run_sim(args: argparse.Namespace) -> int:
     cyl_grasps[1::2, :3, 3] += cyl_grasps[1::2, :3, 1] * 0.15
     objects = [(mug.name, mug, mug_grasps[: args.n]),
                ("cylinder", SimObject.from_mesh(mesh, name="cylinder"), cyl_grasps)]
-    with_check = SimConfig().replace(**parse_options(args.sim))
-    without = with_check.replace(precheck=False)
-    resolution = with_check.vhacd_resolution if args.vhacd_resolution is None else args.vhacd_resolution
-    vhacd = with_check.replace(object_collision="vhacd", vhacd_resolution=resolution)
-    steps = full_trial_steps(with_check)
+    default = SimConfig().replace(**parse_options(args.sim))
+    without = default.replace(precheck=False)
+    resolution = default.vhacd_resolution if args.vhacd_resolution is None else args.vhacd_resolution
+    others = {name: default.replace(object_collision=name, vhacd_resolution=resolution)
+              for name in ("mesh", "decimated", "vhacd") if name != default.object_collision}
+    steps = full_trial_steps(default)
     print(f"trials/s, {args.n} grasps per cell, {workers} workers = all, pool start included, "
-          f"config {with_check.fingerprint()[:12]}")
-    print(f"{'object':<40} {'1 worker':>9} {'all':>9} {'all/1':>6} {'no check':>9} "
-          f"{'check/no':>8} {'vhacd':>7} {'vhacd/mesh':>10} {'ms/trial':>9} {'us/step':>8}")
-    for name, obj, grasps in objects:
-        one = _time(obj, grasps, with_check, 1)
-        many = _time(obj, grasps, with_check, workers)
+          f"default config {default.fingerprint()[:12]} (object as {default.object_collision!r})")
+    header = f"{'object':<40} {'1 worker':>9} {'all':>9} {'all/1':>6} {'no check':>9} {'check/no':>8}"
+    for name in others:
+        header += f" {name:>9} {name[:5] + '/dflt':>10}"
+    print(header + f" {'ms/trial':>9} {'us/step':>8}")
+    for label, obj, grasps in objects:
+        one = _time(obj, grasps, default, 1)
+        many = _time(obj, grasps, default, workers)
+        row = f"{label:<40} {one:9.1f} {many:9.1f} {many / one:6.2f}"
         unchecked = _time(obj, grasps, without, workers)
-        convex_decomposition(obj.vertices, obj.faces, vhacd.vhacd_resolution)  # cached: untimed
-        decomposed = _time(obj, grasps, vhacd, workers)
+        row += f" {unchecked:9.1f} {many / unchecked:8.2f}"
+        for config in others.values():
+            prepare_collision(obj.vertices, obj.faces, config)  # cached: untimed
+            rate = _time(obj, grasps, config, workers)
+            row += f" {rate:9.1f} {rate / many:10.2f}"
         # Per-step cost if every trial ran all phases: a lower bound (failures stop early).
-        print(f"{name:<40} {one:9.1f} {many:9.1f} {many / one:6.2f} {unchecked:9.1f} "
-              f"{many / unchecked:8.2f} {decomposed:7.1f} {decomposed / many:10.2f} "
-              f"{1e3 / one:9.1f} {1e6 / one / steps:8.0f}")
+        print(row + f" {1e3 / one:9.1f} {1e6 / one / steps:8.0f}")
     print(f"a trial that runs every phase takes {steps} physics steps "
-          f"({steps * with_check.time_step:.2f} s simulated at dt = {with_check.time_step:.5f} s); "
-          "vhacd = the object as its cached convex decomposition instead of its exact mesh")
+          f"({steps * default.time_step:.2f} s simulated at dt = {default.time_step:.5f} s); "
+          "other columns: the object as its exact mesh, as that mesh decimated "
+          f"(SimConfig.decimation_faces = {default.decimation_faces}, within "
+          f"{default.decimation_max_distance * 1e3:g} mm) or as its cached V-HACD decomposition, "
+          "each on all workers, and its rate over the default's")
     return 0
 
 
@@ -126,8 +136,10 @@ def _run_labels(args: argparse.Namespace) -> int:
     n = sum(len(v) for v in verdicts)
     same = sum(int((np.array([x.success for x in v]) == f.success).sum())
                for v, f in zip(verdicts, files))
+    labelled_with = manifest.data.get("build", {}).get("simulator", "?")
     print(f"{len(files)} {args.split} objects, {n} labelled candidates, config "
-          f"{config.fingerprint()[:12]} (dataset labelled with {manifest.data.get('build', {}).get('simulator', '?')[:12]})")
+          f"{config.fingerprint()[:12]}, verdicts {config.verdict_fingerprint()[:12]} "
+          f"(dataset labelled with {labelled_with[:12]})")
     print(f"{n / seconds:.1f} trials/s ({seconds:.1f} s, pre-check and pool start included); "
           f"verdict equals the stored label for {same}/{n} candidates")
     return 0
@@ -334,6 +346,62 @@ def _run_encoder(args: argparse.Namespace) -> int:
     return 0
 
 
+def _configure_memorisation(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("method", help="a registered learned method")
+    parser.add_argument("--checkpoint", type=Path, default=None,
+                        help="checkpoint file (default: the method's shipped checkpoint)")
+    parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded)")
+    parser.add_argument("--objects", default=None,
+                        help="comma-separated train object ids or prefixes (default: all)")
+    parser.add_argument("--samples", type=int, default=3, help="fresh samples per object (default 3)")
+    parser.add_argument("--T", type=int, default=None, help="budget (default: the native one)")
+    parser.add_argument("--grasps", type=int, default=100, help="samples per cloud (default 100)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--out", type=Path, default=None, help="CSV of the table")
+
+
+def _run_memorisation(args: argparse.Namespace) -> int:
+    """Per training object: the within share on its stored cloud, on fresh samples, the ratio."""
+    import csv
+
+    from grasp_bench.bench import registry
+    from grasp_bench.bench.atomic import atomic_path, check_writable
+    from grasp_bench.bench.cli.predict_cmd import _checkpoint
+    from grasp_bench.bench.memorisation import memorisation_rows
+    from grasp_bench.bench.threads import pinned_threads
+
+    if args.samples < 1 or args.grasps < 1 or args.threads < 1 or (args.T is not None and args.T < 1):
+        raise GraspBenchError("--samples, --grasps, --threads and --T must be >= 1")
+    if args.out is not None:
+        check_writable(args.out)
+    cls = registry.load_class(args.method)
+    if cls.is_reference or cls.ignores_budget:
+        raise GraspBenchError(f"{args.method!r} is not a learned method; nothing to memorise")
+    sampler = cls.load(_checkpoint(cls, args.checkpoint))
+    objects = [o.strip() for o in args.objects.split(",") if o.strip()] if args.objects else None
+    with pinned_threads(args.threads):
+        rows = memorisation_rows(sampler, args.data, objects, args.samples, args.T, args.grasps)
+    T = args.T or cls.native_T
+    print(f"{args.method} T={T}: share of {args.grasps} samples within 20 deg and 2 cm of a "
+          f"stored positive, stored cloud against {args.samples} fresh surface samples")
+    print(f"{'object':<24} {'stored':>7} {'fresh':>7} {'ratio':>6}  fresh samples")
+    for row in rows:
+        print(f"{row.object_id:<24} {row.stored:7.3f} {row.fresh_mean:7.3f} {row.ratio:6.2f}  "
+              + " ".join(f"{f:.3f}" for f in row.fresh))
+    ratios = [r.ratio for r in rows if r.stored > 0]
+    if ratios:
+        print(f"ratio fresh/stored: min {min(ratios):.2f}, mean {sum(ratios) / len(ratios):.2f} "
+              f"over {len(ratios)} objects")
+    if args.out is not None:
+        with atomic_path(args.out) as tmp, open(tmp, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(["object", "T", "stored", "fresh", "ratio"]
+                            + [f"fresh_{k}" for k in range(args.samples)])
+            for row in rows:
+                writer.writerow([row.object_id, T, row.stored, row.fresh_mean, row.ratio, *row.fresh])
+    return 0
+
+
 TARGETS: dict[str, BenchTarget] = {
     "sim": BenchTarget("simulator trials per second (Mug and a procedural cylinder)",
                        _configure_sim, _run_sim),
@@ -343,6 +411,8 @@ TARGETS: dict[str, BenchTarget] = {
                            _configure_latency, _run_latency),
     "tolerance": BenchTarget("simulator success rate on ground-truth positives under known pose errors",
                              _configure_tolerance, _run_tolerance),
+    "memorisation": BenchTarget("within share on fresh samples of training objects vs their stored clouds",
+                                _configure_memorisation, _run_memorisation),
     "encoder": BenchTarget("VN point encoder vs its reference formulation: ms and speed-up",
                            _configure_encoder, _run_encoder),
 }
