@@ -43,7 +43,13 @@ from grasp_bench.bench.executors import Executor, make_executor
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.machine_load import busy_warning
 from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
-from grasp_bench.bench.observation import DEFAULT_VIEWS, OBSERVATIONS, partial_observation
+from grasp_bench.bench.observation import (
+    CLOUD_VERSION,
+    DEFAULT_VIEWS,
+    OBSERVATIONS,
+    partial_observation,
+    surface_observation,
+)
 from grasp_bench.bench.orientation import (
     ORIENTATIONS,
     grasps_to_object_frame,
@@ -216,11 +222,10 @@ def plan_jobs(
 
     Samplers that declare `ignores_budget` (oracle, prior) run once, at their native budget,
     instead of simulating the same grasps at every T. The orientation enters the key only when
-    it is not `canonical`, so the keys of a canonical run are those every sweep made before
-    `--orientation` existed (those stores were canonical) and an old store resumes as is; the
-    device likewise only when it is not the CPU, so GPU jobs never mix with CPU ones. Under
-    `observation="partial"` every (method, T, split, object, seed) becomes one job per view,
-    keyed with the observation and the view; full-cloud keys are those made before it existed.
+    it is not `canonical`; the device likewise only when it is not the CPU, so GPU jobs never
+    mix with CPU ones. Under `observation="partial"` every (method, T, split, object, seed)
+    becomes one job per view, keyed with the observation and the view; a full-cloud job is keyed
+    with `CLOUD_VERSION`, the seeded surface sample it shows (`bench.observation`).
 
     Args:
         objects: split -> [(object_id, content digest of its grasp file and mesh)].
@@ -246,6 +251,8 @@ def plan_jobs(
                                 identity["device"] = config.device
                             if view is not None:
                                 identity["observation"], identity["view"] = "partial", view
+                            else:  # a fresh surface sample per (object, seed)
+                                identity["cloud"] = CLOUD_VERSION
                             jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity),
                                                 config.orientation, view))
     return jobs
@@ -416,6 +423,7 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
         batch.clear()
 
     load_errors: dict[str, str] = {}
+    clouds: dict[tuple[str, str, int], ObjectObservation] = {}  # (split, object, seed) -> shown
 
     def bench_object(key: tuple[str, str]) -> BenchObject:
         if key not in objects:
@@ -428,8 +436,13 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
         """The job's rotation R and its observation (full cloud or one view) rotated by it."""
         R = presentation_rotation(job.orientation, job.object, job.seed)
         obj = bench_object((job.split, job.object))
-        observation = obj.observation if job.view is None else partial_observation(
-            obj.observation, obj.views, job.view)
+        if job.view is None:
+            key = (job.split, job.object, job.seed)
+            if key not in clouds:
+                clouds[key] = surface_observation(obj.observation, obj.sim_object.trimesh(), job.seed)
+            observation = clouds[key]
+        else:
+            observation = partial_observation(obj.observation, obj.views, job.view)
         return R, observation if job.orientation == "canonical" else rotate_observation(observation, R)
 
     def sampler_for(name: str) -> GraspSampler:

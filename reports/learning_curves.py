@@ -3,7 +3,8 @@
 Three panels against the optimisation step, one line per budget T found in the CSV: the share
 of samples within 20 degrees and 2 cm of a positive, the nearest-positive rotation error and the
 grasp-centre error (columns `T{T}_within`, `T{T}_rot_deg`, `T{T}_centre_cm`, see
-`grasp_bench.methods.common.validation`).
+`grasp_bench.methods.common.validation`); dashed, where the CSV has it, the share on training
+objects shown as fresh surface samples (`train_T{T}_within`: memorisation shows as a gap).
 """
 
 from __future__ import annotations
@@ -39,7 +40,11 @@ def plot_validation_curve(csv_path: Path, png_path: Path | None = None, title: s
     fig, axes = plt.subplots(1, len(_PANELS), figsize=(12, 3.4))
     for ax, (metric, label) in zip(axes, _PANELS):
         for T in budgets:
-            ax.plot(table["step"], table[f"T{T}_{metric}"], marker="o", ms=3, label=f"T = {T}")
+            line, = ax.plot(table["step"], table[f"T{T}_{metric}"], marker="o", ms=3, label=f"T = {T}")
+            fresh = f"train_T{T}_{metric}"  # training objects as fresh surface samples
+            if fresh in table.columns:
+                ax.plot(table["step"], table[fresh], ls="--", color=line.get_color(),
+                        label=f"T = {T}, train objects, fresh samples")
         ax.set_xlabel("step")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)

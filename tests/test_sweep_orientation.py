@@ -17,6 +17,7 @@ from grasp_bench.bench import cli, metrics, sweep
 from grasp_bench.bench.data import load_manifest, read_grasp_file
 from grasp_bench.bench.machine_load import LoadMonitor
 from grasp_bench.bench.objects import load_bench_object
+from grasp_bench.bench.observation import surface_observation
 from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation
 from grasp_bench.bench.store import ResultsStore
 from grasp_bench.bench.sweep import SweepConfig, run_sweep
@@ -78,10 +79,21 @@ def _config(data, out, **kw):
     return SweepConfig(**{**base, **kw})
 
 
-def _canonical_cloud(data, object_id):
+def _bench_object(data, object_id):
     manifest = load_manifest(data)
     path = next(p for s in manifest.split_names() for p in manifest.files(s) if p.stem == object_id)
-    return load_bench_object(read_grasp_file(path, manifest.mesh_root), "ood").observation.cloud
+    return load_bench_object(read_grasp_file(path, manifest.mesh_root), "ood")
+
+
+def _canonical_cloud(data, object_id):
+    """The object's stored cloud (what single views are cut from here)."""
+    return _bench_object(data, object_id).observation.cloud
+
+
+def _presented_cloud(data, object_id, seed):
+    """The surface sample a full-cloud job of (object, seed) shows, in the object frame."""
+    obj = _bench_object(data, object_id)
+    return surface_observation(obj.observation, obj.sim_object.trimesh(), seed).cloud
 
 
 def test_every_method_sees_the_same_seeded_rotation_and_its_grasps_are_mapped_back(tiny_data, tmp_path,
@@ -91,7 +103,8 @@ def test_every_method_sees_the_same_seeded_rotation_and_its_grasps_are_mapped_ba
                        progress=False)
     assert result.failed == [] and result.done == 2 * 2 * 2  # 2 methods x T in {1, 2} x 2 seeds
     box = "Box_test_1.0"
-    cloud = _canonical_cloud(tiny_data, box).astype(np.float64)
+    clouds = {seed: _presented_cloud(tiny_data, box, seed).astype(np.float64) for seed in (0, 1)}
+    assert not np.allclose(clouds[0], clouds[1])  # a fresh surface sample per seed
     views: dict[int, list[np.ndarray]] = {0: [], 1: []}
     for method, T, seed, object_id, seen in recorders.SEEN:
         assert object_id == box
@@ -101,7 +114,7 @@ def test_every_method_sees_the_same_seeded_rotation_and_its_grasps_are_mapped_ba
         assert len(seen) >= 4  # both methods, both budgets (and latency calls, seed 0)
         for view in seen:  # every method at every T saw exactly this view
             assert np.array_equal(view, seen[0])
-        np.testing.assert_allclose(seen[0], cloud @ R.T, atol=1e-6)
+        np.testing.assert_allclose(seen[0], clouds[seed] @ R.T, atol=1e-6)
     assert not np.allclose(views[0][0], views[1][0], atol=1e-3)  # another seed, another rotation
     with ResultsStore(out / "results.sqlite") as store:
         trials, planned, runs = store.frame("trials"), store.frame("planned"), store.frame("runs")
@@ -115,7 +128,7 @@ def test_every_method_sees_the_same_seeded_rotation_and_its_grasps_are_mapped_ba
     again = run_sweep(_config(tiny_data, out, methods=("recorder-a",), orientation="canonical"),
                       progress=False)
     assert (again.skipped, again.done) == (0, 2)
-    assert all(np.array_equal(seen, cloud.astype(np.float32)) for *_, seen in recorders.SEEN)
+    assert all(np.array_equal(seen, clouds[seed].astype(np.float32)) for _, _, seed, _, seen in recorders.SEEN)
     with ResultsStore(out / "results.sqlite") as store:
         new = store.frame("planned")
         trials = store.frame("trials")
@@ -147,8 +160,8 @@ def test_the_oracle_still_returns_positives_and_the_prior_its_centroid_in_random
     assert list(canonical[oracle].reason) == list(rotated[oracle].reason)
     for a, b in zip(canonical[oracle].pose, rotated[oracle].pose):
         np.testing.assert_allclose(b, a, atol=1e-12)
-    centroid = _canonical_cloud(tiny_data, "Box_test_1.0").mean(axis=0, dtype=np.float64)
     for a, b, seed in zip(canonical[~oracle].pose, rotated[~oracle].pose, canonical[~oracle].seed):
+        centroid = _presented_cloud(tiny_data, "Box_test_1.0", seed).mean(axis=0, dtype=np.float64)
         assert np.linalg.norm(b[:3, 3] - centroid) == pytest.approx(np.linalg.norm(a[:3, 3] - centroid), abs=1e-6)
         R = object_rotation("Box_test_1.0", seed)  # the same draw, seen from the rotated frame
         np.testing.assert_allclose(R @ (b[:3, 3] - centroid), a[:3, 3] - centroid, atol=1e-6)

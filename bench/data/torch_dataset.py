@@ -4,7 +4,11 @@ Item `i` of epoch `e` is a function of (seed, e, i) only, whatever the worker la
 its generator is seeded with `[seed, e, i]`. With R = one `random_so3` draw and c the centroid
 of the cloud (object frame), every quantity is mapped by x -> R (x - c):
 
-* cloud (N, 3): the stored surface cloud (or, with `partial=True`, one random partial view),
+* cloud (N, 3): a fresh area-uniform sample of the object's mesh, drawn for this item (or, with
+  `partial=True`, a fresh single view: the points of a fresh `PARTIAL_SURFACE_POINTS`-point
+  surface sample that a camera in a random direction sees, `bench.data.views.visible_points`).
+  Never one stored point set again and again: a network shown the same points at every step
+  learns those points, not the shape, and grasps the object only through them.
 * grasps (G, 4, 4): G successful grasps drawn with replacement (partial: among those observed
   in that view, falling back to all positives when the view observes none),
 * sdf_points (S, 3), sdf_values (S,) (distances are rotation invariant),
@@ -21,9 +25,12 @@ from torch.utils.data import DataLoader, Dataset
 
 from grasp_bench.bench.data.acronym import DataFileError, GraspFile
 from grasp_bench.bench.data.manifest import load_manifest
+from grasp_bench.bench.data.views import observed_grasps, surface_cloud, visible_points
 from grasp_bench.bench.lie import random_so3
 
-__all__ = ["GraspDataset", "make_loader"]
+__all__ = ["GraspDataset", "make_loader", "PARTIAL_SURFACE_POINTS"]
+
+PARTIAL_SURFACE_POINTS = 4096  # surface sample a fresh single view is cut from
 
 
 class GraspDataset(Dataset):
@@ -36,10 +43,10 @@ class GraspDataset(Dataset):
         n_points: N, cloud points per item (sampled without replacement when possible).
         n_sdf: S, SDF samples per item.
         rotate: apply a random SO(3) rotation (else R = I).
-        partial: use a random single-view partial cloud instead of the full surface cloud.
+        partial: use a fresh single-view partial cloud instead of a full surface sample.
         seed: base seed.
     Raises:
-        DataFileError: a file lacks the `cloud/` or `sdf/` arrays (e.g. raw ACRONYM files).
+        DataFileError: a file lacks the `sdf/` arrays (e.g. raw ACRONYM files).
     """
 
     def __init__(
@@ -56,14 +63,12 @@ class GraspDataset(Dataset):
         manifest = load_manifest(data_dir)
         self.manifest_hash = manifest.hash
         files: list[GraspFile] = [g for g in manifest.open(split) if g.success.any()]
-        need = ["cloud/points", "sdf/points", "sdf/values"]
-        if partial:
-            need += ["views/points", "views/observed"]
         for g in files:
-            for key in need:
+            for key in ("sdf/points", "sdf/values"):
                 if key not in g.extras:
                     raise DataFileError(f"{g.path}: missing key '{key}' (needed for training)")
         self.files = files
+        self.meshes = [g.mesh() for g in files]  # in metres: every item's cloud is drawn afresh
         self.n_grasps, self.n_points, self.n_sdf = n_grasps, n_points, n_sdf
         self.rotate, self.partial, self.seed = rotate, partial, seed
         self.epoch = 0
@@ -76,18 +81,18 @@ class GraspDataset(Dataset):
         return len(self.files)
 
     def __getitem__(self, i: int) -> dict[str, object]:
-        g = self.files[i]
+        g, mesh = self.files[i], self.meshes[i]
         rng = np.random.default_rng([self.seed, self.epoch, i])
         pos = g.success
         if self.partial:
-            views = g.extras["views/points"]
-            v = int(rng.integers(len(views)))
-            cloud = views[v]
-            seen = pos & g.extras["views/observed"][v]
+            surface = surface_cloud(mesh, PARTIAL_SURFACE_POINTS, rng)
+            direction = rng.normal(size=3)
+            view = surface[visible_points(surface, direction / np.linalg.norm(direction))]
+            seen = pos & observed_grasps(g.transforms, view)
             pos = seen if seen.any() else pos
+            cloud = view[rng.choice(len(view), self.n_points, replace=len(view) < self.n_points)]
         else:
-            cloud = g.extras["cloud/points"]
-        cloud = cloud[rng.choice(len(cloud), self.n_points, replace=len(cloud) < self.n_points)]
+            cloud = surface_cloud(mesh, self.n_points, rng)
         grasps = g.transforms[rng.choice(np.flatnonzero(pos), self.n_grasps, replace=True)]
         sdf_i = rng.choice(len(g.extras["sdf/values"]), self.n_sdf,
                            replace=len(g.extras["sdf/values"]) < self.n_sdf)  # fmt: skip

@@ -26,6 +26,7 @@ __all__ = [
     "sdf_samples",
     "fibonacci_sphere",
     "render_view",
+    "visible_points",
     "observed_grasps",
 ]
 
@@ -95,6 +96,37 @@ def render_view(mesh: trimesh.Trimesh, direction: np.ndarray, resolution: int = 
     )
     order = np.argsort(ray_idx, kind="stable")  # the ray engine's hit order is not fixed
     return locs[order]
+
+
+def visible_points(points: np.ndarray, direction: np.ndarray, exponent: float = 2.0) -> np.ndarray:
+    """Indices of the points a camera far along `direction` sees: the hidden-point-removal
+    operator (Katz, Tal and Basri, "Direct visibility of point sets", 2007) on a surface sample.
+
+    Each point is reflected through a large sphere about the camera (spherical flipping); the
+    points whose reflections lie on the convex hull of the reflections and the camera are the
+    visible ones. Far cheaper than ray casting (one convex hull), so that a fresh single view can
+    be drawn for every training item.
+
+    Args:
+        points: (n, 3) surface sample (m). direction: (3,) unit vector from the object towards the
+            camera, which sits at 10 bounding radii along it (nearly orthographic).
+        exponent: the flipping sphere's radius is 10**exponent times the farthest point's distance
+            (larger: more points count as visible; 2 keeps back-facing points of a 4096-point
+            sample of the embedded objects under 3 %, 3 lets up to 15 % through).
+    Returns:
+        (k,) int indices into `points`, ascending.
+    """
+    from scipy.spatial import ConvexHull
+
+    centre = points.mean(axis=0)
+    radius = float(np.linalg.norm(points - centre, axis=1).max())
+    camera = centre + 10.0 * max(radius, 1e-9) * np.asarray(direction, dtype=float)
+    local = points - camera
+    norms = np.maximum(np.linalg.norm(local, axis=1, keepdims=True), 1e-12)
+    sphere = norms.max() * 10.0 ** exponent
+    flipped = local + 2.0 * (sphere - norms) * local / norms
+    hull = ConvexHull(np.vstack([flipped, np.zeros((1, 3))]))
+    return np.sort(hull.vertices[hull.vertices < len(points)])
 
 
 def observed_grasps(

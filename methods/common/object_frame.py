@@ -7,14 +7,27 @@ Two equivariant quantities of a re-centred cloud X (N points):
 * the principal frame F (3 x 3, columns = axes, det +1): the eigenvectors of M, largest
   eigenvalue first, each signed so that the cloud's third moment along it is non-negative, the
   third axis completing a right-handed frame. It rotates as F -> R F wherever it is well defined
-  (distinct eigenvalues, non-zero skew along the first two axes); where it is not, the object is
-  symmetric in that respect to second/third order, and any consistent choice serves.
+  (distinct eigenvalues, non-zero skew along the first two axes).
+
+  A fresh surface sample of the same object must give the same frame, up to the object's real
+  symmetries. Two things can break that, and `frame_ambiguity` detects both from the cloud's own
+  sampling error (N points): an axis *sign* is ambiguous when the third moment along it is within
+  `AMBIGUOUS_SE` standard errors of zero (a phone, a book: resampling flips it), and a *pair of
+  axes* is ambiguous when, at `AMBIGUOUS_SE` standard errors of the off-diagonal second moment,
+  the gap between their eigenvalues lets them turn by more than 10 degrees about the third axis
+  (a mug's or a cap's near-round cross-section). The
+  ambiguity is trained over, not ignored: in training (`randomise_ambiguous=True`) each ambiguous
+  sign is drawn at random and each ambiguous pair is turned by a uniform random angle about the
+  remaining axis (all three near-equal: a uniform random rotation), with torch's global
+  generator, which the trainer seeds and checkpoints. The network so learns the object in every
+  frame a fresh sample can give it, while clearly determined axes keep their deterministic
+  frame, which resampling does not change. At sampling time the frame is deterministic.
 
 `object_context` turns a VN encoder's output into what the per-point trunk reads, in one of two
 backbone modes (`frame` in the configs):
 
 * "none", the paper's plain configuration: z = the C output vectors scaled to unit RMS (the raw
-  output is tiny and nearly rank 1, see issue 12) and M, both in the frame of the data; the trunk
+  output is tiny and nearly rank 1) and M, both in the frame of the data; the trunk
   must learn SO(3) from augmentation.
 * "principal": everything is expressed in the principal frame F: z = F^T V (invariant), the
   eigenvalues of M, and the grasp is mapped in by (R, p) -> (F^T R, F^T p) and its prediction out
@@ -24,17 +37,25 @@ backbone modes (`frame` in the configs):
 
 from __future__ import annotations
 
-from typing import Literal
+import math
+from typing import Literal, NamedTuple
 
 import torch
 from torch import Tensor
 
-__all__ = ["FrameMode", "FRAME_MODES", "second_moment", "principal_frame", "context_dim",
+from grasp_bench.bench.lie import random_so3
+
+__all__ = ["FrameMode", "FRAME_MODES", "AMBIGUOUS_SE", "FrameAmbiguity", "second_moment",
+           "principal_frame", "frame_ambiguity", "context_dim",
            "object_context", "pose_into_frame", "pose_out_of_frame"]  # fmt: skip
 
 FrameMode = Literal["none", "principal"]
 FRAME_MODES: tuple[str, ...] = ("none", "principal")
 _EPS = 1e-24  # on a mean square: the raw VN output is ~1e-5, so a larger floor would swamp it
+AMBIGUOUS_SE = 4.0
+"""Standard errors within which a third moment (of zero) or an eigenvalue gap leaves the frame
+ambiguous: a fresh sample moves a statistic this far with a probability of about 1e-4."""
+_PAIR_TOLERANCE = math.radians(10.0)  # an axis pair is ambiguous if it may turn by more
 
 
 def second_moment(cloud: Tensor) -> Tensor:
@@ -42,24 +63,89 @@ def second_moment(cloud: Tensor) -> Tensor:
     return cloud.transpose(-1, -2) @ cloud / cloud.shape[-2]
 
 
-def principal_frame(cloud: Tensor) -> Tensor:
+class FrameAmbiguity(NamedTuple):
+    """What of the principal frame a fresh sample of the same object may change, per cloud.
+
+    Attributes:
+        signs: (B, 2) bool, the sign of e1, e2 (third moment within `AMBIGUOUS_SE` errors of 0).
+        pairs: (B, 2) bool, whether (e1, e2) and (e2, e3) may turn about the third axis by
+            more than 10 degrees (eigenvalue gap within the off-diagonal moment's error).
+    """
+
+    signs: Tensor
+    pairs: Tensor
+
+
+def principal_frame(cloud: Tensor, randomise_ambiguous: bool = False) -> Tensor:
     """Principal frame of re-centred clouds (see the module docstring).
 
     Computed in float64 without gradient (the frame is a function of the data, not a parameter).
 
     Args:
         cloud: (B, N, 3), centroid at the origin.
+        randomise_ambiguous: draw what `frame_ambiguity` finds ambiguous at random from torch's
+            global generator (training); else the frame is deterministic.
     Returns:
         (B, 3, 3) rotations (columns e1, e2, e3 = e1 x e2), in the cloud's dtype.
     """
     with torch.no_grad():
         x = cloud.double()
-        _, vecs = torch.linalg.eigh(second_moment(x))  # ascending eigenvalues
-        axes = vecs.flip(-1)[..., :2]  # (B, 3, 2): largest two
-        skew = ((x @ axes) ** 3).mean(-2)  # (B, 2) third moment along each axis
-        axes = axes * torch.where(skew < 0, -1.0, 1.0)[..., None, :].to(x)
-        e3 = torch.linalg.cross(axes[..., 0], axes[..., 1], dim=-1)
-        return torch.cat((axes, e3[..., None]), dim=-1).to(cloud.dtype)
+        eigenvalues, axes = _principal_axes(x)
+        cubes = (x @ axes[..., :2]) ** 3  # (B, N, 2)
+        signs = torch.where(cubes.mean(-2) < 0, -1.0, 1.0).to(x)
+        if randomise_ambiguous:
+            ambiguity = _ambiguity(x, eigenvalues, axes)
+            coins = torch.randint(0, 2, signs.shape).to(x) * 2.0 - 1.0
+            signs = torch.where(ambiguity.signs, signs * coins, signs)
+        e12 = axes[..., :2] * signs[..., None, :]
+        F = torch.cat((e12, torch.linalg.cross(e12[..., 0], e12[..., 1], dim=-1)[..., None]), dim=-1)
+        if randomise_ambiguous:
+            F = F @ _random_turns(ambiguity.pairs).to(x)
+        return F.to(cloud.dtype)
+
+
+def frame_ambiguity(cloud: Tensor) -> FrameAmbiguity:
+    """What of the principal frame of re-centred clouds (B, N, 3) is ambiguous (module docstring)."""
+    with torch.no_grad():
+        x = cloud.double()
+        return _ambiguity(x, *_principal_axes(x))
+
+
+def _principal_axes(x: Tensor) -> tuple[Tensor, Tensor]:
+    """Eigenvalues (B, 3), descending, and eigenvectors (B, 3, 3, columns) of M."""
+    eigenvalues, vecs = torch.linalg.eigh(second_moment(x))  # ascending
+    return eigenvalues.flip(-1), vecs.flip(-1)
+
+
+def _ambiguity(x: Tensor, eigenvalues: Tensor, axes: Tensor) -> FrameAmbiguity:
+    n = x.shape[-2] ** 0.5
+    y = x @ axes  # (B, N, 3) coordinates along the axes
+    cubes = y[..., :2] ** 3
+    signs = cubes.mean(-2).abs() < AMBIGUOUS_SE * cubes.std(-2) / n
+    # Resampling perturbs M's off-diagonal entry (i, j) in the eigenbasis by about its standard
+    # error e_ij = std(y_i y_j) / sqrt(N), which turns axes i and j about the third by about
+    # e_ij / (lambda_i - lambda_j) radians (first-order perturbation of eigenvectors).
+    error = torch.stack([(y[..., i] * y[..., i + 1]).std(-1) / n for i in (0, 1)], -1)  # (B, 2)
+    gaps = eigenvalues[..., :2] - eigenvalues[..., 1:]
+    pairs = gaps * _PAIR_TOLERANCE < AMBIGUOUS_SE * error
+    return FrameAmbiguity(signs, pairs)
+
+
+def _random_turns(pairs: Tensor) -> Tensor:
+    """(B, 3, 3) rotations turning each frame within its ambiguous axis pairs (B, 2): about e3
+    by a uniform angle for (e1, e2), about e1 for (e2, e3), uniform on SO(3) for both."""
+    batch = pairs.shape[0]
+    angle = torch.rand(batch, dtype=torch.float64) * (2 * math.pi)
+    c, s = torch.cos(angle), torch.sin(angle)
+    one, zero = torch.ones_like(c), torch.zeros_like(c)
+    about_e3 = torch.stack((c, -s, zero, s, c, zero, zero, zero, one), -1).view(batch, 3, 3)
+    about_e1 = torch.stack((one, zero, zero, zero, c, -s, zero, s, c), -1).view(batch, 3, 3)
+    uniform = random_so3(batch, dtype=torch.float64)
+    eye = torch.eye(3, dtype=torch.float64).expand(batch, 3, 3)
+    first, second = pairs[:, 0, None, None], pairs[:, 1, None, None]
+    turn = torch.where(first, about_e3, eye)
+    turn = torch.where(second, about_e1, turn)
+    return torch.where(first & second, uniform, turn)
 
 
 def context_dim(out_channels: int, frame: FrameMode) -> int:
@@ -67,13 +153,15 @@ def context_dim(out_channels: int, frame: FrameMode) -> int:
     return 3 * out_channels + (9 if frame == "none" else 3)
 
 
-def object_context(vectors: Tensor, cloud: Tensor, frame: FrameMode) -> tuple[Tensor, Tensor | None]:
+def object_context(vectors: Tensor, cloud: Tensor, frame: FrameMode,
+                   randomise_ambiguous: bool = False) -> tuple[Tensor, Tensor | None]:
     """The trunk's object input and, in "principal" mode, the object frame.
 
     Args:
         vectors: (B, C, 3) VN encoder output for `cloud`.
         cloud: (B, N, 3) re-centred (normalised-frame) clouds.
         frame: "none" or "principal".
+        randomise_ambiguous: passed to `principal_frame` (a module's `self.training`).
     Returns:
         context (B, context_dim) and F (B, 3, 3) (None in "none" mode). "none": unit-RMS vectors
         flattened, then M flattened; "principal": unit-RMS F^T v_c flattened, then M's
@@ -86,7 +174,7 @@ def object_context(vectors: Tensor, cloud: Tensor, frame: FrameMode) -> tuple[Te
     moment = second_moment(cloud)
     if frame == "none":
         return torch.cat((unit.flatten(-2), moment.flatten(-2)), dim=-1), None
-    F = principal_frame(cloud)
+    F = principal_frame(cloud, randomise_ambiguous)
     local = unit @ F  # (B, C, 3): rows v_c^T F = (F^T v_c)^T
     eigenvalues = torch.einsum("bji,bjk,bki->bi", F, moment, F)  # diag(F^T M F)
     return torch.cat((local.flatten(-2), eigenvalues), dim=-1), F

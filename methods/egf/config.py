@@ -26,6 +26,11 @@ class EGFModelConfig:
         embed_dim: size of the invariant head's time embedding.
         fourier_dim: its random Fourier features.
         fourier_scale: their frequency standard deviation (times in [0, 1]).
+        keep_size: scale the unit-RMS object code by the cloud's RMS radius (an invariant), so
+            that the code's magnitude grows with the object's size as the public VN-DGCNN code's
+            does (unit RMS alone leaves the field blind to size). False reproduces checkpoints
+            trained before the option existed (their config lacks it); the shipped recipe
+            (`EGFSampler.default_config`) sets it.
     """
 
     num_points: int = 512
@@ -39,6 +44,7 @@ class EGFModelConfig:
     embed_dim: int = 32
     fourier_dim: int = 16
     fourier_scale: float = 1.0
+    keep_size: bool = False
 
     def __post_init__(self) -> None:
         if self.k < 1 or not self.encoder_dims or not self.field_dims or self.code_channels < 1:

@@ -103,7 +103,8 @@ class EGFNet(nn.Module):
                                      config.fourier_scale)  # fmt: skip
 
     def encode(self, cloud: Tensor) -> Tensor:
-        """Re-centred normalised clouds (B, N, 3) -> object codes z (B, 3, C_z), scaled to unit RMS.
+        """Re-centred normalised clouds (B, N, 3) -> object codes z (B, 3, C_z), scaled to unit RMS
+        (times the cloud's RMS radius with `keep_size`).
 
         The mean over points of the encoder's equivariant features nearly cancels on a centred
         cloud (RMS ~1e-4 at initialisation), which left the field blind to the object; dividing
@@ -111,7 +112,10 @@ class EGFNet(nn.Module):
         does (`methods.common.object_frame`).
         """
         z = self.encoder(cloud)
-        return z / z.pow(2).mean((-1, -2), keepdim=True).add(_EPS).sqrt()
+        z = z / z.pow(2).mean((-1, -2), keepdim=True).add(_EPS).sqrt()
+        if self.config.keep_size:  # magnitude = the cloud's RMS radius: size stays visible
+            z = z * cloud.pow(2).sum(-1).mean(-1).sqrt()[..., None, None]
+        return z
 
     def forward(self, z: Tensor, R: Tensor, p: Tensor, t: Tensor) -> tuple[Tensor, Tensor]:
         """One network evaluation (see `VNVelocityField.forward`); z = 0 is the unconditional field."""

@@ -18,7 +18,7 @@ from grasp_bench.methods.common.frame import ObjectCode, network_cloud, poses_in
 from grasp_bench.methods.common.object_frame import principal_frame
 from grasp_bench.methods.common.se3 import sample_prior
 from grasp_bench.methods.common.torch_sampler import TorchSampler
-from grasp_bench.methods.egf.config import EGFConfig
+from grasp_bench.methods.egf.config import EGFConfig, EGFModelConfig
 from grasp_bench.methods.egf.loss import FlowMatchingLoss
 from grasp_bench.methods.egf.model import EGFNet
 from grasp_bench.methods.egf.rkmk import rkmk4
@@ -41,7 +41,7 @@ class EGFSampler(TorchSampler):
     nfe_per_step: ClassVar[int] = 2 * STAGES_PER_STEP
     checkpoint_file: ClassVar[str | None] = "egf.pt"
     report_budgets: ClassVar[tuple[int, ...]] = (1, 5)
-    default_config: ClassVar[EGFConfig] = EGFConfig()
+    default_config: ClassVar[EGFConfig] = EGFConfig(model=EGFModelConfig(keep_size=True))
     config: EGFConfig
     net: EGFNet
 

@@ -179,3 +179,48 @@ def test_batch_loss_is_finite_and_reaches_every_parameter():
 def test_config_round_trips_through_a_dict():
     config = EGFConfig().with_changes(guidance=1.5, field_dims=(8, 8))
     assert EGFConfig.from_dict(config.to_dict()) == config
+
+
+def test_the_object_code_keeps_the_objects_size():
+    """With `keep_size` (the shipped recipe) the code of a cloud scaled by s is s times as long
+    (its magnitude is the RMS radius; its direction barely moves); without it, the code has the
+    same length whatever the size, as checkpoints trained before the option have it."""
+    assert EGFSampler.default_config.model.keep_size
+    cloud = torch.randn(1, 64, 3, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    cloud = (cloud - cloud.mean(1, keepdim=True)) * _f64([3.0, 1.5, 0.5])
+    for keep_size in (True, False):
+        torch.manual_seed(0)
+        config = EGFSampler.test_config().model.__class__(
+            **{**EGFSampler.test_config().model.__dict__, "keep_size": keep_size})
+        net = EGFNet(config).double()
+        z, z_big = net.encode(cloud), net.encode(1.3 * cloud)
+        assert (z_big.norm() / z.norm()).item() == pytest.approx(1.3 if keep_size else 1.0, rel=1e-9)
+        assert torch.nn.functional.cosine_similarity(z_big.flatten(), z.flatten(), dim=0) > 0.99
+
+
+def test_shipped_checkpoint_moves_grasps_with_the_objects_size():
+    """Scaling a cloud by s moves the mean distance of the grasp centres from the centroid by
+    s (within 10 %), on five embedded objects; for an EGF checkpoint trained with `keep_size`."""
+    from grasp_bench.bench import registry
+    from grasp_bench.bench.data.manifest import load_manifest
+    from grasp_bench.bench.interface import ObjectObservation
+
+    checkpoint = registry.find_checkpoint(EGFSampler)
+    if checkpoint is None:
+        pytest.skip("no EGF checkpoint")
+    sampler = EGFSampler.load(checkpoint)
+    if not sampler.config.model.keep_size:
+        pytest.skip("the shipped EGF checkpoint was trained before keep_size (blind to size)")
+    ratios = []
+    for g in load_manifest().open("id")[:5]:
+        cloud = np.asarray(g.extras["cloud/points"], dtype=np.float64)
+        centre = cloud.mean(0)
+        spreads = []
+        for s in (1.0, 1.3):
+            observation = ObjectObservation(g.object_id, ((cloud - centre) * s).astype(np.float32))
+            with sampler.grad_mode():
+                poses = sampler.sample(sampler.encode(observation), n=100, T=sampler.native_T, seed=0).poses
+            centres = poses[:, :3, 3] + 0.1 * poses[:, :3, 2]
+            spreads.append(np.linalg.norm(centres, axis=1).mean())
+        ratios.append(spreads[1] / spreads[0])
+    assert all(abs(r / 1.3 - 1.0) <= 0.1 for r in ratios), ratios
