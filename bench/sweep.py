@@ -485,9 +485,10 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
         try:
             sampler = sampler_for(job.method)
             R, observation = presented(job)
-            # Under `random` the view differs per seed; a canonical object is encoded once.
-            ekey = (job.method, job.split, job.object, job.seed if job.orientation != "canonical" else None,
-                    job.view)
+            # The full cloud is a fresh surface sample per seed, and under `random` its rotation
+            # too; only a canonical single view is the same for every seed.
+            same_every_seed = job.orientation == "canonical" and job.view is not None
+            ekey = (job.method, job.split, job.object, None if same_every_seed else job.seed, job.view)
             with sampler.grad_mode():  # the mode `bench latency` times it under too
                 if ekey not in encodings:
                     encodings[ekey] = sampler.encode(observation)

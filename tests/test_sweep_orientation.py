@@ -128,7 +128,12 @@ def test_every_method_sees_the_same_seeded_rotation_and_its_grasps_are_mapped_ba
     again = run_sweep(_config(tiny_data, out, methods=("recorder-a",), orientation="canonical"),
                       progress=False)
     assert (again.skipped, again.done) == (0, 2)
-    assert all(np.array_equal(seen, clouds[seed].astype(np.float32)) for _, _, seed, _, seen in recorders.SEEN)
+    # As stored: each job's cloud is its seed's surface sample, unrotated (a latency call samples
+    # with seed 0 whichever job's observation it times).
+    shown = [(seed, seen) for _, _, seed, _, seen in recorders.SEEN]
+    assert all(any(np.array_equal(seen, c.astype(np.float32)) for c in clouds.values()) for _, seen in shown)
+    assert all(any(s == seed and np.array_equal(seen, clouds[seed].astype(np.float32)) for s, seen in shown)
+               for seed in clouds)
     with ResultsStore(out / "results.sqlite") as store:
         new = store.frame("planned")
         trials = store.frame("trials")

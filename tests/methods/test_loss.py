@@ -1,6 +1,7 @@
 """Algorithm 1: residuals, time samplers, weights, stop-gradient, and the full batch loss."""
 
 import pytest
+import numpy as np
 import torch
 
 from grasp_bench.bench.lie import random_so3, so3_exp
@@ -149,10 +150,16 @@ def test_batch_loss_is_finite_and_trains_every_used_parameter(use_sdf):
 
 
 def test_batch_loss_decreases_when_fitting_onetoy_batch():
+    """On clouds whose principal frame is well determined (an isotropic toy cloud's frame is
+    ambiguous, and training draws it at random, which no fixed batch of grasps can follow)."""
     torch.manual_seed(0)
     config = GraspMFConfig(model=TINY)
     net = GraspMFNet(config.model)
     loss, batch = GraspMFLoss(config), toy_batch()
+    rng = np.random.default_rng(0)
+    clouds = rng.exponential(1.0, size=(2, 1024, 3)) * np.array([0.04, 0.012, 0.004])
+    batch["cloud"] = torch.as_tensor(clouds - clouds.mean(1, keepdims=True) + [0.3, -0.1, 0.2],
+                                     dtype=torch.float32)
     opt = torch.optim.Adam(net.parameters(), lr=3e-3)
     first = []
     for step in range(60):
