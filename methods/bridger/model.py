@@ -55,7 +55,7 @@ class BridgerNet(nn.Module):
 
     def encode(self, cloud: Tensor) -> tuple[Tensor, Tensor | None]:
         """Object code of normalised clouds: (B, N, 3) -> z (B, D_z) and F (B, 3, 3) or None."""
-        return object_context(self.encoder(cloud), cloud, self.config.frame, self.training)
+        return object_context(self.encoder(cloud), cloud, self.config.frame)
 
     def point_features(self, z: Tensor, points: Tensor, t: Tensor) -> Tensor:
         """Per-point features (..., M, F) of points (..., M, 3) at times t (...,); z (..., D_z)."""

@@ -9,19 +9,19 @@ Two equivariant quantities of a re-centred cloud X (N points):
   third axis completing a right-handed frame. It rotates as F -> R F wherever it is well defined
   (distinct eigenvalues, non-zero skew along the first two axes).
 
-  A fresh surface sample of the same object must give the same frame, up to the object's real
-  symmetries. Two things can break that, and `frame_ambiguity` detects both from the cloud's own
-  sampling error (N points): an axis *sign* is ambiguous when the third moment along it is within
-  `AMBIGUOUS_SE` standard errors of zero (a phone, a book: resampling flips it), and a *pair of
-  axes* is ambiguous when, at `AMBIGUOUS_SE` standard errors of the off-diagonal second moment,
-  the gap between their eigenvalues lets them turn by more than 10 degrees about the third axis
-  (a mug's or a cap's near-round cross-section). The
-  ambiguity is trained over, not ignored: in training (`randomise_ambiguous=True`) each ambiguous
-  sign is drawn at random and each ambiguous pair is turned by a uniform random angle about the
-  remaining axis (all three near-equal: a uniform random rotation), with torch's global
-  generator, which the trainer seeds and checkpoints. The network so learns the object in every
-  frame a fresh sample can give it, while clearly determined axes keep their deterministic
-  frame, which resampling does not change. At sampling time the frame is deterministic.
+  A fresh surface sample of the same object gives the same frame, up to the object's real
+  symmetries and to what `frame_ambiguity` flags from the cloud's own sampling error (N points):
+  an axis *sign* whose third moment is within `AMBIGUOUS_SE` standard errors of zero (a phone, a
+  book: resampling may flip it), and a *pair of axes* whose eigenvalue gap lets them turn by more
+  than 10 degrees about the third axis at that many standard errors (a mug's or a cap's near-round
+  cross-section). That ambiguity is trained over by the data, not ignored: every training item
+  is a fresh surface sample (`bench.data.torch_dataset`), so the network meets each object in the
+  frames resampling gives, as often as resampling gives them, which are the frames a test sample
+  of it gives (`tests/methods/test_frame_stability.py` checks both over every embedded object).
+  Drawing the ambiguous parts of the frame uniformly at random instead was tried and dropped:
+  it asks the network to learn a flagged mug in every turn about its axis, and a 300-step
+  one-object fit then stayed at the prior's rotation error (31 against 35 degrees; 7 degrees
+  with the frames resampling gives).
 
 `object_context` turns a VN encoder's output into what the per-point trunk reads, in one of two
 backbone modes (`frame` in the configs):
@@ -43,7 +43,6 @@ from typing import Literal, NamedTuple
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import random_so3
 
 __all__ = ["FrameMode", "FRAME_MODES", "AMBIGUOUS_SE", "FrameAmbiguity", "second_moment",
            "principal_frame", "frame_ambiguity", "context_dim",
@@ -76,32 +75,23 @@ class FrameAmbiguity(NamedTuple):
     pairs: Tensor
 
 
-def principal_frame(cloud: Tensor, randomise_ambiguous: bool = False) -> Tensor:
+def principal_frame(cloud: Tensor) -> Tensor:
     """Principal frame of re-centred clouds (see the module docstring).
 
     Computed in float64 without gradient (the frame is a function of the data, not a parameter).
 
     Args:
         cloud: (B, N, 3), centroid at the origin.
-        randomise_ambiguous: draw what `frame_ambiguity` finds ambiguous at random from torch's
-            global generator (training); else the frame is deterministic.
     Returns:
         (B, 3, 3) rotations (columns e1, e2, e3 = e1 x e2), in the cloud's dtype.
     """
     with torch.no_grad():
         x = cloud.double()
-        eigenvalues, axes = _principal_axes(x)
+        _, axes = _principal_axes(x)
         cubes = (x @ axes[..., :2]) ** 3  # (B, N, 2)
-        signs = torch.where(cubes.mean(-2) < 0, -1.0, 1.0).to(x)
-        if randomise_ambiguous:
-            ambiguity = _ambiguity(x, eigenvalues, axes)
-            coins = torch.randint(0, 2, signs.shape).to(x) * 2.0 - 1.0
-            signs = torch.where(ambiguity.signs, signs * coins, signs)
-        e12 = axes[..., :2] * signs[..., None, :]
-        F = torch.cat((e12, torch.linalg.cross(e12[..., 0], e12[..., 1], dim=-1)[..., None]), dim=-1)
-        if randomise_ambiguous:
-            F = F @ _random_turns(ambiguity.pairs).to(x)
-        return F.to(cloud.dtype)
+        e12 = axes[..., :2] * torch.where(cubes.mean(-2) < 0, -1.0, 1.0).to(x)[..., None, :]
+        e3 = torch.linalg.cross(e12[..., 0], e12[..., 1], dim=-1)
+        return torch.cat((e12, e3[..., None]), dim=-1).to(cloud.dtype)
 
 
 def frame_ambiguity(cloud: Tensor) -> FrameAmbiguity:
@@ -131,37 +121,18 @@ def _ambiguity(x: Tensor, eigenvalues: Tensor, axes: Tensor) -> FrameAmbiguity:
     return FrameAmbiguity(signs, pairs)
 
 
-def _random_turns(pairs: Tensor) -> Tensor:
-    """(B, 3, 3) rotations turning each frame within its ambiguous axis pairs (B, 2): about e3
-    by a uniform angle for (e1, e2), about e1 for (e2, e3), uniform on SO(3) for both."""
-    batch = pairs.shape[0]
-    angle = torch.rand(batch, dtype=torch.float64) * (2 * math.pi)
-    c, s = torch.cos(angle), torch.sin(angle)
-    one, zero = torch.ones_like(c), torch.zeros_like(c)
-    about_e3 = torch.stack((c, -s, zero, s, c, zero, zero, zero, one), -1).view(batch, 3, 3)
-    about_e1 = torch.stack((one, zero, zero, zero, c, -s, zero, s, c), -1).view(batch, 3, 3)
-    uniform = random_so3(batch, dtype=torch.float64)
-    eye = torch.eye(3, dtype=torch.float64).expand(batch, 3, 3)
-    first, second = pairs[:, 0, None, None], pairs[:, 1, None, None]
-    turn = torch.where(first, about_e3, eye)
-    turn = torch.where(second, about_e1, turn)
-    return torch.where(first & second, uniform, turn)
-
-
 def context_dim(out_channels: int, frame: FrameMode) -> int:
     """Length of `object_context` for a VN encoder with `out_channels` vectors."""
     return 3 * out_channels + (9 if frame == "none" else 3)
 
 
-def object_context(vectors: Tensor, cloud: Tensor, frame: FrameMode,
-                   randomise_ambiguous: bool = False) -> tuple[Tensor, Tensor | None]:
+def object_context(vectors: Tensor, cloud: Tensor, frame: FrameMode) -> tuple[Tensor, Tensor | None]:
     """The trunk's object input and, in "principal" mode, the object frame.
 
     Args:
         vectors: (B, C, 3) VN encoder output for `cloud`.
         cloud: (B, N, 3) re-centred (normalised-frame) clouds.
         frame: "none" or "principal".
-        randomise_ambiguous: passed to `principal_frame` (a module's `self.training`).
     Returns:
         context (B, context_dim) and F (B, 3, 3) (None in "none" mode). "none": unit-RMS vectors
         flattened, then M flattened; "principal": unit-RMS F^T v_c flattened, then M's
@@ -174,7 +145,7 @@ def object_context(vectors: Tensor, cloud: Tensor, frame: FrameMode,
     moment = second_moment(cloud)
     if frame == "none":
         return torch.cat((unit.flatten(-2), moment.flatten(-2)), dim=-1), None
-    F = principal_frame(cloud, randomise_ambiguous)
+    F = principal_frame(cloud)
     local = unit @ F  # (B, C, 3): rows v_c^T F = (F^T v_c)^T
     eigenvalues = torch.einsum("bji,bjk,bki->bi", F, moment, F)  # diag(F^T M F)
     return torch.cat((local.flatten(-2), eigenvalues), dim=-1), F

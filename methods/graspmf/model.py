@@ -65,7 +65,7 @@ class GraspMFNet(nn.Module):
         Returns:
             z (B, D_z) and the object frame F (B, 3, 3), or None in the plain mode.
         """
-        return object_context(self.encoder(cloud), cloud, self.config.frame, self.training)
+        return object_context(self.encoder(cloud), cloud, self.config.frame)
 
     def point_features(self, z: Tensor, points: Tensor, s: Tensor, t: Tensor) -> Tensor:
         """The intermediate per-point feature shared by both heads.

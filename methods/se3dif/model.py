@@ -34,4 +34,4 @@ class EnergyNet(KeypointEnergy):
 
     def encode(self, cloud: Tensor) -> tuple[Tensor, Tensor | None]:
         """Object code of normalised clouds: (B, N, 3) -> z (B, D_z) and F (B, 3, 3) or None."""
-        return object_context(self.encoder(cloud), cloud, self.config.frame, self.training)
+        return object_context(self.encoder(cloud), cloud, self.config.frame)

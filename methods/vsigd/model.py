@@ -56,7 +56,7 @@ class VSIGDNet(KeypointEnergy):
 
     def encode(self, cloud: Tensor) -> ShapeCode:
         """q(z | cloud) of normalised clouds (B, N, 3), in the principal frame when configured."""
-        F = principal_frame(cloud, self.training) if self.config.shape.frame == "principal" else None
+        F = principal_frame(cloud) if self.config.shape.frame == "principal" else None
         local = cloud if F is None else cloud @ F  # rows x^T F = (F^T x)^T
         feats = self.point_mlp(local).amax(dim=-2)  # (B, D): PointNet max-pool
         mean, logvar = self.latent(feats).chunk(2, dim=-1)

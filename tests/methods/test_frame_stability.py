@@ -1,7 +1,7 @@
-"""The principal frame under resampling: fresh surface samples of every embedded object, in random
-rotations, give the same object frame up to what `frame_ambiguity` flags (and training draws at
-random) or a real symmetry of the object; and the training draws cover the flagged ambiguity
-while leaving a well-determined frame alone."""
+"""The principal frame under resampling, over every embedded object: fresh surface samples in
+random rotations give the same object frame up to what `frame_ambiguity` flags or a real
+symmetry of the object, and the frames of fresh training samples cover every frame a fresh test
+sample gives (so training on fresh samples trains over the ambiguity)."""
 
 import numpy as np
 import pytest
@@ -72,53 +72,33 @@ def test_fresh_samples_give_the_same_frame(meshes, split, stem):
                 f"(flagged signs {signs}, pairs {pairs})")
 
 
-def _box_cloud(extents: tuple[float, float, float], n: int = 1024, seed: int = 0) -> torch.Tensor:
-    points, _ = trimesh.sample.sample_surface(trimesh.creation.box(extents), n, seed=seed)
-    return torch.as_tensor(points - points.mean(0))[None]
+TRAINING_SAMPLES = 24  # fresh samples standing in for an object's training items
 
 
-def test_training_draws_cover_the_flagged_ambiguity():
-    """A 12 x 6 x 1 cm box: distinct extents, no skew. Its axes are determined, their signs are
-    not; training draws flip e1 and e2 at random and never turn the axes."""
-    cloud = _box_cloud((0.12, 0.06, 0.01))
-    ambiguity = frame_ambiguity(cloud)
-    assert ambiguity.signs.all() and not ambiguity.pairs.any()
-    deterministic = principal_frame(cloud)[0]
-    torch.manual_seed(0)
-    draws = torch.stack([principal_frame(cloud, randomise_ambiguous=True)[0] for _ in range(40)])
-    relative = deterministic.T @ draws  # (40, 3, 3): diag(+-1, +-1, +-1) each
-    torch.testing.assert_close(relative.abs(), torch.eye(3, dtype=relative.dtype).expand(40, 3, 3),
-                               atol=1e-9, rtol=0)
-    assert {tuple(np.sign(np.diag(r)).astype(int)) for r in relative.numpy()} == {
-        (1, 1, 1), (-1, 1, -1), (1, -1, -1), (-1, -1, 1)}
+@pytest.mark.parametrize(("split", "stem"), _embedded_objects())
+def test_training_samples_cover_every_frame_a_test_sample_gives(meshes, split, stem):
+    """The ambiguity is trained over by the data: a fresh test sample's frame (another seed,
+    another rotation) is that of one of the object's fresh training samples, up to a real
+    symmetry: within 15 degrees, or turned within an axis pair flagged as ambiguous (a continuum
+    the training samples spread over, which a finite set covers only coarsely), with the same
+    axis signs. Sign flips are discrete: a flip a test sample can show, training samples show."""
+    mesh = meshes[stem]
 
+    def frame(seed: int) -> tuple[np.ndarray, np.ndarray]:
+        points, _ = trimesh.sample.sample_surface(mesh, 1024, seed=seed)
+        R = Rotation.random(random_state=seed).as_matrix()
+        cloud = torch.as_tensor((points - points.mean(0)) @ R.T)[None]
+        return R.T @ principal_frame(cloud)[0].numpy(), frame_ambiguity(cloud).pairs[0].numpy()
 
-def test_training_draws_turn_a_round_cross_section():
-    """A 12 x 5 x 5 cm box: e2, e3 (the square cross-section) are flagged and turned at random
-    about e1, which stays put."""
-    cloud = _box_cloud((0.12, 0.05, 0.05))
-    assert frame_ambiguity(cloud).pairs[0].tolist() == [False, True]
-    torch.manual_seed(1)
-    draws = torch.stack([principal_frame(cloud, randomise_ambiguous=True)[0] for _ in range(40)])
-    e1 = principal_frame(cloud)[0][:, 0]
-    assert (draws[:, :, 0] @ e1).abs().min() > 1 - 1e-9
-    turn = np.degrees(np.arccos(np.clip(np.abs((draws[:, :, 1] @ draws[0, :, 1]).numpy()), 0, 1)))
-    assert turn.max() > 60  # spread over the pair's circle, not the deterministic axes
+    training = [frame(1000 + k) for k in range(TRAINING_SAMPLES)]
+    for seed in (0, 1):
+        test, pairs = frame(seed)
 
+        def covered(F: np.ndarray, train_pairs: np.ndarray) -> bool:
+            D = F.T @ test
+            angle = np.degrees(Rotation.from_matrix(D).magnitude())
+            return angle <= 15.0 or _allowed(D, np.zeros(2, dtype=bool), pairs | train_pairs)
 
-def test_a_well_determined_frame_is_never_randomised():
-    x = np.random.default_rng(0).exponential(1.0, size=(2000, 3)) * np.array([3.0, 1.5, 0.5])
-    cloud = torch.as_tensor(x - x.mean(0))[None]
-    ambiguity = frame_ambiguity(cloud)
-    assert not ambiguity.signs.any() and not ambiguity.pairs.any()
-    torch.manual_seed(0)
-    for _ in range(10):
-        torch.testing.assert_close(principal_frame(cloud, randomise_ambiguous=True), principal_frame(cloud))
-
-
-def test_training_draws_are_seeded_by_the_global_generator():
-    cloud = _box_cloud((0.05, 0.05, 0.05))
-    torch.manual_seed(3)
-    first = principal_frame(cloud.expand(4, -1, -1), randomise_ambiguous=True)
-    torch.manual_seed(3)
-    torch.testing.assert_close(principal_frame(cloud.expand(4, -1, -1), randomise_ambiguous=True), first)
+        assert any(covered(F, p) for F, p in training) or any(
+            _is_symmetry(mesh, test @ F.T) for F, _ in training), (
+            f"{stem}: test sample {seed} has a frame no training sample has")

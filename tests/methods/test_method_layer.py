@@ -370,24 +370,19 @@ def test_a_pickle_payload_is_refused_and_never_runs(train_data, tmp_path, capsys
     assert err.count("\n") == 1 and "refused without running it" in err and not marker.exists()
 
 
-def test_single_view_training_reads_the_stored_views(train_data, tmp_path):
-    """`partial_views` reaches the dataset: a copy without stored views trains on full clouds
-    but refuses single-view training with the key it lacks."""
+def test_single_view_training_needs_no_stored_views(train_data, tmp_path):
+    """`partial_views` reaches the dataset, which cuts a fresh single view from the mesh for
+    every item: a copy without stored views trains on single views all the same."""
     import shutil
 
     import h5py
-
-    from grasp_bench.bench.data.acronym import DataFileError
 
     data = tmp_path / "no_views"
     shutil.copytree(train_data, data)
     for h5 in (data / "grasps").glob("*.h5"):
         with h5py.File(h5, "a") as f:
             del f["views"]
-    TinyFlow.train(_options(tmp_path / "full.pt", data))
-    with pytest.raises(DataFileError, match="views/points"):
-        TinyFlow.train(_options(tmp_path / "partial.pt", data, partial_views=True))
-    out = TinyFlow.train(_options(tmp_path / "p.pt", train_data, partial_views=True))
+    out = TinyFlow.train(_options(tmp_path / "p.pt", data, partial_views=True))
     state = load_torch_file(state_path(out))
     assert state["identity"]["train"]["partial_views"] is True  # a full-cloud state never resumes it
 
