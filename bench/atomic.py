@@ -1,18 +1,96 @@
-"""Write a file so that readers only ever see the old or the complete new version."""
+"""Write a file so that readers only ever see the old or the complete new version.
+
+Every command that writes a file or a folder goes through here, so they share one rule for an
+existing output path: a regular file (or, for a folder output, a folder) is replaced; anything
+else (a device node, a FIFO, a socket, a symbolic-link loop) is refused with one line and left
+as it was, never renamed over.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import re
 import shutil
+import stat
 import tempfile
 import uuid
 from collections.abc import Iterator
+from typing import IO
 from pathlib import Path
 
 from grasp_bench.bench.errors import GraspBenchError
 
-__all__ = ["atomic_dir", "atomic_path", "check_writable"]
+__all__ = ["atomic_dir", "atomic_path", "check_out_dir", "check_out_file", "check_writable",
+           "make_out_dir", "reserve_space"]
+
+_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+          (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"))
+
+
+def _kind(mode: int) -> str:
+    return next((name for test, name in _KINDS if test(mode)), "not a regular file")
+
+
+def _mode(path: Path) -> int | None:
+    """The mode of what `path` names (links followed), None when nothing is there.
+
+    Raises:
+        GraspBenchError: a symbolic-link loop, or a path that cannot be looked at.
+    """
+    try:
+        return os.stat(path).st_mode
+    except FileNotFoundError:
+        return None  # nothing there, or a dangling link (replaced like a file)
+    except OSError as exc:
+        what = "is a symbolic link loop" if exc.errno == errno.ELOOP else f"cannot write there ({exc.strerror})"
+        raise GraspBenchError(f"{path}: {what}") from None
+
+
+def check_out_file(path: str | Path) -> None:
+    """Refuse an output file path that exists and is not a regular file.
+
+    Raises:
+        GraspBenchError: `path` is a folder, a device node, a FIFO, a socket or a link loop.
+    """
+    path = Path(path)
+    mode = _mode(path)
+    if mode is None or stat.S_ISREG(mode):
+        return
+    if stat.S_ISDIR(mode):
+        raise GraspBenchError(f"{path}: is a folder; give a file name")
+    raise GraspBenchError(f"{path}: is {_kind(mode)}, not a regular file; refusing to replace it "
+                          "(give a file name)")
+
+
+def check_out_dir(path: str | Path) -> None:
+    """Refuse an output folder path that exists and is not a folder.
+
+    Raises:
+        GraspBenchError: `path` is a regular file, a device node, a FIFO, a socket or a link loop.
+    """
+    path = Path(path)
+    mode = _mode(path)
+    if mode is None or stat.S_ISDIR(mode):
+        return
+    what = "a file" if stat.S_ISREG(mode) else _kind(mode)
+    raise GraspBenchError(f"{path}: is {what}, not a folder; give a folder name")
+
+
+def make_out_dir(path: str | Path) -> Path:
+    """`path` as an output folder: checked (`check_out_dir`) and made with its parents.
+
+    Raises:
+        GraspBenchError: `path` is not a folder, or cannot be made (read-only media, permissions).
+    """
+    path = Path(path)
+    check_out_dir(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GraspBenchError(f"{path}: cannot make the folder ({exc.strerror or exc})") from None
+    return path
 
 
 @contextlib.contextmanager
@@ -21,16 +99,38 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
     An interrupted writer (an exception, or a kill before the rename) leaves `path` untouched.
     The temporary name is unique, so processes racing to write one path never share a file.
+
+    Raises:
+        GraspBenchError: `path` exists and is not a regular file (checked before and again just
+            before the rename), or its folder cannot be made.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    check_out_file(path)
+    make_out_dir(path.parent)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
         yield tmp
+        check_out_file(path)  # something else may have been put there meanwhile
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     os.replace(tmp, path)
+
+
+def _remove_stale(path: Path) -> None:
+    """Remove the temporary and old folders that a killed writer of `path` left beside it (those
+    whose writer process is gone)."""
+    pattern = re.compile(rf"\.{re.escape(path.name)}\.(\d+)\.[0-9a-f]{{8}}\.(tmp|old)")
+    for sibling in path.parent.iterdir():
+        match = pattern.fullmatch(sibling.name)
+        if match is None or not sibling.is_dir() or sibling.is_symlink():
+            continue
+        try:
+            os.kill(int(match.group(1)), 0)
+        except ProcessLookupError:
+            shutil.rmtree(sibling, ignore_errors=True)
+        except (OSError, OverflowError):
+            continue  # alive (another user's), or no such pid: leave it
 
 
 @contextlib.contextmanager
@@ -38,11 +138,14 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
     """Yield a temporary sibling folder to fill; it replaces the folder `path` only if the block succeeds.
 
     A writer that fails (a full disk, an exception, Ctrl-C) leaves the previous `path` as it
-    was and removes its partial folder. The swap is two renames: a reader between them finds
-    no `path` for that instant, never a half-written one.
+    was and removes its partial folder; the partial folders of writers killed outright
+    (`kill -9`) are removed by the next writer. The swap is two renames: a reader between them
+    finds no `path` for that instant, never a half-written one.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_out_dir(path.parent)
+    check_out_dir(path)
+    _remove_stale(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     tmp.mkdir()
     try:
@@ -63,14 +166,34 @@ def check_writable(path: str | Path) -> None:
     Creates the missing parent folders and a probe file next to `path` (removed at once).
 
     Raises:
-        GraspBenchError: `path` is a folder, or its folder cannot be made or written to.
+        GraspBenchError: `path` is a folder or another file that is not a regular one, or its
+            folder cannot be made or written to.
     """
     path = Path(path)
-    if path.is_dir():
-        raise GraspBenchError(f"{path}: is a folder; give a file name")
+    check_out_file(path)
+    make_out_dir(path.parent)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".probe"):
             pass
     except OSError as exc:
         raise GraspBenchError(f"{path}: cannot write there ({exc.strerror or exc})") from exc
+
+
+def reserve_space(f: IO, nbytes: int, path: str | Path) -> None:
+    """Flush what was written to the open file `f` to disk and reserve `nbytes` for it, so that a
+    full disk is found before the work whose results the file will hold, not after. The file
+    then has `nbytes` bytes (zeros past what was written): truncate it when done.
+
+    Raises:
+        GraspBenchError: the disk has no room (or the file cannot be written).
+    """
+    try:
+        f.flush()
+        os.fsync(f.fileno())
+        try:
+            os.posix_fallocate(f.fileno(), 0, max(1, nbytes))
+        except OSError as exc:
+            if exc.errno not in (errno.EOPNOTSUPP, errno.EINVAL):  # no reservation there: the write above is the check
+                raise
+    except OSError as exc:
+        raise GraspBenchError(f"{path}: cannot write there ({exc.strerror or exc})") from None

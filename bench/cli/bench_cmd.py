@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
+from grasp_bench.bench.atomic import atomic_path, check_writable
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.paths import PACKAGE_ROOT
@@ -157,6 +158,8 @@ def _run_tolerance(args: argparse.Namespace) -> int:
     from grasp_bench.sim import SimConfig
 
     levels = parse_levels(args.levels)
+    if args.out is not None:
+        check_writable(args.out)  # before simulating, not after
     manifest = load_manifest(args.data)
     if args.split not in manifest.split_names():
         raise GraspBenchError(f"no split {args.split!r} (splits: {', '.join(manifest.split_names())})")
@@ -170,7 +173,8 @@ def _run_tolerance(args: argparse.Namespace) -> int:
           f"config {config.fingerprint()[:12]}; RMS errors about the grasp centre")
     print(table.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
     if args.out is not None:
-        table.to_csv(args.out, index=False)
+        with atomic_path(args.out) as tmp:
+            table.to_csv(tmp, index=False)
         print(f"wrote {args.out}")
     return 0
 
@@ -225,6 +229,8 @@ def _run_latency(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise GraspBenchError(f"--against: {exc}") from None
     device = resolve_device(args.device)
+    if args.out:
+        check_writable(args.out)  # before timing, not after
     manifest = load_manifest(args.data)
     split = "id" if manifest.files("id") else manifest.split_names()[0]
     obj = load_bench_object(read_grasp_file(manifest.files(split)[0], manifest.mesh_root), split)
@@ -250,8 +256,8 @@ def _run_latency(args: argparse.Namespace) -> int:
         timed = ", ".join(f"{r.method} T={r.T}" for r in busy.itertuples())
         print(busy_warning(worst, args.threads, timed), file=sys.stderr)
     if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        frame.to_csv(args.out, index=False)
+        with atomic_path(args.out) as tmp:
+            frame.to_csv(tmp, index=False)
     return 0
 
 

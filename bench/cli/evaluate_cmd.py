@@ -9,12 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_bench.bench.atomic import atomic_path, check_writable
+from grasp_bench.bench.atomic import atomic_path, check_out_dir, check_writable, reserve_space
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig, parse_options
 from grasp_bench.sim.flex_agreement import POOLS
 
 _FOLDER_FILES = ("trials.csv", "per_object.csv", "per_category.csv")  # what --acronym --out writes
+_CSV_ROW_BYTES = 64  # an upper bound of one verdict row (index, success, reason, label)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -122,13 +123,15 @@ def run(args: argparse.Namespace) -> int:
             raise GraspBenchError("--limit must be >= 1")
         grasps = grasps[: args.limit]
         labels = None if labels is None else labels[: args.limit]
+    def simulate() -> list:
+        return evaluate_grasps(obj, grasps, config, workers=args.workers, progress=args.progress)
+
     if args.out is not None:
         check_writable(args.out)  # before simulating, not after
-
-    verdicts = evaluate_grasps(obj, grasps, config, workers=args.workers, progress=args.progress)
+        verdicts = _simulate_into_csv(args.out, len(grasps), labels, simulate)
+    else:
+        verdicts = simulate()
     success = np.array([v.success for v in verdicts], dtype=bool)
-    if args.out is not None:
-        _write_csv(args.out, verdicts, labels)
     print(f"object: {obj.name}  grasps: {len(verdicts)}  config: {config.fingerprint()[:12]}")
     reasons: dict[str, int] = {}
     for verdict in verdicts:
@@ -154,6 +157,7 @@ def _run_folders(args: argparse.Namespace, config: SimConfig) -> int:
     if args.per_object < 0:
         raise GraspBenchError("--per-object must be >= 0 (0 = the whole pool)")
     if args.out is not None:
+        check_out_dir(args.out)
         for name in _FOLDER_FILES:
             check_writable(args.out / name)  # before simulating, not after
     objects = load_labelled_objects(args.acronym)
@@ -181,14 +185,19 @@ def _run_folders(args: argparse.Namespace, config: SimConfig) -> int:
     return 0
 
 
-def _write_csv(path: Path, verdicts, labels) -> None:  # noqa: ANN001
+def _simulate_into_csv(path: Path, n: int, labels, simulate):  # noqa: ANN001, ANN202 - Verdicts
+    """`simulate()`'s verdicts, written to the CSV at `path`, whose room on disk is reserved
+    before simulating: a full disk is found at once, and once the simulation ran the rows fit."""
     try:
         with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
             writer = csv.writer(f)
-            header = ["index", "success", "reason"] + (["label"] if labels is not None else [])
-            writer.writerow(header)
+            writer.writerow(["index", "success", "reason"] + (["label"] if labels is not None else []))
+            reserve_space(f, n * _CSV_ROW_BYTES, path)
+            verdicts = simulate()
             for v in verdicts:
                 row = [v.index, int(v.success), v.reason.value]
                 writer.writerow(row + ([int(labels[v.index])] if labels is not None else []))
+            f.truncate()  # to what was written: the reservation was an upper bound
     except OSError as exc:
-        raise GraspBenchError(f"{path}: cannot write CSV ({exc})") from exc
+        raise GraspBenchError(f"{path}: cannot write CSV ({exc.strerror or exc})") from exc
+    return verdicts

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from grasp_bench.bench.atomic import check_out_dir
 from grasp_bench.bench.errors import GraspBenchError
 
 
@@ -42,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
 def _check_out(out: Path, run: Path) -> None:
     """Refuse an --out that replacing whole would destroy something that is not a report: the
     run folder or a folder above it, a file, or a folder holding anything but a report."""
+    check_out_dir(out)  # a file, a FIFO, a link loop
     resolved = out.resolve()
     if resolved in (run.resolve(), *run.resolve().parents):
         raise GraspBenchError(f"--out {out} would replace the run folder it reads; name a folder of its own")

@@ -42,8 +42,12 @@ def run(args: argparse.Namespace) -> int:
     """Runs the seam experiment and prints its table."""
     import torch
 
+    from grasp_bench.bench.atomic import check_out_file, make_out_dir
     from grasp_bench.methods.graspmf.toy_seam import run_seam_experiment
 
+    make_out_dir(args.out)  # before training, not after
+    for name in ("seam.csv", "seam.png"):
+        check_out_file(args.out / name)
     torch.set_num_threads(1)
     rows = run_seam_experiment(args.out, steps=args.steps, seed=args.seed, num_samples=args.samples)
     print(f"{'model':<9} {'T':>3} {'within10deg':>11} {'mean_deg':>9} {'coverage':>9} {'ks':>7}")
