@@ -25,8 +25,6 @@ surface cloud. Older rows (upgraded in place) are full-cloud jobs, as they were.
 from __future__ import annotations
 
 import contextlib
-import fcntl
-import os
 import random
 import sqlite3
 import time
@@ -40,14 +38,17 @@ import pandas as pd
 
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.hashing import canonical_json, sha256_json
+from grasp_bench.bench.locks import exclusive_lock
 
 __all__ = [
     "APPLICATION_ID",
     "FORMAT_VERSION",
     "JobSpec",
     "ResultsStore",
+    "StoreAccessError",
     "StoreBusyError",
     "StoreFormatError",
+    "StoreUpgradeNeeded",
     "TrialRow",
     "canonical_json",
     "job_key",
@@ -156,35 +157,39 @@ class StoreFormatError(GraspBenchError):
     """A file that is not a grasp-bench results store (or one of a newer format)."""
 
 
+class StoreUpgradeNeeded(StoreFormatError):
+    """A store of an older format (or from before the marker) opened read-only: it must be
+    upgraded, which needs write access."""
+
+
+class StoreAccessError(GraspBenchError):
+    """A results store that cannot be read or written: read-only media, a full disk, I/O errors."""
+
+
 class StoreBusyError(GraspBenchError):
     """Another sweep is writing to the same results store."""
 
 
-@contextlib.contextmanager
-def one_sweep_at_a_time(store_path: str | Path) -> Iterator[None]:
-    """Hold `<store>.lock` (an advisory `flock`) for the block; raise if another process holds it.
+def _access_error(path: Path, exc: sqlite3.OperationalError) -> StoreAccessError:
+    """One line for an SQLite failure that is about the medium, not the file's contents."""
+    text = str(exc)
+    if "readonly" in text or "read-only" in text:
+        text = "read-only media or file; a sweep must write its store: give a writable --out"
+    return StoreAccessError(f"{path}: cannot use the results store ({text})")
+
+
+def one_sweep_at_a_time(store_path: str | Path) -> contextlib.AbstractContextManager[None]:
+    """Hold `<store>.lock` (an advisory `flock`, `bench.locks`) for the block; raise if another
+    process holds it.
 
     Two sweeps on one store would both run every job and time latencies while the other loads
     the CPU, so the second one stops before doing anything. The kernel releases the lock when
     its holder ends, however it ends (kill -9 included), so a crashed sweep never blocks a rerun.
+    The lock file must be a regular file of this user: a link or anything else there is refused.
     """
-    lock_path = Path(f"{store_path}.lock")
-    lock_path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-            raise StoreBusyError(
-                f"{store_path} is in use by another sweep (pid {holder}); run one sweep per store: "
-                "wait for it to finish, or give this one another --out"
-            ) from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        yield
-    finally:
-        os.close(fd)  # closing the descriptor releases the lock
+    return exclusive_lock(Path(f"{store_path}.lock"), lambda holder: StoreBusyError(
+        f"{store_path} is in use by another sweep (pid {holder}); run one sweep per store: "
+        "wait for it to finish, or give this one another --out"))
 
 
 def _retry_while_locked(action: Any) -> Any:
@@ -211,36 +216,100 @@ def _sql_value(value: Any) -> Any:
     return value.item() if isinstance(value, np.generic) else value
 
 
-def _check_header(path: Path) -> None:
-    """Refuse a non-empty file that is not SQLite, by its first bytes (nothing is opened)."""
+def _check_header(path: Path, readonly: bool = False) -> None:
+    """Refuse a non-empty file that is not SQLite, by its first bytes (nothing is opened); when
+    reading, refuse an empty file too (a store is never empty once made)."""
     if not path.exists():
+        if readonly:
+            raise StoreFormatError(f"{path}: no results store there")
         return
     if path.is_dir():
         raise StoreFormatError(f"{path}: is a folder, not a results store")
-    with open(path, "rb") as f:
-        head = f.read(len(_SQLITE_MAGIC))
+    if not path.is_file():
+        raise StoreFormatError(f"{path}: is a special file (FIFO, socket or device), not a results store")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(_SQLITE_MAGIC))
+    except OSError as exc:
+        raise StoreAccessError(f"{path}: cannot read the results store ({exc.strerror or exc})") from None
     if head and head != _SQLITE_MAGIC:
         raise StoreFormatError(f"{path}: not a grasp-bench results store (not an SQLite file)")
+    if readonly and not head:
+        raise StoreFormatError(f"{path}: an empty file, not a grasp-bench results store (no sweep has "
+                               "written it); refusing to read it")
+
+
+def _connect_readonly(path: Path) -> sqlite3.Connection:
+    """A connection that does not write `path`'s tables, whatever media it is on.
+
+    Tried in turn, each until a first read works: an ordinary connection with `query_only`
+    (like a writer's, it tidies the WAL files away when it closes), then `mode=ro`, then
+    `immutable=1`, which reads media where SQLite cannot make its shared-memory file (read-only
+    media); the last is only tried when the others fail, since it would not see writes still
+    in a WAL.
+    """
+    uri = Path(path).resolve().as_uri()
+    targets = ((str(path), False), (f"{uri}?mode=ro", True), (f"{uri}?immutable=1", True))
+    for i, (target, is_uri) in enumerate(targets):
+        db = sqlite3.connect(target, uri=is_uri, timeout=60, isolation_level=None)
+        try:
+            db.execute("PRAGMA query_only=ON")
+            db.execute("SELECT count(*) FROM sqlite_master").fetchone()
+        except sqlite3.OperationalError as exc:
+            db.close()
+            if "locked" in str(exc) or i == len(targets) - 1:
+                raise
+            continue
+        except BaseException:
+            db.close()
+            raise
+        return db
+    raise AssertionError("unreachable")
 
 
 class ResultsStore:
     """SQLite results store at `path` (created with its tables on first use).
 
+    With `readonly`, the file is only read (nothing is created, upgraded or written, so a store
+    on read-only media can be reported on); a file that would need tables, a marker or an
+    upgrade is refused with `StoreUpgradeNeeded`.
+
     Raises:
         StoreFormatError: `path` is another kind of file, or another program's SQLite file;
             it is left exactly as it was.
+        StoreAccessError: the file cannot be read or written (read-only media, a full disk,
+            an I/O error).
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, readonly: bool = False) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        _check_header(self.path)
-        self._db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
+        self.readonly = readonly
+        _check_header(self.path, readonly)
         try:
+            if readonly:
+                self._db = _connect_readonly(self.path)
+            else:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
+        except OSError as exc:
+            raise StoreAccessError(f"{self.path}: cannot open the results store ({exc.strerror or exc})") from None
+        except sqlite3.OperationalError as exc:
+            raise _access_error(self.path, exc) from None
+        except sqlite3.DatabaseError as exc:
+            raise StoreFormatError(f"{self.path}: not a grasp-bench results store ({exc})") from None
+        try:
+            if readonly:
+                if _retry_while_locked(self._format_check):
+                    raise StoreUpgradeNeeded(f"{self.path}: a results store that must be upgraded before "
+                                             "it is read; open it where it can be written")
+                return
             _retry_while_locked(self._format_check)  # read-only: a foreign file is refused as is
             _retry_while_locked(self._create)
             _retry_while_locked(lambda: self._db.execute("PRAGMA journal_mode=WAL"))
             self._db.execute("PRAGMA synchronous=NORMAL")
+        except sqlite3.OperationalError as exc:
+            self._db.close()
+            raise _access_error(self.path, exc) from None
         except BaseException:
             self._db.close()
             raise
@@ -252,9 +321,9 @@ class ResultsStore:
             version = self._db.execute("PRAGMA user_version").fetchone()[0]
             tables = {r[0] for r in self._db.execute(
                 "SELECT name FROM sqlite_master WHERE type='table' AND name NOT LIKE 'sqlite_%'")}
-        except sqlite3.DatabaseError as exc:
-            if "locked" in str(exc):
-                raise
+        except sqlite3.OperationalError:
+            raise  # locked, a full disk, an I/O error: the file may well be a store
+        except sqlite3.DatabaseError as exc:  # not a database, or a corrupt one
             raise StoreFormatError(f"{self.path}: not a grasp-bench results store ({exc})") from exc
         if app_id == APPLICATION_ID:
             if version > FORMAT_VERSION:
@@ -264,6 +333,9 @@ class ResultsStore:
                 )
             return version < FORMAT_VERSION or not _TABLES <= tables
         if app_id == 0 and (not tables or tables == _TABLES):
+            if self.readonly and not tables:
+                raise StoreFormatError(f"{self.path}: an SQLite file without tables, not a grasp-bench "
+                                       "results store (no sweep has written it)")
             return True  # a new file, or a store written before the format marker
         listed = ", ".join(sorted(tables)) or "none"
         raise StoreFormatError(
@@ -383,13 +455,24 @@ class ResultsStore:
 
     @contextlib.contextmanager
     def _transaction(self) -> Iterator[None]:
-        self._db.execute("BEGIN IMMEDIATE")
+        """BEGIN IMMEDIATE ... COMMIT, rolled back on any exception; a full disk or an I/O error
+        becomes a `StoreAccessError` line ("locked" stays an OperationalError, for retries)."""
         try:
-            yield
-        except BaseException:
-            self._db.execute("ROLLBACK")
-            raise
-        self._db.execute("COMMIT")
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                yield
+            except BaseException:
+                with contextlib.suppress(sqlite3.Error):  # a failed statement may have ended it
+                    self._db.execute("ROLLBACK")
+                raise
+            self._db.execute("COMMIT")
+        except sqlite3.OperationalError as exc:
+            if self._db.in_transaction:
+                with contextlib.suppress(sqlite3.Error):
+                    self._db.execute("ROLLBACK")
+            if "locked" in str(exc):
+                raise
+            raise _access_error(self.path, exc) from None
 
     # -- reading ------------------------------------------------------------------------------
     def frame(self, table: str) -> pd.DataFrame:

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.bench.atomic import atomic_dir
+from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.reports import plots, tables
 from grasp_bench.reports.paper_results import PAPER_SOURCE, paper_table
 from grasp_bench.reports.provenance import provenance_lines
@@ -81,8 +82,12 @@ def write_report(run_dir: Path, recording: bool = True, out: Path | None = None)
     store = Path(run_dir) / "results.sqlite"
     frames = load_frames(store)
     final = Path(out) if out is not None else Path(run_dir) / "report"
-    with atomic_dir(final) as folder:  # a report that fails half-way leaves the old one in place
-        result = _write_into(folder, frames, recording)
+    try:
+        with atomic_dir(final) as folder:  # a report that fails half-way leaves the old one in place
+            result = _write_into(folder, frames, recording)
+    except OSError as exc:  # a full disk, read-only media
+        raise GraspBenchError(f"{final}: cannot write the report ({exc.strerror or exc}); an earlier report "
+                              "there is left as it was") from None
     result.folder = final
     result.files = [final / p.relative_to(folder) for p in result.files]
     return result

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.bench.observation import OBSERVATIONS
-from grasp_bench.bench.store import ResultsStore
+from grasp_bench.bench.store import ResultsStore, StoreUpgradeNeeded
 from grasp_bench.bench.success import summarize_success
 
 __all__ = ["method_info", "store_method_info", "is_variant", "reference_methods", "load_frames",
@@ -96,9 +96,15 @@ def select_observation(frames: dict[str, pd.DataFrame], observation: str) -> dic
 def load_frames(store_path: str | Path, current_only: bool = True) -> dict[str, pd.DataFrame]:
     """The store's tables: `trials`, `samples`, `jobs`, `planned`, `runs`.
 
-    With `current_only`, `trials`, `samples` and `jobs` keep only the current job keys.
+    With `current_only`, `trials`, `samples` and `jobs` keep only the current job keys. The
+    store is opened read-only (so a store on read-only media can be read, and nothing else is
+    made a store); one of an older format is opened writable once, to be upgraded.
     """
-    with ResultsStore(store_path) as store:
+    try:
+        opened = ResultsStore(store_path, readonly=True)
+    except StoreUpgradeNeeded:
+        opened = ResultsStore(store_path)
+    with opened as store:
         frames = {t: store.frame(t) for t in ("trials", "samples", "jobs", "planned", "runs")}
     if current_only:
         keys = current_keys(frames["planned"])

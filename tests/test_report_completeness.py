@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
 from grasp_bench.reports import plots
 from grasp_bench.reports.report import write_report
@@ -62,8 +63,8 @@ def test_a_report_that_fails_half_way_leaves_the_previous_one(tmp_path, monkeypa
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(plots, "pareto_plot", disk_full)  # after the tables are written
-    with pytest.raises(OSError, match="No space"):
-        write_report(tmp_path, recording=False)
+    with pytest.raises(GraspBenchError, match=r"report: cannot write the report \(No space left on device\)"):
+        write_report(tmp_path, recording=False)  # one line naming the folder, not a raw OSError
     assert {p.name: p.read_bytes() for p in (tmp_path / "report").iterdir()} == before
     assert [p.name for p in tmp_path.iterdir() if not p.name.startswith("results.sqlite")] == ["report"]
 

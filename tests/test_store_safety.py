@@ -1,6 +1,8 @@
 """The results store against other files, concurrent creators and a second sweep."""
 
+import errno
 import hashlib
+import os
 import re
 import sqlite3
 import subprocess
@@ -166,3 +168,105 @@ def test_a_format_2_store_gains_the_view_column_and_its_jobs_stay_full_cloud_job
         assert pd.isna(frames[table].loc["old", "view"]), table
         assert frames[table].loc["new", "view"] == 2, table
     assert frames["samples"].loc["new", "view"] == 2
+
+
+def _small_store(run_dir):
+    """A store holding one finished oracle job (closed: no WAL files left beside it)."""
+    job = JobSpec("oracle", 1, "id", "a", 0, "k")
+    with ResultsStore(run_dir / "results.sqlite") as store:
+        run = store.start_run({"grasps": 2, "seeds": [0], "native_T": {"oracle": 1}}, {}, {}, {}, None)
+        store.record_plan(run, [job])
+        store.write_job(run, job, [TrialRow(g, True, "success", np.eye(4)) for g in range(2)],
+                        {"latency_ms": 1.0, "nfe": 0, "emd": 0.5})
+    return run_dir / "results.sqlite"
+
+
+def test_a_store_where_sqlite_cannot_make_its_shared_memory_file_is_reported(tmp_path, capsys):
+    """As on read-only media (which a test cannot mount): SQLite cannot create `-shm` beside a WAL
+    store, so only a read-only open (`immutable=1`) reads it; nothing is written to it."""
+    store = _small_store(tmp_path / "ro")
+    (tmp_path / "ro" / "results.sqlite-shm").mkdir()  # in the way of the shared-memory file
+    before = _digest(store)
+    code = cli.main(["report", "--run", str(tmp_path / "ro"), "--out", str(tmp_path / "elsewhere"),
+                     "--no-recording"])
+    assert code == 0, capsys.readouterr().err
+    assert (tmp_path / "elsewhere" / "main_table.csv").is_file() and _digest(store) == before
+    others = [p for p in (tmp_path / "ro").iterdir() if p.name not in ("results.sqlite", "results.sqlite-shm")]
+    assert all(p.name == "results.sqlite-wal" and p.stat().st_size == 0 for p in others)
+
+
+def test_a_store_opened_for_reading_cannot_be_written(tmp_path):
+    store = _small_store(tmp_path)
+    with ResultsStore(store, readonly=True) as reader:
+        assert reader.finished_keys() == {"k"}
+        with pytest.raises(sqlite3.OperationalError, match="readonly|query_only|read-only"):
+            reader._db.execute("DELETE FROM jobs")
+    with ResultsStore(store) as store:
+        assert store.finished_keys() == {"k"}
+
+
+def test_report_does_not_turn_an_empty_file_into_a_store(tmp_path, capsys):
+    (tmp_path / "results.sqlite").touch()
+    assert cli.main(["report", "--run", str(tmp_path), "--no-recording"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "an empty file, not a grasp-bench results store" in err
+    assert (tmp_path / "results.sqlite").stat().st_size == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.sqlite"]
+
+
+def test_a_disk_error_at_sweep_start_is_not_called_a_foreign_file(tmp_path, tiny_data, capsys, monkeypatch):
+    connect = sqlite3.connect
+
+    class FailingDisk(sqlite3.Connection):
+        def execute(self, *args, **kwargs):
+            raise sqlite3.OperationalError("disk I/O error")
+
+    monkeypatch.setattr(sqlite3, "connect", lambda *a, **k: connect(*a, **{**k, "factory": FailingDisk}))
+    code = cli.main(["sweep", "--methods", "oracle", "--split", "ood", "--grasps", "4", "--data", str(tiny_data),
+                     "--out", str(tmp_path / "run"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert "results.sqlite: cannot use the results store (disk I/O error)" in err
+    assert "not a grasp-bench results store" not in err
+
+
+def test_a_sweep_on_read_only_media_says_so_in_one_line(tmp_path, tiny_data, capsys, monkeypatch):
+    real_open = os.open
+
+    def read_only_media(path, flags, *args, **kwargs):  # what a read-only mount answers a writer
+        if str(path).startswith(str(tmp_path / "run")) and flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT):
+            raise OSError(errno.EROFS, "Read-only file system", str(path))
+        return real_open(path, flags, *args, **kwargs)
+
+    (tmp_path / "run").mkdir()
+    monkeypatch.setattr(os, "open", read_only_media)
+    code = cli.main(["sweep", "--methods", "oracle", "--split", "ood", "--grasps", "4", "--data", str(tiny_data),
+                     "--out", str(tmp_path / "run"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "run: is on read-only media; cannot write there" in err, err
+
+
+@pytest.mark.parametrize("plant", ["symlink", "folder", "fifo", "other user"])
+def test_a_planted_lock_file_is_refused_and_nothing_is_written_through_it(tmp_path, tiny_data, capsys, plant):
+    run = tmp_path / "run"
+    run.mkdir()
+    lock, target = run / "results.sqlite.lock", tmp_path / "precious.txt"
+    target.write_text("keep me\n")
+    if plant == "symlink":
+        lock.symlink_to(target)
+    elif plant == "folder":
+        lock.mkdir()
+    elif plant == "fifo":
+        os.mkfifo(lock)
+    else:
+        if os.geteuid() != 0:
+            pytest.skip("making another user's file needs root")
+        lock.touch()
+        os.chown(lock, 4321, -1)
+    code = cli.main(["sweep", "--methods", "oracle", "--split", "ood", "--grasps", "4", "--data", str(tiny_data),
+                     "--out", str(run), "--no-progress"])
+    err = capsys.readouterr().err
+    why = {"symlink": "is a symbolic link", "folder": "is a folder", "fifo": "is a special file",
+           "other user": "is owned by another user"}[plant]
+    assert code == 2 and err.count("\n") == 1 and f"results.sqlite.lock: {why}" in err, err
+    assert target.read_text() == "keep me\n" and not (run / "results.sqlite").exists()
