@@ -44,7 +44,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench import registry
+    from grasp_bench.bench.atomic import check_writable
     from grasp_bench.bench.devices import resolve_device
+    from grasp_bench.bench.locks import exclusive_lock
     from grasp_bench.bench.interface import TrainOptions
     from grasp_bench.bench.paths import checkpoint_dir
     from grasp_bench.methods.common.trainer import validation_path
@@ -66,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     # --checkpoints checkpoints/partial`), never over the shipped full-cloud ones.
     default_dir = checkpoint_dir() / "partial" if partial else checkpoint_dir()
     out = args.out or default_dir / (cls.checkpoint_file or f"{cls.name}.pt")
+    check_writable(out)  # before training, not after
     options = TrainOptions(
         out=out, data=args.data, steps=args.steps, seed=args.seed, resume=not args.fresh,
         progress=not args.no_progress, lr=args.lr, objects_per_batch=args.objects_per_batch,
@@ -73,7 +76,12 @@ def run(args: argparse.Namespace) -> int:
         budget_minutes=args.budget_minutes, validate_every=args.validate_every,
         partial_views=True if partial else None, device=device,
     )  # fmt: skip
-    path = cls.train(options)
+    # One training per output at a time, as one sweep per store: two would write the same
+    # state, checkpoint and validation rows.
+    with exclusive_lock(Path(f"{out}.lock"), lambda holder: GraspBenchError(
+            f"{out} is being trained by another process (pid {holder}); wait for it to finish, or give "
+            "this one another --out")):
+        path = cls.train(options)
     print(f"checkpoint written: {path}")
     curve = validation_path(path)
     if curve.is_file():

@@ -287,49 +287,59 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
             validate()  # where the curve starts: the untrained network
         net.train()
         started = time.perf_counter() - seconds
-        while step < config.steps and seconds < budget:
-            epoch, skip = divmod(step, batches_per_epoch)
-            dataset.set_epoch(epoch)
-            for i, batch in enumerate(make_loader(dataset, batch_size=config.objects_per_batch)):
-                if i < skip:
-                    continue
-                batch = _to_device(batch, device)
-                rng_at_start = torch.get_rng_state()
-                try:
-                    total, log = _total_and_log(loss_fn(net, batch, step, config.steps))
-                except torch.linalg.LinAlgError as exc:  # e.g. an SVD of non-finite network outputs
-                    total, log = torch.tensor(math.nan), {"linalg_error": math.nan}
-                    print(f"{run.method}: {str(exc).splitlines()[0]}", file=sys.stderr)
-                optimizer.zero_grad(set_to_none=True)
-                if torch.isfinite(total):
-                    total.backward()
-                if not (torch.isfinite(total) and torch.isfinite(_grad_norm(net))):
-                    save_state(rng_at_start)
-                    terms = ", ".join(f"{k}={v:.4g}" for k, v in log.items())
-                    raise NonFiniteLossError(
-                        f"{run.method}: non-finite loss or gradient at step {step + 1} ({terms}); "
-                        f"training stopped before that update, the last good state (step {step}) "
-                        f"is in {state_file}"
-                    )
-                if config.grad_clip is not None:
-                    nn.utils.clip_grad_norm_(net.parameters(), config.grad_clip)
-                for group in optimizer.param_groups:
-                    group["lr"] = config.lr_at(step)
-                optimizer.step()
-                step += 1
-                seconds = time.perf_counter() - started
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix({k: f"{v:.3f}" for k, v in log.items()}, refresh=False)
-                last = step >= config.steps or seconds >= budget
-                if run.validate is not None and config.validate_every and (
-                    step % config.validate_every == 0 or last
-                ):
-                    validate()
-                if step % config.save_every == 0 or last:
-                    save_state(torch.get_rng_state())
-                if last:
-                    break
+        try:
+            safe_rng: Tensor | None = torch.get_rng_state()  # None while an update is half-applied
+            while step < config.steps and seconds < budget:
+                epoch, skip = divmod(step, batches_per_epoch)
+                dataset.set_epoch(epoch)
+                for i, batch in enumerate(make_loader(dataset, batch_size=config.objects_per_batch)):
+                    if i < skip:
+                        continue
+                    batch = _to_device(batch, device)
+                    rng_at_start = torch.get_rng_state()
+                    try:
+                        total, log = _total_and_log(loss_fn(net, batch, step, config.steps))
+                    except torch.linalg.LinAlgError as exc:  # e.g. an SVD of non-finite network outputs
+                        total, log = torch.tensor(math.nan), {"linalg_error": math.nan}
+                        print(f"{run.method}: {str(exc).splitlines()[0]}", file=sys.stderr)
+                    optimizer.zero_grad(set_to_none=True)
+                    if torch.isfinite(total):
+                        total.backward()
+                    if not (torch.isfinite(total) and torch.isfinite(_grad_norm(net))):
+                        save_state(rng_at_start)
+                        terms = ", ".join(f"{k}={v:.4g}" for k, v in log.items())
+                        raise NonFiniteLossError(
+                            f"{run.method}: non-finite loss or gradient at step {step + 1} ({terms}); "
+                            f"training stopped before that update, the last good state (step {step}) "
+                            f"is in {state_file}"
+                        )
+                    if config.grad_clip is not None:
+                        nn.utils.clip_grad_norm_(net.parameters(), config.grad_clip)
+                    for group in optimizer.param_groups:
+                        group["lr"] = config.lr_at(step)
+                    safe_rng = None
+                    optimizer.step()
+                    step += 1
+                    seconds = time.perf_counter() - started
+                    safe_rng = torch.get_rng_state()
+                    if bar is not None:
+                        bar.update(1)
+                        bar.set_postfix({k: f"{v:.3f}" for k, v in log.items()}, refresh=False)
+                    last = step >= config.steps or seconds >= budget
+                    if run.validate is not None and config.validate_every and (
+                        step % config.validate_every == 0 or last
+                    ):
+                        validate()
+                    if step % config.save_every == 0 or last:
+                        save_state(torch.get_rng_state())
+                    if last:
+                        break
+        except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: keep what was trained, to resume from
+            if safe_rng is not None:
+                save_state(safe_rng)
+                print(f"{run.method}: training state of step {step} saved in {state_file}; rerun the same "
+                      "command to resume", file=sys.stderr)
+            raise
         if bar is not None:
             bar.close()
         net.eval()

@@ -1,6 +1,8 @@
 """GraspMF training through the shared trainer: a short run writes a loadable checkpoint; an
 interrupted run resumes exactly; a state from other settings is refused."""
 
+import dataclasses
+
 import pytest
 import torch
 
@@ -55,9 +57,34 @@ def test_interrupted_training_resumes_to_the_same_weights(train_data, tmp_path, 
     monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", crash_at_step_5)
     with pytest.raises(KeyboardInterrupt):
         _train(train_data, out)
-    assert torch.load(state_path(out), weights_only=True)["step"] == 3 and not out.exists()
+    # saved on the interrupt: the 4 steps done, not only the 3 of the last periodic save
+    assert torch.load(state_path(out), weights_only=True)["step"] == 4 and not out.exists()
     monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", original)
     resumed = _train(train_data, out)
+    a, b = _weights(straight), _weights(resumed)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_run_interrupted_before_its_first_periodic_save_resumes(train_data, tmp_path, monkeypatch):
+    """The state is saved on Ctrl-C / SIGTERM too, so a run shorter than `save_every` resumes."""
+    config = dataclasses.replace(TRAIN, save_every=100)  # longer than the run
+    straight = GraspMFSampler.train(TrainOptions(out=tmp_path / "a" / "graspmf.pt", data=train_data,
+                                                 progress=False), config=SMALL, train_config=config)
+    original = loss_module.GraspMFLoss.__call__
+
+    def interrupt_at_step_2(self, net, batch, step, total):
+        if step == 2:
+            raise KeyboardInterrupt
+        return original(self, net, batch, step, total)
+
+    out = tmp_path / "b" / "graspmf.pt"
+    options = TrainOptions(out=out, data=train_data, progress=False)
+    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", interrupt_at_step_2)
+    with pytest.raises(KeyboardInterrupt):
+        GraspMFSampler.train(options, config=SMALL, train_config=config)
+    assert torch.load(state_path(out), weights_only=True)["step"] == 2
+    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", original)
+    resumed = GraspMFSampler.train(options, config=SMALL, train_config=config)
     a, b = _weights(straight), _weights(resumed)
     assert all(torch.equal(a[k], b[k]) for k in a)
 
@@ -69,3 +96,15 @@ def test_a_state_from_other_settings_is_refused_unless_fresh(train_data, tmp_pat
         _train(train_data, out, seed=1)
     other = _weights(_train(train_data, out, seed=1, resume=False))
     assert not all(torch.equal(first[k], other[k]) for k in first)
+
+
+def test_a_second_training_into_the_same_out_stops_before_training(tmp_path, capsys):
+    from grasp_bench.bench import cli
+    from grasp_bench.bench.locks import exclusive_lock
+
+    out = tmp_path / "graspmf.pt"
+    with exclusive_lock(tmp_path / "graspmf.pt.lock", lambda holder: GraspBenchError(holder)):  # the first run
+        code = cli.main(["train", "graspmf", "--out", str(out), "--steps", "1", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and f"{out} is being trained by another process (pid" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["graspmf.pt.lock"]
