@@ -70,13 +70,19 @@ def emd(a: np.ndarray, b: np.ndarray, lam: float = 0.1, symmetric: bool = False)
 
     Args:
         a: (n, 4, 4); b: (m, 4, 4). Sizes may differ (the transport plan then splits mass).
+    Returns:
+        The distance, or NaN when it cannot be computed: a cost that is not finite (a NaN or
+        infinite pose) or a transport problem the solver did not solve. Never a made-up 0.
     """
     if len(a) == 0 or len(b) == 0:
         raise ValueError("EMD needs two non-empty grasp sets")
     M = grasp_cost_matrix(a, b, lam=lam, symmetric=symmetric)
+    if not np.isfinite(M).all():
+        return float("nan")
     wa = np.full(len(a), 1.0 / len(a))
     wb = np.full(len(b), 1.0 / len(b))
-    return float(ot.emd2(wa, wb, M))
+    cost, log = ot.emd2(wa, wb, M, log=True)
+    return float(cost) if log.get("warning") is None else float("nan")
 
 
 def gt_emd_floor(

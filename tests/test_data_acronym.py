@@ -111,3 +111,45 @@ def test_manifest_roundtrip_and_hash(tmp_path: Path) -> None:
     (tmp_path / "manifest.json").write_text("{")
     with pytest.raises(DataFileError, match="JSON"):
         load_manifest(tmp_path)
+
+
+def _set_transforms(path: Path, transforms: np.ndarray) -> None:
+    with h5py.File(path, "a") as f:
+        del f["grasps/transforms"]
+        f["grasps/transforms"] = transforms
+
+
+def test_non_finite_or_non_rigid_ground_truth_is_refused_with_a_count(tmp_path: Path) -> None:
+    """Such poses would give every method a perfect EMD of 0 (the solver's answer to NaN costs)."""
+    path = _copy(tmp_path)
+    transforms = read_grasp_file(path).transforms.copy()
+    transforms[:100] = np.nan
+    transforms[100:110, 0, 3] = np.inf
+    transforms[110:115, :3, :3] *= 2.0  # a scaling, not a rotation
+    transforms[115, 3] = (0.0, 0.0, 1.0, 1.0)  # a projective last row
+    _set_transforms(path, transforms)
+    with pytest.raises(DataFileError, match=r"116 of 2000 poses in 'grasps/transforms' are not finite rigid"):
+        read_grasp_file(path)
+
+
+def test_ground_truth_that_is_not_numbers_is_refused_in_one_line(tmp_path: Path) -> None:
+    path = _copy(tmp_path)
+    _set_transforms(path, np.full((3, 4, 4), b"1.0"))
+    with pytest.raises(DataFileError, match=r"'grasps/transforms' holds \|S3 values, want numbers") as info:
+        read_grasp_file(path)
+    assert str(path) in str(info.value)
+
+
+@pytest.mark.parametrize("text, message", [
+    (b"[" * 100_000, "JSON nested too deeply"),
+    (b'{"splits": "\xff\xfe"}', "not UTF-8 text"),
+    (b'{"splits": {"id": "grasps/a.h5"}}', "split 'id' must be a list of grasp-file paths, got str"),
+    (b'{"splits": {"id": [1, 2]}}', "split 'id' must be a list of grasp-file paths"),
+    (b'{"splits": {"id": []}, "mesh_root": 3}', "key 'mesh_root' must be a string"),
+    (b'{"splits": {"id": []}, "objects": {"a": 1}}', "each entry of 'objects'"),
+])  # fmt: skip
+def test_a_hostile_or_malformed_manifest_is_one_line_naming_it(tmp_path: Path, text: bytes, message: str) -> None:
+    (tmp_path / "manifest.json").write_bytes(text)
+    with pytest.raises(DataFileError, match=message) as info:
+        load_manifest(tmp_path)
+    assert str(tmp_path / "manifest.json") in str(info.value)

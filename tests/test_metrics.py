@@ -65,6 +65,14 @@ def test_emd_rejects_empty_sets():
         metrics.emd(np.zeros((0, 4, 4)), _poses(3, 0))
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_an_emd_that_cannot_be_computed_is_nan_never_zero(bad):
+    truth = _poses(8, 1)
+    truth[:3] = bad  # a ground truth with NaN/inf poses: the solver would call the problem infeasible, cost 0
+    assert np.isnan(metrics.emd(_poses(8, 0), truth))
+    assert np.isnan(metrics.gt_emd_floor(truth, n=8, seed=0))
+
+
 def test_success_summary():
     s = metrics.summarize_success([1.0, 0.5, 0.0, 0.5])
     assert (s.mean, s.n_objects) == (0.5, 4)

@@ -27,6 +27,7 @@ __all__ = [
     "GraspFile",
     "read_grasp_file",
     "load_mesh",
+    "rigid",
 ]
 
 LABEL_SOURCES: tuple[str, ...] = ("flex", "pybullet")
@@ -100,6 +101,40 @@ def _optional_float(f: h5py.File, key: str, path: Path) -> float | None:
     return float(_get(f, key, path)) if key in f else None
 
 
+_RIGID_TOL = 1e-4  # the simulator's own test of a pose (`sim.precheck.valid_poses`)
+
+
+def rigid(poses: np.ndarray) -> np.ndarray:
+    """(n,) bool: finite, a rotation (orthonormal, det +1, to 1e-4) and a last row [0, 0, 0, 1]."""
+    finite = np.isfinite(poses).all(axis=(1, 2))
+    safe = np.where(finite[:, None, None], poses, 0.0)
+    rot = safe[:, :3, :3]
+    ortho = np.abs(rot @ rot.transpose(0, 2, 1) - np.eye(3)).max(axis=(1, 2), initial=0.0) < _RIGID_TOL
+    det = np.abs(np.linalg.det(rot) - 1.0) < _RIGID_TOL
+    last = np.abs(safe[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1, initial=0.0) < 1e-9
+    return finite & ortho & det & last
+
+
+def _transforms(raw: object, path: Path) -> np.ndarray:
+    """`grasps/transforms` as (n, 4, 4) float64 rigid poses, refusing anything else.
+
+    Ground truth that is not finite or not rigid would give every method a meaningless EMD (a
+    NaN pose makes the transport's costs NaN, which the solver reports as 0).
+    """
+    raw = np.asarray(raw)
+    if raw.dtype.kind not in "fiu":
+        raise DataFileError(f"{path}: key 'grasps/transforms' holds {raw.dtype} values, want numbers")
+    transforms = raw.astype(np.float64)
+    if transforms.ndim != 3 or transforms.shape[1:] != (4, 4):
+        raise DataFileError(f"{path}: key 'grasps/transforms' has shape {transforms.shape}, want (n, 4, 4)")
+    bad = int((~rigid(transforms)).sum())
+    if bad:
+        raise DataFileError(f"{path}: {bad} of {len(transforms)} poses in 'grasps/transforms' are not "
+                            "finite rigid transforms (NaN/inf entries, or not a rotation and a "
+                            "translation); fix or drop them")
+    return transforms
+
+
 def _text(value: object) -> str:
     return value.decode() if isinstance(value, bytes) else str(value)
 
@@ -127,11 +162,7 @@ def read_grasp_file(
     except OSError as exc:
         raise DataFileError(f"{path}: not a readable HDF5 file ({exc})") from exc
     with f:
-        transforms = np.asarray(_get(f, "grasps/transforms", path), dtype=np.float64)
-        if transforms.ndim != 3 or transforms.shape[1:] != (4, 4):
-            raise DataFileError(
-                f"{path}: key 'grasps/transforms' has shape {transforms.shape}, want (n, 4, 4)"
-            )
+        transforms = _transforms(_get(f, "grasps/transforms", path), path)
         for source in LABEL_SOURCES:
             key = f"grasps/qualities/{source}/object_in_gripper"
             if key in f:

@@ -8,7 +8,9 @@ JSON::
      "objects": {"grasps/Mug_x.h5": {"category": "Mug", "n_grasps": 812, "n_positive": 301}},
      "build": {...}}
 
-Paths are relative to the manifest's folder; `objects` and `build` are optional. Checkpoints
+Paths are relative to the manifest's folder; `objects` and `build` are optional. A subset made
+by `grasp-bench data subset` also records its `source` (root and manifest hash), which is how
+the command tells its own output from any other dataset before it replaces a manifest. Checkpoints
 record `manifest_hash`, the sha256 of the canonical JSON (sorted keys, no whitespace).
 """
 
@@ -38,6 +40,7 @@ __all__ = [
     "load_manifest",
     "write_manifest",
     "subset_manifest",
+    "is_subset",
     "build_acronym_manifest",
 ]
 
@@ -127,12 +130,37 @@ def load_manifest(data_dir: str | Path | None = None) -> Manifest:
         hint = " (build it with `grasp-bench data build`)" if data_dir is None else ""
         raise DataFileError(f"{path}: manifest not found{hint}")
     try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise DataFileError(f"{path}: not valid JSON ({exc})") from exc
-    if not isinstance(data, dict) or not isinstance(data.get("splits"), dict):
-        raise DataFileError(f"{path}: missing key 'splits'")
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise DataFileError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise DataFileError(f"{path}: not UTF-8 text (byte {exc.start}), not a manifest") from None
+    except RecursionError:
+        raise DataFileError(f"{path}: JSON nested too deeply, not a manifest") from None
+    except ValueError as exc:  # json.JSONDecodeError among them
+        raise DataFileError(f"{path}: not valid JSON ({exc})") from None
+    _check_schema(data, path)
     return Manifest(root=root, data=data)
+
+
+def _check_schema(data: object, path: Path) -> None:
+    """Refuse a manifest whose parts are not of the kinds this module reads (a split given as a
+    string would otherwise be read character by character).
+
+    Raises:
+        DataFileError: naming the first key of the wrong kind.
+    """
+    if not isinstance(data, dict) or not isinstance(data.get("splits"), dict):
+        raise DataFileError(f"{path}: missing key 'splits' (an object of split name -> list of files)")
+    for split, files in data["splits"].items():
+        if not isinstance(files, list) or not all(isinstance(f, str) and f for f in files):
+            raise DataFileError(f"{path}: split {split!r} must be a list of grasp-file paths, "
+                                f"got {type(files).__name__}")
+    for key, kind in (("name", str), ("mesh_root", str), ("objects", dict)):
+        if key in data and not isinstance(data[key], kind):
+            raise DataFileError(f"{path}: key {key!r} must be a {'string' if kind is str else 'JSON object'}")
+    if not all(isinstance(v, dict) for v in data.get("objects", {}).values()):
+        raise DataFileError(f"{path}: each entry of 'objects' must be a JSON object")
 
 
 def write_manifest(data_dir: str | Path, data: dict) -> Manifest:
@@ -169,6 +197,12 @@ def subset_manifest(source: Manifest, object_ids: Sequence[str], splits: Sequenc
         "objects": {str(p): by_path[str(p)] for p in paths if str(p) in by_path},
         "source": {"root": str(source.root.resolve()), "manifest_hash": source.hash},
     }
+
+
+def is_subset(data: dict) -> bool:
+    """True for a manifest that `subset_manifest` made (it records its `source`)."""
+    source = data.get("source")
+    return isinstance(source, dict) and isinstance(source.get("manifest_hash"), str)
 
 
 def build_acronym_manifest(
