@@ -43,3 +43,33 @@ def test_subset_refuses_bad_input(objects: list[str], splits: list[str], message
 
     with pytest.raises(DataFileError, match=message):
         subset_manifest(load_manifest(), objects, splits)
+
+
+def _dataset(root: Path) -> Path:
+    """A copy of the embedded dataset's manifest (its files by absolute path), with its `ood` split."""
+    source = load_manifest()
+    data = {**source.data, "mesh_root": str(source.mesh_root),
+            "splits": {s: [str(source.root / f) for f in fs] for s, fs in source.data["splits"].items()}}
+    root.mkdir()
+    (root / "manifest.json").write_text(json.dumps(data))
+    return root
+
+
+def test_subset_onto_its_source_or_another_dataset_is_refused_and_keeps_it(tmp_path: Path, capsys) -> None:
+    source, other = _dataset(tmp_path / "source"), _dataset(tmp_path / "other")
+    before = {p: (p / "manifest.json").read_bytes() for p in (source, other)}
+    for out, message in ((source, "is the source dataset's folder"),
+                         (other, "holds a dataset that `data subset` did not write")):
+        assert main(["data", "subset", "Mug_00_1.0", "--data", str(source), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+    assert {p: (p / "manifest.json").read_bytes() for p in (source, other)} == before
+    assert "ood" in load_manifest(source).data["splits"]
+
+
+def test_subset_may_replace_a_subset_it_wrote(tmp_path: Path) -> None:
+    out = tmp_path / "one"
+    assert main(["data", "subset", "Mug_00_1.0", "--out", str(out)]) == 0
+    assert main(["data", "subset", "Book_04_1.0", "--out", str(out)]) == 0
+    assert [f.object_id for f in load_manifest(out).open("train", load_extras=False)] == ["Book_04_1.0"]
+    assert main(["data", "subset", "Book_04_1.0", "--data", str(out), "--out", str(out)]) == 2  # its own source

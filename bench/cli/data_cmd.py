@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from grasp_bench.bench.data.build import BuildConfig
 from grasp_bench.bench.errors import GraspBenchError
+
+if TYPE_CHECKING:
+    from grasp_bench.bench.data.manifest import Manifest
 
 __all__ = ["register", "run"]
 
@@ -56,12 +60,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.atomic import make_out_dir
     from grasp_bench.bench.data.build import BuildConfig, build_dataset
     from grasp_bench.bench.data.manifest import default_data_dir
 
     if args.candidates < 1 or args.objects_per_category < 1 or (args.workers or 1) < 1:
         raise GraspBenchError("--candidates, --objects-per-category and --workers must be >= 1")
-    out = args.out if args.out is not None else default_data_dir()
+    out = make_out_dir(args.out) if args.out is not None else default_data_dir()
     config = BuildConfig(seed=args.seed, candidates=args.candidates,
                          objects_per_category=args.objects_per_category)  # fmt: skip
     manifest = build_dataset(out, config, workers=args.workers)
@@ -100,12 +105,15 @@ def _info(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     from grasp_bench.bench.data.acronym import read_grasp_file
+    from grasp_bench.bench.atomic import check_out_file, make_out_dir
     from grasp_bench.bench.data.show import write_png, write_rerun
 
     m = _manifest(args)
     _, path = m.find(args.object)
     g = read_grasp_file(path, m.mesh_root)
-    args.out.mkdir(parents=True, exist_ok=True)
+    make_out_dir(args.out)
+    for suffix in (".rrd", ".png"):
+        check_out_file(args.out / f"{g.object_id}{suffix}")
     rrd = write_rerun(g, args.out / f"{g.object_id}.rrd")
     png = write_png(g, args.out / f"{g.object_id}.png")
     print(f"wrote {rrd} and {png}")
@@ -113,12 +121,41 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _subset(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.atomic import make_out_dir
     from grasp_bench.bench.data.manifest import load_manifest, subset_manifest, write_manifest
 
     splits = [s for s in args.splits.split(",") if s]
-    data = subset_manifest(load_manifest(args.data), args.objects, splits)
-    args.out.mkdir(parents=True, exist_ok=True)
+    source = load_manifest(args.data)
+    data = subset_manifest(source, args.objects, splits)
+    _check_subset_out(args.out, source)
+    make_out_dir(args.out)
     manifest = write_manifest(args.out, data)
     print(f"wrote {args.out / 'manifest.json'}: {len(data['splits'][splits[0]])} objects in "
           f"{', '.join(splits)} (manifest {manifest.hash[:16]})")
     return 0
+
+
+def _check_subset_out(out: Path, source: Manifest) -> None:
+    """Refuse an --out whose manifest.json is not a subset's: the source dataset's folder, or
+    any other dataset (a subset records its `source`; `bench.data.manifest.is_subset`).
+
+    Raises:
+        GraspBenchError: naming --out and what it holds.
+    """
+    from grasp_bench.bench.atomic import check_out_dir
+    from grasp_bench.bench.data.acronym import DataFileError
+    from grasp_bench.bench.data.manifest import MANIFEST_NAME, is_subset, load_manifest
+
+    check_out_dir(out)
+    if out.resolve() == source.root.resolve():
+        raise GraspBenchError(f"--out {out} is the source dataset's folder: its {MANIFEST_NAME} would be "
+                              "replaced; name a folder of its own")
+    if not (out / MANIFEST_NAME).exists() and not (out / "grasps").exists():
+        return
+    try:
+        existing = load_manifest(out)
+    except DataFileError:
+        existing = None
+    if existing is None or not is_subset(existing.data):
+        raise GraspBenchError(f"--out {out} holds a dataset that `data subset` did not write; refusing to "
+                              f"replace its {MANIFEST_NAME}: name a new folder or an earlier subset's")
