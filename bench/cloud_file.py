@@ -14,10 +14,12 @@ import numpy as np
 
 from grasp_bench.bench.errors import GraspBenchError
 
-__all__ = ["CLOUD_SUFFIXES", "MIN_POINTS", "read_cloud", "units_warning"]
+__all__ = ["CLOUD_SUFFIXES", "MAX_COORDINATE", "MIN_EXTENT", "MIN_POINTS", "read_cloud", "units_warning"]
 
 CLOUD_SUFFIXES = (".npy", ".ply", ".xyz")
 MIN_POINTS = 32  # fewer cannot describe a graspable surface (and defeat normal estimation)
+MAX_COORDINATE = 1e4  # metres; beyond it float32 (the samplers' precision) loses the millimetres
+MIN_EXTENT = 1e-6  # metres; points closer than this together are one point, not a surface
 _METRES = (0.005, 2.0)  # an object's extent outside this range is probably not in metres
 
 
@@ -43,7 +45,8 @@ def read_cloud(path: str | Path) -> np.ndarray:
 
     Raises:
         GraspBenchError: missing or unreadable file, unsupported suffix, not a numeric (N, k >= 3)
-            array, fewer than `MIN_POINTS` points, or a non-finite coordinate.
+            array, fewer than `MIN_POINTS` points, a non-finite coordinate, one farther than
+            `MAX_COORDINATE` from the origin, or all points within `MIN_EXTENT` of each other.
     """
     path = Path(path)
     if path.suffix.lower() not in CLOUD_SUFFIXES:
@@ -69,6 +72,15 @@ def read_cloud(path: str | Path) -> np.ndarray:
     if bad.any():
         raise GraspBenchError(f"{path}: {int(bad.sum())} of {len(points)} points are not finite "
                               "(NaN or inf); drop them first (e.g. a depth camera's missing pixels)")  # fmt: skip
+    farthest = float(np.abs(points).max())
+    if farthest > MAX_COORDINATE:
+        raise GraspBenchError(f"{path}: a coordinate of {farthest:.3g} (metres expected): a cloud must lie "
+                              f"within {MAX_COORDINATE:g} m of its frame's origin (float32 keeps "
+                              "millimetres only that far)")  # fmt: skip
+    extent = float(np.ptp(points, axis=0).max())
+    if extent < MIN_EXTENT:
+        raise GraspBenchError(f"{path}: the cloud is degenerate: its {len(points)} points all lie within "
+                              f"{extent:.3g} m of each other (no surface to grasp)")  # fmt: skip
     return points.astype(np.float32)
 
 

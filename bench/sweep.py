@@ -36,11 +36,13 @@ import numpy as np
 
 from grasp_bench import __version__
 from grasp_bench.bench import metrics, registry
+from grasp_bench.bench.atomic import make_out_dir
 from grasp_bench.bench.data.acronym import read_grasp_file
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.executors import Executor, make_executor
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.limits import MAX_SWEEP_GRASPS
 from grasp_bench.bench.machine_load import busy_warning
 from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
 from grasp_bench.bench.observation import DEFAULT_VIEWS, OBSERVATIONS, partial_observation
@@ -100,6 +102,9 @@ class SweepConfig:
             raise GraspBenchError("--methods, --T, --split and --seeds need at least one value each")
         _at_least(1, grasps=self.grasps, T=min(self.budgets), latency_repeats=self.latency_repeats,
                   latency_threads=self.latency_threads, chunk=self.chunk)
+        if self.grasps > MAX_SWEEP_GRASPS:
+            raise GraspBenchError(f"--grasps must be at most {MAX_SWEEP_GRASPS} (the EMD of a job grows "
+                                  f"with its square), got {self.grasps}")
         if self.orientation not in ORIENTATIONS:
             raise GraspBenchError(f"--orientation must be one of {', '.join(ORIENTATIONS)}, "
                                   f"got {self.orientation!r}")
@@ -288,9 +293,15 @@ def _sample_job(
         # very reference set it is compared with.
         rng = np.random.default_rng([job.seed, _EMD_STREAM])
         reference = truth[rng.integers(0, len(truth), size=config.grasps)]
-        sample["emd"] = metrics.emd(poses[finite], reference)
-        sample["emd_floor"] = metrics.gt_emd_floor(truth, config.grasps, seed=[job.seed, _EMD_FLOOR_STREAM])
+        sample["emd"] = _finite_or_none(metrics.emd(poses[finite], reference))
+        sample["emd_floor"] = _finite_or_none(
+            metrics.gt_emd_floor(truth, config.grasps, seed=[job.seed, _EMD_FLOOR_STREAM]))
     return poses, sample
+
+
+def _finite_or_none(value: float) -> float | None:
+    """A metric as stored: missing (NULL) when it could not be computed, never a NaN or a 0."""
+    return value if np.isfinite(value) else None
 
 
 def _latency_columns(latency: metrics.LatencyStats | None) -> dict[str, Any]:
@@ -338,7 +349,7 @@ def run_sweep(
     """
     skipped: list[str] = []
     manifest, methods, split_files, jobs = _plan(config, skipped)
-    store_path = Path(config.out) / "results.sqlite"
+    store_path = make_out_dir(config.out) / "results.sqlite"
     result = SweepResult(store=store_path, planned=len(jobs), skipped_methods=skipped)
     with one_sweep_at_a_time(store_path), contextlib.closing(ResultsStore(store_path)) as store:
         finished = store.finished_keys()
@@ -420,7 +431,8 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
     def bench_object(key: tuple[str, str]) -> BenchObject:
         if key not in objects:
             obj = load_bench_object(read_grasp_file(paths[key], manifest.mesh_root), key[0])
-            check_mesh_limits(obj.sim_object, config.sim)  # here, not in every worker
+            check_mesh_limits(obj.sim_object, config.sim,  # here, not in every worker
+                              remedy="simplify the mesh (the sweep simulates exact meshes)")
             objects[key], payloads[key] = obj, obj.sim_object.to_payload()
         return objects[key]
 

@@ -36,7 +36,7 @@ def as_grasp_array(grasps: object) -> np.ndarray:
     except (TypeError, ValueError) as exc:  # ragged nested lists
         raise InvalidGraspsError(f"grasps must be a numeric (n, 4, 4) array ({exc})") from exc
     kind, dtype = arr.dtype.kind, arr.dtype
-    if kind == "f" and dtype not in (np.float32, np.float64):
+    if kind == "f" and dtype.newbyteorder("=") not in (np.float32, np.float64):  # either byte order
         raise InvalidGraspsError(
             f"grasps of dtype {dtype} are too coarse for the rotation check; give float32 or "
             "float64 (e.g. grasps.astype(np.float64))"
@@ -48,8 +48,14 @@ def as_grasp_array(grasps: object) -> np.ndarray:
     return arr.astype(np.float64, copy=False)
 
 
-def check_mesh_limits(obj: SimObject, config: SimConfig) -> None:
+_REMEDY = "simplify the mesh, or simulate its V-HACD decomposition (--object-collision vhacd)"
+
+
+def check_mesh_limits(obj: SimObject, config: SimConfig, remedy: str = _REMEDY) -> None:
     """Refuse an object whose exact mesh exceeds what pybullet accepts as a collision shape.
+
+    `remedy` ends the message: what the caller's user can do (the default names the `evaluate`
+    option; a caller without it says what it offers instead).
 
     Raises:
         InvalidMeshError: too many vertices or triangle indices for `object_collision="mesh"`
@@ -62,6 +68,5 @@ def check_mesh_limits(obj: SimObject, config: SimConfig) -> None:
         raise InvalidMeshError(
             f"{obj.name}: {n_vertices} vertices and {n_indices // 3} faces exceed pybullet's limit "
             f"for a mesh collision shape ({PYBULLET_MAX_VERTICES} vertices, "
-            f"{PYBULLET_MAX_INDICES // 3} faces); simplify the mesh, or simulate its V-HACD "
-            "decomposition (--object-collision vhacd)"
+            f"{PYBULLET_MAX_INDICES // 3} faces); {remedy}"
         )

@@ -1,5 +1,8 @@
 """`grasp-bench predict`: a user's cloud in, grasps in the cloud's frame out, one-line errors."""
 
+import os
+import stat
+
 import numpy as np
 import pytest
 import trimesh
@@ -39,6 +42,8 @@ def test_read_cloud_reads_each_format(tmp_path, suffix):
     ("few.npy", np.zeros((MIN_POINTS - 1, 3)), f"at least {MIN_POINTS}"),
     ("nan.npy", np.vstack([np.zeros((99, 3)), [[np.nan, 0, 0]]]), "1 of 100 points are not finite"),
     ("text.npy", np.array([["a", "b", "c"]] * 40), "dtype"),
+    ("far.npy", _box_cloud().astype(np.float64) * 1e29, "(metres expected): a cloud must lie within 10000 m"),
+    ("point.npy", np.ones((100, 3)), "the cloud is degenerate: its 100 points all lie within 0 m"),
     ("junk.ply", b"not a ply file", "unreadable"),
     ("junk.xyz", b"1 2 three\n", "unreadable"),
     ("cloud.pcd", b"", "unsupported cloud format '.pcd'"),
@@ -96,3 +101,29 @@ def test_predict_refuses_the_oracle_and_bad_options(tmp_path, capsys):
     assert cli.main([*base, "--method", "prior", "--device", "tpu"]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 4 and all(line.startswith("grasp-bench: error:") for line in err)
+
+
+def test_predict_writes_nothing_for_a_degenerate_cloud(tmp_path, capsys):
+    np.save(tmp_path / "c.npy", np.full((100, 3), 0.25))
+    out = tmp_path / "g.npy"
+    assert cli.main(["predict", "--method", "prior", "--cloud", str(tmp_path / "c.npy"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "degenerate" in err and not out.exists()
+
+
+def test_predict_refuses_more_grasps_than_fit_when_parsing(tmp_path, capsys):
+    np.save(tmp_path / "c.npy", _box_cloud())
+    with pytest.raises(SystemExit) as info:
+        cli.main(["predict", "--method", "prior", "--cloud", str(tmp_path / "c.npy"), "--n", "10000000"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and "argument --n: at most 10000" in err and "10000000" in err
+
+
+def test_predict_refuses_an_out_that_is_not_a_regular_file_before_sampling(tmp_path, capsys):
+    np.save(tmp_path / "c.npy", _box_cloud())
+    os.mkfifo(tmp_path / "g.npy")
+    assert cli.main(["predict", "--method", "prior", "--cloud", str(tmp_path / "c.npy"),
+                     "--out", str(tmp_path / "g.npy")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "g.npy: is a FIFO (named pipe), not a regular file" in err
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "g.npy").st_mode)

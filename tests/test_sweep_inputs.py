@@ -69,3 +69,44 @@ def test_a_job_stored_without_latency_is_timed_by_the_next_run(tiny_data, tmp_pa
     assert (again.skipped, again.done) == (1, 0)
     with ResultsStore(config.out / "results.sqlite") as store:
         assert store.frame("samples").latency_ms.notna().all()
+
+
+def test_more_grasps_per_job_than_fit_are_refused_when_parsing(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["sweep", "--grasps", "10000000", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and "argument --grasps: at most 1000" in err and not (tmp_path / "run").exists()
+    with pytest.raises(GraspBenchError, match="--grasps must be at most 1000"):
+        SweepConfig(grasps=1001)
+
+
+def test_a_missing_checkpoint_folder_is_named_with_the_methods_it_left_out(tmp_path, tiny_data, capsys):
+    code = cli.main(["sweep", "--checkpoints", str(tmp_path / "typo"), "--split", "ood", "--grasps", "2",
+                     "--T", "1", "--workers", "1", "--data", str(tiny_data), "--out", str(tmp_path / "run"),
+                     "--no-progress", "--latency-repeats", "1"])
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("not run"))
+    assert code == 0 and "graspmf" in line and "se3dif" in line
+    assert f"the checkpoint folder {tmp_path / 'typo'} does not exist; check --checkpoints" in line
+
+
+def test_a_mesh_beyond_the_limit_fails_its_jobs_without_naming_an_option_the_sweep_lacks(
+        tmp_path, tiny_data, monkeypatch):
+    monkeypatch.setattr("grasp_bench.sim.inputs.PYBULLET_MAX_VERTICES", 4)  # the box has 8 vertices
+    config = SweepConfig(out=tmp_path / "run", methods=("prior",), budgets=(1,), splits=("ood",), grasps=2,
+                         workers=1, data=tiny_data, latency_warmup=0, latency_repeats=1)
+    result = run_sweep(config, progress=False)
+    (job, message), = result.failed
+    assert "exceed pybullet's limit" in message and "simplify the mesh" in message
+    assert "--object-collision" not in message
+
+
+def test_an_emd_that_cannot_be_computed_is_stored_missing(tmp_path, tiny_data, monkeypatch):
+    from grasp_bench.bench import metrics
+
+    monkeypatch.setattr(metrics, "emd", lambda *a, **k: float("nan"))
+    config = SweepConfig(out=tmp_path / "run", methods=("oracle",), budgets=(1,), splits=("ood",), grasps=2,
+                         workers=1, data=tiny_data, latency_warmup=0, latency_repeats=1)
+    run_sweep(config, progress=False)
+    with sqlite3.connect(tmp_path / "run" / "results.sqlite") as db:
+        assert db.execute("SELECT emd, emd_floor FROM samples").fetchall() == [(None, None)]

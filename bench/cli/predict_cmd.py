@@ -14,6 +14,7 @@ from pathlib import Path
 
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.limits import MAX_PREDICT_GRASPS, bounded_int
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,7 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--method", required=True, help="registered method name, e.g. graspmf")
     parser.add_argument("--cloud", type=Path, required=True, help="point cloud file (.npy, .ply, .xyz)")
-    parser.add_argument("--n", type=int, default=100, help="grasps to sample (default: 100)")
+    parser.add_argument("--n", type=bounded_int(MAX_PREDICT_GRASPS, "sampled in one batch; run several "
+                                                "--seed values for more"), default=100,
+                        help=f"grasps to sample, at most {MAX_PREDICT_GRASPS} (default: 100)")
     parser.add_argument("--T", type=int, default=None, help="step budget (default: the method's native T)")
     parser.add_argument("--seed", type=int, default=0, help="sampling seed (default: 0)")
     parser.add_argument("--out", type=Path, default=Path("grasps.npy"), help="output .npy (default: grasps.npy)")
@@ -57,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from grasp_bench.bench import registry
-    from grasp_bench.bench.atomic import atomic_path
+    from grasp_bench.bench.atomic import atomic_path, check_out_file, check_writable
     from grasp_bench.bench.cloud_file import read_cloud, units_warning
     from grasp_bench.bench.devices import resolve_device, synchronize
     from grasp_bench.bench.interface import ObjectObservation
@@ -66,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
         raise GraspBenchError("--n and --T must be positive and --seed >= 0")
     if args.out.suffix != ".npy":
         raise GraspBenchError(f"--out must name a .npy file, got {args.out}")
+    check_writable(args.out)  # before sampling, not after
+    if args.rrd is not None:
+        check_out_file(args.rrd)
     cls = registry.load_class(args.method)
     cloud = read_cloud(args.cloud)
     if (warning := units_warning(cloud)) is not None:

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.limits import MAX_SWEEP_GRASPS, bounded_int
 from grasp_bench.bench.observation import DEFAULT_VIEWS
 
 if TYPE_CHECKING:
@@ -51,9 +52,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--split", dest="splits", type=_names, default=("id", "ood"),
                         help="comma-separated dataset splits (default: id,ood)")
     parser.add_argument("--objects", type=int, default=None, help="first K objects of each split (default: all)")
-    parser.add_argument("--grasps", type=int, default=DEFAULT_GRASPS,
-                        help=f"grasps sampled per job (default: {DEFAULT_GRASPS}, sized so that the main job "
-                             "takes minutes; the published results use 100)")
+    parser.add_argument("--grasps", type=bounded_int(MAX_SWEEP_GRASPS, "the EMD of a job grows with its "
+                                                     "square"), default=DEFAULT_GRASPS,
+                        help=f"grasps sampled per job, at most {MAX_SWEEP_GRASPS} (default: {DEFAULT_GRASPS}, "
+                             "sized so that the main job takes minutes; the published results use 100)")
     parser.add_argument("--seeds", type=_ints, default=(0,), help="comma-separated seeds (default: 0)")
     parser.add_argument("--workers", type=int, default=None,
                         help="simulation worker processes, >= 1 (default: CPU count)")
@@ -113,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
               "rerun the same command to resume", file=sys.stderr)
         raise
     if result.skipped_methods:
-        print(f"not run (no checkpoint): {', '.join(result.skipped_methods)}")
+        print(f"not run (no checkpoint): {', '.join(result.skipped_methods)} ({_why_skipped(config)})")
     print(f"jobs: {result.planned} planned, {result.skipped} already done, "
           f"{result.done} run now, {len(result.failed)} failed  ->  {result.store} "
           f"(orientation {config.orientation}, observation {config.observation})")
@@ -127,3 +129,13 @@ def run(args: argparse.Namespace) -> int:
         for line in iter_failures(result):
             print(f"  {line}")
     return 1 if result.failed or result.untimed else 0
+
+
+def _why_skipped(config: SweepConfig) -> str:
+    """Why the learned methods of a default sweep found no checkpoint (a mistyped folder above all)."""
+    from grasp_bench.bench.paths import checkpoint_dir
+
+    where = config.checkpoints if config.checkpoints is not None else checkpoint_dir()
+    if not where.is_dir():
+        return f"the checkpoint folder {where} does not exist; check --checkpoints"
+    return f"their files are not in {where}; train them with `grasp-bench train NAME`"

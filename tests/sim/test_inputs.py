@@ -1,5 +1,9 @@
 """Inputs refused before any simulation: grasp dtypes, meshes beyond pybullet, unwritable --out."""
 
+import errno
+import os
+import stat
+
 import numpy as np
 import pytest
 import trimesh
@@ -67,3 +71,50 @@ def test_float16_grasps_from_the_command_line_are_one_line(tmp_path, capsys):
     assert main(["evaluate", "--mesh", str(mesh_path), "--grasps", str(grasps_path), "--workers", "1"]) == 2
     err = capsys.readouterr().err
     assert "float16" in err and err.count("\n") == 1
+
+
+def test_big_endian_float64_grasps_are_accepted():
+    far = np.eye(4)
+    far[:3, 3] = (1, 0, 0)
+    grasps = np.stack([far, far]).astype(">f8")  # as numpy saves them on a big-endian machine
+    reasons = [v.reason for v in evaluate_grasps(box(0.04), grasps, workers=1)]
+    assert reasons == [Reason.NOTHING_BETWEEN_FINGERS] * 2
+
+
+def _evaluate_argv(tmp_path, out):
+    mesh_path, grasps_path = tmp_path / "box.obj", tmp_path / "grasps.npy"
+    trimesh.creation.box((0.04, 0.04, 0.04)).export(mesh_path)
+    np.save(grasps_path, np.stack([centred_grasp()]))
+    return ["evaluate", "--mesh", str(mesh_path), "--grasps", str(grasps_path), "--workers", "1", "--out", str(out)]
+
+
+def _never(*args, **kwargs):
+    raise AssertionError("simulated before checking --out")
+
+
+def test_evaluate_refuses_an_out_that_is_not_a_regular_file(tmp_path, capsys, monkeypatch):
+    os.mkfifo(tmp_path / "v.csv")
+    monkeypatch.setattr(sim, "evaluate_grasps", _never)
+    assert main(_evaluate_argv(tmp_path, tmp_path / "v.csv")) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "v.csv: is a FIFO (named pipe), not a regular file" in err
+    assert stat.S_ISFIFO(os.lstat(tmp_path / "v.csv").st_mode)
+
+
+def test_evaluate_finds_a_full_disk_before_simulating(tmp_path, capsys, monkeypatch):
+    def full(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "posix_fallocate", full)
+    monkeypatch.setattr(sim, "evaluate_grasps", _never)
+    assert main(_evaluate_argv(tmp_path, tmp_path / "v.csv")) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "v.csv: cannot write" in err and "No space left on device" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["box.obj", "grasps.npy"]
+
+
+def test_evaluate_writes_exactly_its_rows_after_reserving_room(tmp_path, capsys):
+    assert main(_evaluate_argv(tmp_path, tmp_path / "v.csv")) == 0
+    rows = (tmp_path / "v.csv").read_bytes()
+    assert b"\0" not in rows and rows.decode().splitlines()[0] == "index,success,reason"
+    assert len(rows.decode().splitlines()) == 2
