@@ -1,5 +1,7 @@
 """The `grasp-bench` command line: help, the methods table, one-line errors."""
 
+import errno
+
 import pytest
 
 from grasp_bench.bench import cli
@@ -47,6 +49,17 @@ def test_unexpected_errors_are_one_line_unless_debug(monkeypatch, capsys):
     assert err.count("\n") == 1 and "RuntimeError: kaput" in err and "--debug" in err
     with pytest.raises(RuntimeError):
         cli.main(["--debug", "methods"])
+
+
+def test_an_os_error_no_command_explained_names_the_file_and_the_reason(monkeypatch, capsys):
+    def full_disk(args):
+        raise OSError(errno.ENOSPC, "No space left on device", "runs/x/report.md")
+
+    monkeypatch.setattr(methods_cmd, "run", full_disk)
+    assert cli.main(["methods"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("grasp-bench: error: runs/x/report.md: No space left on device") and "OSError" not in err
+    assert err.count("\n") == 1
 
 
 def test_help_imports_neither_the_simulator_nor_torch():

@@ -130,7 +130,7 @@ def test_workers_end_when_the_sweep_is_killed_with_sigkill(tiny_data, tmp_path, 
     _assert_all_gone(children)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])  # HUP: exit status 129
 def test_evaluate_stops_at_once_and_leaves_no_process(tmp_path, tiny_data, signum, start):
     grasps = np.load(tiny_data / "box_grasps.npy")
     np.save(tmp_path / "many.npy", np.repeat(grasps, 200, axis=0))  # 2400 trials: minutes of work

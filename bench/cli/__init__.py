@@ -6,13 +6,16 @@ imported (the simulator and torch take a second to import; `grasp-bench --help` 
 that do not simulate should not wait for them); the others appear in `--help` with their
 one-line summary from `COMMANDS`. Errors derived from `GraspBenchError` (and any other
 exception, unless `--debug`) are printed as one line with a non-zero exit status.
-SIGTERM is handled like Ctrl-C (exit status 143 and 130), and a closed stdout (`| head`) ends
-the command quietly (141).
+SIGTERM and SIGHUP are handled like Ctrl-C (exit status 143, 129 and 130, each with an
+`interrupted` line), and a closed stdout (`| head`) ends the command quietly (141). An `OSError`
+that no command turned into its own line (a full disk, read-only media) is printed as the file
+and the system's reason.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import signal
@@ -80,8 +83,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             sys.stdout.flush()
             return status
     except KeyboardInterrupt as exc:
-        signum = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
-        print(f"grasp-bench: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
+        with contextlib.suppress(OSError):  # after SIGHUP the terminal may be gone
+            print(f"grasp-bench: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
         return 128 + signum
     except BrokenPipeError:  # `grasp-bench ... | head`: the reader left; stop quietly
         _discard_stdout()
@@ -91,6 +95,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"grasp-bench: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a full disk, read-only media, a permission: say which file and what
+        if args.debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename is not None else ""
+        print(f"grasp-bench: error: {where}{exc.strerror or exc} (rerun with --debug for a traceback)",
+              file=sys.stderr)
+        return 1
     except Exception as exc:  # noqa: BLE001 - one line for users, traceback with --debug
         if args.debug:
             raise
