@@ -111,7 +111,11 @@ def test_predict_writes_nothing_for_a_degenerate_cloud(tmp_path, capsys):
     assert err.count("\n") == 1 and "degenerate" in err and not out.exists()
 
 
-def test_predict_refuses_more_grasps_than_fit_when_parsing(tmp_path, capsys):
+def test_predict_refuses_more_grasps_than_fit_when_parsing(tmp_path, capsys, monkeypatch):
+    def never(name):  # what took the memory: sampling 10 million grasps in one batch
+        raise AssertionError("a sampler was loaded")
+
+    monkeypatch.setattr("grasp_bench.bench.registry.load_class", never)
     np.save(tmp_path / "c.npy", _box_cloud())
     with pytest.raises(SystemExit) as info:
         cli.main(["predict", "--method", "prior", "--cloud", str(tmp_path / "c.npy"), "--n", "10000000"])

@@ -181,18 +181,39 @@ def _small_store(run_dir):
     return run_dir / "results.sqlite"
 
 
-def test_a_store_where_sqlite_cannot_make_its_shared_memory_file_is_reported(tmp_path, capsys):
-    """As on read-only media (which a test cannot mount): SQLite cannot create `-shm` beside a WAL
-    store, so only a read-only open (`immutable=1`) reads it; nothing is written to it."""
+def _on_read_only_media(folder, argv):
+    """Run `grasp-bench ARGV` with `folder` read-only: unwritable by this user, or for root (whom
+    permissions do not stop) a read-only bind mount in a mount namespace of its own."""
+    command = [sys.executable, "-m", "grasp_bench.bench", *argv]
+    if os.geteuid() != 0:
+        for path in (folder / "results.sqlite", folder):
+            path.chmod(0o555)
+        return subprocess.run(command, capture_output=True, text=True, timeout=300)
+    script = 'mount --bind "$0" "$0" && mount -o remount,ro,bind "$0" "$0" || exit 99; exec "$@"'
+    try:
+        proc = subprocess.run(["unshare", "--mount", "sh", "-c", script, str(folder), *command],
+                              capture_output=True, text=True, timeout=300)
+    except FileNotFoundError:
+        pytest.skip("no unshare to make a read-only mount")
+    if proc.returncode == 99 or "unshare failed" in proc.stderr:
+        pytest.skip(f"cannot make a read-only mount here ({proc.stderr.strip()})")
+    return proc
+
+
+def test_a_store_on_read_only_media_is_reported_and_a_sweep_there_says_so(tmp_path):
     store = _small_store(tmp_path / "ro")
-    (tmp_path / "ro" / "results.sqlite-shm").mkdir()  # in the way of the shared-memory file
     before = _digest(store)
-    code = cli.main(["report", "--run", str(tmp_path / "ro"), "--out", str(tmp_path / "elsewhere"),
-                     "--no-recording"])
-    assert code == 0, capsys.readouterr().err
+    proc = _on_read_only_media(tmp_path / "ro", ["report", "--run", str(tmp_path / "ro"), "--out",
+                                                 str(tmp_path / "elsewhere"), "--no-recording"])
+    assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "elsewhere" / "main_table.csv").is_file() and _digest(store) == before
-    others = [p for p in (tmp_path / "ro").iterdir() if p.name not in ("results.sqlite", "results.sqlite-shm")]
-    assert all(p.name == "results.sqlite-wal" and p.stat().st_size == 0 for p in others)
+    proc = _on_read_only_media(tmp_path / "ro", ["sweep", "--methods", "prior", "--split", "id", "--objects", "1",
+                                                 "--grasps", "2", "--T", "1", "--out", str(tmp_path / "ro")])
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert re.search(r"ro: is on read-only media; cannot write there|lock: cannot make the lock file \(Permission",
+                     proc.stderr)  # the latter for a user without root, who gets a read-only folder
+    assert sorted(p.name for p in (tmp_path / "ro").iterdir()) == ["results.sqlite"]
+    (tmp_path / "ro").chmod(0o755)
 
 
 def test_a_store_opened_for_reading_cannot_be_written(tmp_path):

@@ -71,7 +71,11 @@ def test_a_job_stored_without_latency_is_timed_by_the_next_run(tiny_data, tmp_pa
         assert store.frame("samples").latency_ms.notna().all()
 
 
-def test_more_grasps_per_job_than_fit_are_refused_when_parsing(tmp_path, capsys):
+def test_more_grasps_per_job_than_fit_are_refused_when_parsing(tmp_path, capsys, monkeypatch):
+    def never(*args, **kwargs):  # what took the memory: a sweep of 10 million grasps per job
+        raise AssertionError("the sweep started")
+
+    monkeypatch.setattr("grasp_bench.bench.sweep.run_sweep", never)
     with pytest.raises(SystemExit) as info:
         cli.main(["sweep", "--grasps", "10000000", "--out", str(tmp_path / "run")])
     err = capsys.readouterr().err
