@@ -2,7 +2,7 @@
 the main thread.
 
 So `kill PID` (what a batch scheduler or `timeout` sends) and a closed terminal (SIGHUP: the
-ssh session or the terminal window went away) unwind the same way as Ctrl-C: open transactions
+ssh connection or the terminal window went away) unwind the same way as Ctrl-C: open transactions
 roll back, worker processes are stopped, and the command says it was interrupted.
 """
 
