@@ -6,14 +6,20 @@ mesh -> written as OBJ and read back (everything below uses the read-back mesh, 
 what a loader sees) -> antipodal candidates + open-hand collision filter -> simulator labels
 (positives and negatives) -> surface cloud, SDF samples, partial views -> one h5, written to a
 temporary name and renamed.
+
+A training-set build (`BuildConfig.wide_instances > 0`, `data build --train-set large`) makes
+that many wide-mode `train` instances per ID category and copies the embedded dataset's `id`,
+`ood` and `real` objects byte for byte, so that a model trained on it is tested on exactly the
+objects of the published figures, from one self-contained folder.
 """
 
 from __future__ import annotations
 
+import filecmp
 import json
-
+import shutil
 import zlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import h5py
@@ -30,6 +36,8 @@ from grasp_bench.bench.data.manifest import (
     MANIFEST_FORMAT,
     OOD_CATEGORIES,
     Manifest,
+    default_data_dir,
+    load_manifest,
     write_manifest,
 )
 from grasp_bench.bench.data.real import REAL_OBJECTS, load_real_mesh
@@ -43,10 +51,15 @@ from grasp_bench.bench.data.views import (
 )
 from grasp_bench.bench.errors import GraspBenchError
 
-__all__ = ["BuildConfig", "ObjectSpec", "plan_objects", "build_object", "build_dataset"]
+__all__ = [
+    "BuildConfig", "ObjectSpec", "LARGE_TRAIN_INSTANCES", "plan_objects", "build_object",
+    "build_dataset",
+]  # fmt: skip
 
 DENSITY = 150.0  # kg/m^3, ACRONYM's
 FRICTION = 1.0
+LARGE_TRAIN_INSTANCES = 30  # per ID category: 300 train objects (the paper trains on 374)
+_WIDE_STREAM = 1  # appended to a wide object's seed words: its own random stream
 
 
 @dataclass(frozen=True)
@@ -55,7 +68,9 @@ class BuildConfig:
 
     `objects_per_category` instances of each ID category (the last one of each goes to the
     `id` split when there are at least two), min(it, 2) of each OOD category, and
-    min(2 * it, 10) pybullet_data objects.
+    min(2 * it, 10) pybullet_data objects. `wide_instances` > 0 makes a training-set build:
+    that many wide-mode `train` instances per ID category replace the narrow ones, and the
+    `id`, `ood`, `real` objects are the embedded dataset's, copied.
     """
 
     seed: int = 0
@@ -66,6 +81,18 @@ class BuildConfig:
     views: int = 4
     view_points: int = 512
     orientations: int = 6
+    wide_instances: int = 0
+
+    def stamp(self) -> dict[str, object]:
+        """The settings that `build.json` and the manifest record.
+
+        `wide_instances` enters only when set, so that the embedded dataset's record (and
+        its manifest hash) stays what it was.
+        """
+        d = asdict(self)
+        if not self.wide_instances:
+            del d["wide_instances"]
+        return d
 
 
 @dataclass(frozen=True)
@@ -73,14 +100,21 @@ class ObjectSpec:
     category: str
     index: int
     split: str  # train / id / ood / real
+    wide: bool = False  # a wide-mode instance (`shapes.make_object(..., wide=True)`)
 
     @property
     def stem(self) -> str:
+        if self.wide:
+            return f"{self.category}_w{self.index:03d}_1.0"
         return f"{self.category}_{self.index:02d}_1.0"
 
 
 def plan_objects(config: BuildConfig) -> list[ObjectSpec]:
     """Every object of a build, in build order."""
+    if config.wide_instances:
+        wide = [ObjectSpec(cat, i, "train", wide=True)
+                for cat in ID_CATEGORIES for i in range(config.wide_instances)]  # fmt: skip
+        return wide + [s for s in plan_objects(replace(config, wide_instances=0)) if s.split != "train"]
     k = config.objects_per_category
     specs = []
     for cat in ID_CATEGORIES:
@@ -93,13 +127,16 @@ def plan_objects(config: BuildConfig) -> list[ObjectSpec]:
 
 
 def _rng(config: BuildConfig, spec: ObjectSpec) -> np.random.Generator:
-    return np.random.default_rng([config.seed, zlib.crc32(spec.category.encode()), spec.index])
+    words = [config.seed, zlib.crc32(spec.category.encode()), spec.index]
+    return np.random.default_rng(words + [_WIDE_STREAM] if spec.wide else words)
 
 
 def _source_mesh(spec: ObjectSpec, rng: np.random.Generator) -> tuple[trimesh.Trimesh, str]:
     if spec.split == "real":
         obj = next(o for o in REAL_OBJECTS if o.name == spec.category)
         return load_real_mesh(obj), f"pybullet_data:{obj.file}"
+    if spec.wide:
+        return make_object(spec.category, rng, wide=True), f"procedural-wide:{spec.category}"
     return make_object(spec.category, rng), f"procedural:{spec.category}"
 
 
@@ -200,25 +237,56 @@ def _check_build_stamp(out: Path, stamp: dict[str, object]) -> None:
     path.write_text(json.dumps(stamp, sort_keys=True, indent=1) + "\n")
 
 
+def _copy_if_changed(src: Path, dst: Path) -> None:
+    if dst.is_file() and filecmp.cmp(src, dst, shallow=False):
+        return
+    with atomic_path(dst) as tmp:
+        shutil.copyfile(src, tmp)
+
+
+def _copy_object(spec: ObjectSpec, out: Path, source: Manifest) -> dict[str, object]:
+    """Copy one of `source`'s objects (h5 file and mesh, byte for byte); its manifest summary.
+
+    Raises:
+        GraspBenchError: `source` does not list the object in the same split.
+    """
+    rel = f"grasps/{spec.stem}.h5"
+    if rel not in source.data["splits"].get(spec.split, []):
+        raise GraspBenchError(f"{source.root}: no {spec.split} object {spec.stem} to copy")
+    with h5py.File(source.root / rel, "r") as f:
+        mesh_rel = f["object/file"][()].decode()
+    _copy_if_changed(source.mesh_root / mesh_rel, out / mesh_rel)
+    _copy_if_changed(source.root / rel, out / rel)
+    return dict(source.data["objects"][rel])
+
+
 def build_dataset(
     out: str | Path, config: BuildConfig = BuildConfig(), workers: int | None = 1,
     progress: bool = True, specs: list[ObjectSpec] | None = None,
 ) -> Manifest:
     """Build (or resume) the dataset in `out` and write its manifest.
 
-    Objects whose h5 exists and reads cleanly are kept; the rest are (re)made.
+    Objects whose h5 exists and reads cleanly are kept; the rest are (re)made. In a
+    training-set build every non-`train` object is copied from the embedded dataset.
 
     Args:
         specs: build only these objects (default `plan_objects(config)`).
     """
     out = Path(out)
-    _check_build_stamp(out, {**asdict(config), "simulator": simulator_fingerprint()})
+    stamp = {**config.stamp(), "simulator": simulator_fingerprint()}
+    source = load_manifest(default_data_dir()) if config.wide_instances else None
+    if source is not None:
+        stamp["embedded"] = source.hash  # a relabelled embedded dataset is another build
+    _check_build_stamp(out, stamp)
     specs = plan_objects(config) if specs is None else specs
     objects: dict[str, dict[str, object]] = {}
     bar = tqdm(specs, desc="data build", unit="obj", disable=not progress)
     for spec in bar:
         bar.set_postfix_str(spec.stem)
         rel = f"grasps/{spec.stem}.h5"
+        if source is not None and spec.split != "train":
+            objects[rel] = _copy_object(spec, out, source)
+            continue
         try:
             g = read_grasp_file(out / rel, out, load_extras=False)
             objects[rel] = _summary(spec, len(g.success), int(g.success.sum()))
@@ -228,11 +296,11 @@ def build_dataset(
               for s in ("train", "id", "ood", "real")}  # fmt: skip
     data = {
         "format": MANIFEST_FORMAT,
-        "name": "embedded",
+        "name": "large" if config.wide_instances else "embedded",
         "seed": config.seed,
         "mesh_root": ".",
         "splits": splits,
         "objects": objects,
-        "build": {**asdict(config), "simulator": simulator_fingerprint()},
+        "build": stamp,
     }
     return write_manifest(out, data)

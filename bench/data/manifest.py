@@ -15,6 +15,7 @@ record `manifest_hash`, the sha256 of the canonical JSON (sorted keys, no whites
 from __future__ import annotations
 
 import json
+import os
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -34,6 +35,8 @@ __all__ = [
     "OOD_CATEGORIES",
     "Manifest",
     "default_data_dir",
+    "large_data_dir",
+    "train_data_dir",
     "manifest_hash",
     "load_manifest",
     "write_manifest",
@@ -54,6 +57,35 @@ OOD_CATEGORIES: tuple[str, ...] = ("Car", "Donut", "Laptop", "Pencil", "RubiksCu
 def default_data_dir() -> Path:
     """The embedded dataset shipped inside the package (used wherever `--data` is not given)."""
     return Path(__file__).resolve().parent / "embedded"
+
+
+def large_data_dir() -> Path:
+    """Default folder of the large training set (built, not shipped):
+    `$GRASP_BENCH_CACHE/data/large`, else `~/.cache/grasp_bench/data/large`."""
+    root = os.environ.get("GRASP_BENCH_CACHE") or Path.home() / ".cache" / "grasp_bench"
+    return Path(root) / "data" / "large"
+
+
+def train_data_dir(train_set: str, data: str | Path | None) -> Path | None:
+    """The dataset folder that `train --train-set` names (None: the embedded dataset).
+
+    `large` is `data` if given, else `large_data_dir()`; it must have been built.
+
+    Raises:
+        DataFileError: unknown set, or the large set is not built (the message says how).
+    """
+    if train_set == "embedded":
+        return Path(data) if data is not None else None
+    if train_set != "large":
+        raise DataFileError(f"unknown training set {train_set!r} (embedded, large)")
+    root = Path(data) if data is not None else large_data_dir()
+    if not (root / MANIFEST_NAME).is_file():
+        out = f" --out {root}" if data is not None else ""
+        raise DataFileError(
+            f"no large training set at {root}; build it with "
+            f"`grasp-bench data build --train-set large{out}` (about 2.5 h on 2 cores, resumable)"
+        )
+    return root
 
 
 def manifest_hash(data: dict) -> str:
