@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from grasp_bench.bench.data.build import BuildConfig
+from grasp_bench.bench.data.build import LARGE_TRAIN_INSTANCES, BuildConfig
 from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = ["register", "run"]
@@ -15,16 +15,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("data", help="build, summarise or show grasp datasets")
     sub = parser.add_subparsers(dest="data_command", metavar="ACTION")
 
-    b = sub.add_parser("build", help="build (or resume) the embedded dataset")
+    b = sub.add_parser("build", help="build (or resume) the embedded dataset or the large training set")
+    b.add_argument("--train-set", choices=("embedded", "large"), default="embedded",
+                   help="embedded: the shipped dataset; large: N wide-shape train instances per ID "
+                        "category plus the embedded id/ood/real objects (default: embedded)")  # fmt: skip
     b.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: the packaged embedded dataset folder)")  # fmt: skip
+                   help="output folder (default: the packaged embedded dataset folder; for "
+                        "--train-set large $GRASP_BENCH_CACHE/data/large)")  # fmt: skip
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--candidates", type=int, default=BuildConfig.candidates,
                    help=f"grasp candidates per object (default {BuildConfig.candidates})")  # fmt: skip
     b.add_argument("--workers", type=int, default=None,
                    help="simulator worker processes (default: CPU count)")  # fmt: skip
-    b.add_argument("--objects-per-category", type=int, default=5, metavar="K",
-                   help="instances per ID category (OOD: min(K, 2); real: min(2K, 10))")  # fmt: skip
+    b.add_argument("--objects-per-category", type=int, default=None, metavar="K",
+                   help="embedded set: instances per ID category (OOD: min(K, 2); real: min(2K, 10); "
+                        "default 5)")  # fmt: skip
+    b.add_argument("--wide-instances", type=int, default=None, metavar="N",
+                   help=f"large set: wide-shape train instances per ID category "
+                        f"(default {LARGE_TRAIN_INSTANCES})")  # fmt: skip
 
     i = sub.add_parser("info", help="print the splits of a dataset")
     i.add_argument("--data", type=Path, default=None, help="dataset folder (default: embedded)")
@@ -56,17 +64,40 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from grasp_bench.bench.data.build import BuildConfig, build_dataset
-    from grasp_bench.bench.data.manifest import default_data_dir
+    from grasp_bench.bench.data.build import build_dataset
 
-    if args.candidates < 1 or args.objects_per_category < 1 or (args.workers or 1) < 1:
-        raise GraspBenchError("--candidates, --objects-per-category and --workers must be >= 1")
-    out = args.out if args.out is not None else default_data_dir()
-    config = BuildConfig(seed=args.seed, candidates=args.candidates,
-                         objects_per_category=args.objects_per_category)  # fmt: skip
+    config = _build_config(args)
+    out = args.out if args.out is not None else _default_out(args.train_set)
     manifest = build_dataset(out, config, workers=args.workers)
     print(f"wrote {out} (manifest {manifest.hash[:16]})")
     return 0
+
+
+def _build_config(args: argparse.Namespace) -> BuildConfig:
+    """The `BuildConfig` that `data build`'s options name.
+
+    Raises:
+        GraspBenchError: a count below 1, or an option of the other training set.
+    """
+    large = args.train_set == "large"
+    if large and args.objects_per_category is not None:
+        raise GraspBenchError("--objects-per-category is for --train-set embedded (the large set "
+                              "takes the embedded id/ood/real objects); use --wide-instances")
+    if not large and args.wide_instances is not None:
+        raise GraspBenchError("--wide-instances is for --train-set large")
+    counts = (args.candidates, args.workers, args.objects_per_category, args.wide_instances)
+    if any(c is not None and c < 1 for c in counts):
+        raise GraspBenchError("--candidates, --objects-per-category, --wide-instances and --workers must be >= 1")
+    k = args.objects_per_category or BuildConfig.objects_per_category
+    n = args.wide_instances or LARGE_TRAIN_INSTANCES
+    return BuildConfig(seed=args.seed, candidates=args.candidates, objects_per_category=k,
+                       wide_instances=n if large else 0)  # fmt: skip
+
+
+def _default_out(train_set: str) -> Path:
+    from grasp_bench.bench.data.manifest import default_data_dir, large_data_dir
+
+    return large_data_dir() if train_set == "large" else default_data_dir()
 
 
 def _manifest(args: argparse.Namespace):  # noqa: ANN202

@@ -20,6 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("method", help="registered method name, e.g. graspmf")
     parser.add_argument("--data", type=Path, default=None, help="dataset folder (default: the embedded dataset)")
+    parser.add_argument("--train-set", choices=("embedded", "large"), default="embedded",
+                        help="large: the built large training set, at --data or its default folder "
+                             "(`grasp-bench data build --train-set large`); default: embedded")
     parser.add_argument("--out", type=Path, default=None,
                         help="checkpoint file (default: the shipped checkpoint of the method)")
     parser.add_argument("--steps", type=int, default=None, help="optimisation steps")
@@ -45,6 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench import registry
     from grasp_bench.bench.devices import resolve_device
+    from grasp_bench.bench.data.manifest import train_data_dir
     from grasp_bench.bench.interface import TrainOptions
     from grasp_bench.bench.paths import checkpoint_dir
     from grasp_bench.methods.common.trainer import validation_path
@@ -67,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     default_dir = checkpoint_dir() / "partial" if partial else checkpoint_dir()
     out = args.out or default_dir / (cls.checkpoint_file or f"{cls.name}.pt")
     options = TrainOptions(
-        out=out, data=args.data, steps=args.steps, seed=args.seed, resume=not args.fresh,
+        out=out, data=train_data_dir(args.train_set, args.data), steps=args.steps, seed=args.seed, resume=not args.fresh,
         progress=not args.no_progress, lr=args.lr, objects_per_batch=args.objects_per_batch,
         grasps_per_object=args.grasps_per_object, threads=args.threads,
         budget_minutes=args.budget_minutes, validate_every=args.validate_every,
