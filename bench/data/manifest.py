@@ -83,7 +83,7 @@ def train_data_dir(train_set: str, data: str | Path | None) -> Path | None:
         out = f" --out {root}" if data is not None else ""
         raise DataFileError(
             f"no large training set at {root}; build it with "
-            f"`grasp-bench data build --train-set large{out}` (about 2.5 h on 2 cores, resumable)"
+            f"`grasp-bench data build --train-set large{out}` (about 3 h on 2 cores, resumable)"
         )
     return root
 
