@@ -1,4 +1,8 @@
-"""Write a file so that readers only ever see the old or the complete new version."""
+"""Write a file or a folder so that readers only ever see the old or the complete new version.
+
+`atomic_path` (one file) is defined at the package root, `grasp_bench.atomic`, where `sim/`
+uses it too; it is importable from here with the folder and writability helpers.
+"""
 
 from __future__ import annotations
 
@@ -10,27 +14,10 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
+from grasp_bench.atomic import atomic_path
 from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = ["atomic_dir", "atomic_path", "check_writable"]
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Yield a temporary sibling of `path` to write; it replaces `path` only if the block succeeds.
-
-    An interrupted writer (an exception, or a kill before the rename) leaves `path` untouched.
-    The temporary name is unique, so processes racing to write one path never share a file.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        yield tmp
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    os.replace(tmp, path)
 
 
 @contextlib.contextmanager

@@ -1,11 +1,13 @@
-"""Exceptions that the CLI turns into one clear line and a non-zero exit."""
+"""Exceptions that the CLI turns into one clear line and a non-zero exit.
 
+The base class, `GraspBenchError`, is defined at the package root (`grasp_bench.errors`) so
+that the simulator shares it without importing the harness; it is importable from here too.
+"""
 
-class GraspBenchError(Exception):
-    """An error caused by the user's input or environment (bad file, unknown name, ...).
+from grasp_bench.errors import GraspBenchError
 
-    The CLI prints its message on one line without a traceback (unless `--debug`).
-    """
+__all__ = ["GraspBenchError", "UnknownMethodError", "DuplicateMethodError",
+           "CheckpointMissingError", "TorchFileError"]
 
 
 class UnknownMethodError(GraspBenchError, KeyError):

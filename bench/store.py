@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.hashing import canonical_json, sha256_json
+from grasp_bench.hashing import canonical_json, sha256_json
 
 __all__ = [
     "APPLICATION_ID",

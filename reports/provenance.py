@@ -14,7 +14,7 @@ from datetime import datetime, timezone
 
 import pandas as pd
 
-from grasp_bench.bench.hashing import sha256_json
+from grasp_bench.hashing import sha256_json
 
 __all__ = ["sweep_command", "provenance_lines"]
 

@@ -1,6 +1,6 @@
 """Errors raised by the simulator for bad user input."""
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.errors import GraspBenchError
 
 
 class InvalidMeshError(GraspBenchError):

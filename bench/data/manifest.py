@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from grasp_bench.bench.atomic import atomic_path
-from grasp_bench.bench.hashing import sha256_json
+from grasp_bench.hashing import sha256_json
 from grasp_bench.bench.data.acronym import DataFileError, GraspFile, read_grasp_file
 
 __all__ = [
