@@ -12,7 +12,7 @@ import numpy as np
 from grasp_bench.bench.atomic import atomic_path, check_writable
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig, parse_options
-from grasp_bench.sim.flex_agreement import POOLS
+from grasp_bench.bench.flex.agreement import POOLS
 
 _FOLDER_FILES = ("trials.csv", "per_object.csv", "per_category.csv")  # what --acronym --out writes
 
@@ -76,7 +76,7 @@ def read_h5_input(h5: Path, mesh_root: Path):  # noqa: ANN201 - (SimObject, gras
 
     The one place that reads grasp files; swap it for the dataset loader when it exists.
     """
-    from grasp_bench.sim.acronym_h5 import read_acronym_h5
+    from grasp_bench.bench.flex.acronym_h5 import read_acronym_h5
 
     data = read_acronym_h5(h5, mesh_root)
     return data.obj, data.grasps, data.labels
@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_folders(args: argparse.Namespace, config: SimConfig) -> int:
     """Agreement over whole ACRONYM folders: tables per object and category, then pooled."""
-    from grasp_bench.sim.flex_agreement import (agreement_table, load_labelled_objects,
+    from grasp_bench.bench.flex.agreement import (agreement_table, load_labelled_objects,
                                                 pooled_agreement, sample_indices,
                                                 simulate_agreement)
 

@@ -1,5 +1,5 @@
 """Agreement with FleX labels over ACRONYM folders: sampling pools, tables, the CLI, and the
-simulator's agreement on FleX objects it was not tuned on (sim/CALIBRATION.md)."""
+simulator's agreement on FleX objects it was not tuned on (docs/simulator.md)."""
 
 from __future__ import annotations
 
@@ -13,16 +13,14 @@ import pytest
 from grasp_bench.bench.cli import main
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim import SimConfig
-from grasp_bench.sim.flex_agreement import (TUNING_PER_CLASS, agreement_table,
+from grasp_bench.bench.flex.agreement import (TUNING_PER_CLASS, agreement_table,
                                             load_labelled_objects, pooled_agreement,
                                             sample_indices, simulate_agreement,
                                             tuning_indices)
 
-from .conftest import DATA
+from .conftest import DATA, acronym_dir, acronym_dir_skip
 
 FLEX_DATA = Path(__file__).resolve().parents[1] / "data" / "acronym-flex"
-# All 19 objects beside the Mug; present beside a checkout (and in CI), not in a wheel.
-SHARED_FLEX = Path(__file__).resolve().parents[3] / "shared" / "data" / "acronym-flex"
 
 
 def _labels(n_pos: int, n_neg: int) -> np.ndarray:
@@ -106,7 +104,7 @@ def test_unwritable_out_fails_before_simulating(tmp_path, capsys):
     assert "cannot write" in capsys.readouterr().err
 
 
-# Measured at the calibrated defaults (sim/CALIBRATION.md); each threshold sits below the
+# Measured at the calibrated defaults (docs/simulator.md); each threshold sits below the
 # measurement by about the sampling spread of its draw. Naive replays score 0.46-0.64.
 SHIPPED_PER_OBJECT = 12  # holdout grasps per shipped object, half positive: 48 trials, 0.854
 MIN_BALANCED_SHIPPED = 0.75
@@ -124,10 +122,10 @@ def test_agreement_on_the_shipped_flex_objects():
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not SHARED_FLEX.is_dir(), reason="shared/data/acronym-flex is not beside the checkout")
+@acronym_dir_skip()
 def test_agreement_on_all_20_flex_objects_outside_the_tuning_subset():
-    objects = load_labelled_objects([SHARED_FLEX, DATA])
-    assert len(objects) == 20
+    objects = load_labelled_objects([acronym_dir(), DATA])
+    assert len(objects) == 20, "the thresholds were measured on the 19 calibration objects + the Mug"
     indices = [sample_indices(o.data.labels, 50, "holdout") for o in objects]
     trials = simulate_agreement(objects, indices, SimConfig(), workers=2)
     assert pooled_agreement(trials).balanced_accuracy >= MIN_BALANCED_ALL_20

@@ -2,17 +2,15 @@
 and each does what it says (early exit keeps verdicts, pad contact and pad boxes reject
 grasps held below the pad, the shake's lever scaling and fade-in)."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from grasp_bench.sim import Reason, SimConfig, evaluate_grasps
-from grasp_bench.sim.acronym_h5 import read_acronym_h5
+from grasp_bench.bench.flex.acronym_h5 import read_acronym_h5
 from grasp_bench.sim.config import NEUTRAL_DEFAULTS
 from grasp_bench.sim.engine import TrialWorld, _fade_in
 
-from .conftest import box, centred_grasp
+from .conftest import acronym_dir, acronym_dir_skip, box, centred_grasp
 
 # The fingerprint of the defaults that made the shipped labels, checkpoints and results.
 V2_FINGERPRINT = "2a98340bc76fb4c8aecba5fd66a54ef8d95d1b283dcc5fd7630b2fc2e85573e5"
@@ -117,18 +115,17 @@ def test_a_changed_breaking_threshold_does_not_leak_into_default_worlds(mug):
             tight.close()
 
 
-SHARED_FLEX = Path(__file__).resolve().parents[3] / "shared" / "data" / "acronym-flex"
 _SCISSORS = "Scissors_b25873c9339c3a6396c572c1e884a20d_0.008904836892064285.h5"
 
 
 @pytest.mark.slow  # about 20 s on a loaded machine; the Mug early-exit test runs by default
-@pytest.mark.skipif(not (SHARED_FLEX / "grasps" / _SCISSORS).is_file(),
-                    reason="shared/data/acronym-flex is not beside the checkout")
+@acronym_dir_skip(f"grasps/{_SCISSORS}")
 def test_fingers_closed_through_a_thin_object_do_not_end_the_trial():
     """Holdout grasps 213 and 1319 of the 0.4 g scissors: the fingers close *through* the
     blade (penetrating it by 3-9 mm), then the solver pushes them apart and the full trial
     holds. The early exit must wait (closed fingers end a trial only with nothing near)."""
-    data = read_acronym_h5(SHARED_FLEX / "grasps" / _SCISSORS, SHARED_FLEX)
+    folder = acronym_dir()
+    data = read_acronym_h5(folder / "grasps" / _SCISSORS, folder)
     grasps = data.grasps[[213, 1319]]
     full, _, _ = _trials(data.obj, grasps, SimConfig())
     assert full == [Reason.SUCCESS, Reason.SUCCESS]

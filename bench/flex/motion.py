@@ -10,13 +10,13 @@ the same verdict: it only reads poses) and records the same four measures:
 * **closing**: from the object's placement to the end of the closing phase, in the world
   (the hand is fixed there), of the object's mesh-frame origin (FleX's displacement matches
   the origin, not the centre of mass: rank correlation 0.69 against 0.57 over the 1000-grasp
-  tuning subset, sim/CALIBRATION.md) and of its orientation (angle of the relative rotation);
+  tuning subset, docs/simulator.md) and of its orientation (angle of the relative rotation);
 * **shaking**: from the end of the lift to the end of the trial (both shakes and the rest), of
   the same origin and orientation relative to the palm, i.e. how far the object slipped in the
   hand. Only for trials that reach the end (a trial lost earlier has no end pose).
 
-`python -m grasp_bench.sim.flex_motion --acronym DIR [DIR ...]` simulates a pool of grasps
-(`flex_agreement`'s pools) and prints, per category and pooled, the simulated and FleX medians,
+`python -m grasp_bench.bench.flex.motion --acronym DIR [DIR ...]` simulates a pool of grasps
+(`bench.flex.agreement`'s pools) and prints, per category and pooled, the simulated and FleX medians,
 their ratio and Spearman's rank correlation per grasp; `--out` writes every trial's row.
 """
 
@@ -39,7 +39,7 @@ from grasp_bench.sim import hand_urdf
 from grasp_bench.sim.config import SimConfig, parse_options
 from grasp_bench.sim.engine import TrialWorld
 from grasp_bench.sim.evaluate import precheck
-from grasp_bench.sim.flex_agreement import (LabelledObject, find_acronym_files, load_labelled_objects,
+from grasp_bench.bench.flex.agreement import (LabelledObject, find_acronym_files, load_labelled_objects,
                                             sample_indices)
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.pool import WorkerPool
