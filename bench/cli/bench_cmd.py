@@ -1,11 +1,11 @@
 """`grasp-bench bench TARGET`: benchmarks of the harness itself (throughput, the simulator's
-tolerance to pose error); each target is one entry in TARGETS."""
+tolerance to pose error); each target is one entry in TARGETS, and methods add their own
+(`bench encoder` is GraspMF's) through `grasp_bench.bench.extensions`."""
 
 from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -13,6 +13,7 @@ from pathlib import Path
 
 
 from grasp_bench.bench.devices import add_device_argument
+from grasp_bench.bench.cli.extend import method_targets
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.paths import PACKAGE_ROOT
 
@@ -255,85 +256,6 @@ def _run_latency(args: argparse.Namespace) -> int:
     return 0
 
 
-def _interleaved_medians(calls: list[Callable[[], object]], warmup: int, repeats: int) -> list[float]:
-    """Median ms of each call, timed in turn within every repeat so that a change in the
-    machine's load affects them alike."""
-    for _ in range(warmup):
-        for call in calls:
-            call()
-    times: list[list[float]] = [[] for _ in calls]
-    for _ in range(repeats):
-        for call, out in zip(calls, times):
-            start = time.perf_counter()
-            call()
-            out.append((time.perf_counter() - start) * 1e3)
-    return [statistics.median(t) for t in times]
-
-
-def _configure_encoder(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--points", type=int, default=1024, help="points per cloud (default 1024)")
-    parser.add_argument("--batch", type=int, default=2, help="clouds in the forward+backward batch (default 2)")
-    parser.add_argument("--repeats", type=int, default=20, help="timed calls after 3 warm-ups (default 20)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads, pinned (default 1)")
-
-
-def _run_encoder(args: argparse.Namespace) -> int:
-    """The VN encoder at GraspMF's shipped sizes against its plain reference, in one run: the
-    forward of one cloud without gradients and forward+backward of a batch, median ms."""
-    import torch
-
-    from grasp_bench.bench.paths import checkpoint_dir
-    from grasp_bench.bench.threads import pinned_threads
-    from grasp_bench.methods.common.checkpoint import read_checkpoint
-    from grasp_bench.methods.common.point_encoder import VNPointEncoder
-    from grasp_bench.methods.common.vn_reference import reference_encoder
-    from grasp_bench.methods.graspmf.config import ModelConfig
-
-    if min(args.points, args.batch, args.repeats, args.threads) < 1:
-        raise GraspBenchError("--points, --batch, --repeats and --threads must be positive")
-    config = ModelConfig().encoder
-    torch.manual_seed(0)
-    encoder = VNPointEncoder(config)
-    shipped = checkpoint_dir() / "graspmf.pt"
-    if shipped.exists():  # trained weights give outputs of a realistic size for the difference
-        weights = read_checkpoint(shipped).weights
-        encoder.load_state_dict({k.removeprefix("encoder."): v for k, v in weights.items()
-                                 if k.startswith("encoder.")})  # fmt: skip
-    params = dict(encoder.named_parameters())
-    clouds = torch.randn(args.batch, args.points, 3)
-    variants = {"fast": encoder, "reference": lambda x: reference_encoder(params, x, config)}
-
-    def forward(fn: Callable) -> Callable[[], object]:
-        def call() -> None:
-            with torch.no_grad():
-                fn(clouds[:1])
-        return call
-
-    def forward_backward(fn: Callable) -> Callable[[], object]:
-        def call() -> None:
-            encoder.zero_grad(set_to_none=True)
-            fn(clouds).square().sum().backward()
-        return call
-
-    with pinned_threads(args.threads) as threads, torch.no_grad():
-        reference = variants["reference"](clouds)
-        difference = (encoder(clouds) - reference).abs().max().item()
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"VN encoder {config} ({'shipped' if shipped.exists() else 'random'} weights), "
-          f"torch threads {threads}, load average {load:.2f}, "
-          f"median of {args.repeats} interleaved calls after 3 warm-ups")
-    if load > 0.5:
-        print("warning: the machine is busy; timings and ratios may be off")
-    print(f"max |fast - reference| output: {difference:.2e} (outputs up to {reference.abs().max():.2e})")
-    print(f"{'':<34} {'fast ms':>9} {'reference ms':>13} {'speed-up':>9}")
-    with pinned_threads(args.threads):
-        for label, make in ((f"forward, 1 x {args.points} points, no grad", forward),
-                            (f"forward+backward, batch {args.batch}", forward_backward)):
-            fast, ref = _interleaved_medians([make(fn) for fn in variants.values()], 3, args.repeats)
-            print(f"{label:<34} {fast:9.2f} {ref:13.2f} {ref / fast:8.2f}x")
-    return 0
-
-
 TARGETS: dict[str, BenchTarget] = {
     "sim": BenchTarget("simulator trials per second (Mug and a procedural cylinder)",
                        _configure_sim, _run_sim),
@@ -343,8 +265,6 @@ TARGETS: dict[str, BenchTarget] = {
                            _configure_latency, _run_latency),
     "tolerance": BenchTarget("simulator success rate on ground-truth positives under known pose errors",
                              _configure_tolerance, _run_tolerance),
-    "encoder": BenchTarget("VN point encoder vs its reference formulation: ms and speed-up",
-                           _configure_encoder, _run_encoder),
 }
 
 
@@ -353,7 +273,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                    description="Measure one part of the harness: its throughput, or "
                                                "the simulator's tolerance to pose error.")
     targets = parser.add_subparsers(dest="target", metavar="TARGET")
-    for name, target in TARGETS.items():
+    for name, target in {**TARGETS, **method_targets("bench", TARGETS)}.items():
         sub = targets.add_parser(name, help=target.help, description=target.help)
         target.configure(sub)
         sub.set_defaults(func=target.run)

@@ -1,0 +1,138 @@
+"""GraspMF's own commands, added to the CLI through the `grasp_bench.commands` entry point:
+`grasp-bench toy seam` (the SO(3) seam experiment of the GraspMF paper, Fig. 2) and
+`grasp-bench bench encoder` (the VN point encoder at GraspMF's shipped sizes against its plain
+reference formulation). Torch and the experiment code are imported when a command runs."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.extensions import CommandExtension
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def _configure_seam(parser: argparse.ArgumentParser) -> None:
+    parser.description = ("Train an FM and a MeanFlow MLP on the SO(3) seam distribution and score "
+                          "their samples at each step budget; writes seam.csv and seam.png.")
+    parser.add_argument("--out", type=Path, default=Path("runs/toy_seam"), help="output folder")
+    parser.add_argument("--steps", type=_positive_int, default=3000, help="training steps per model")
+    parser.add_argument("--seed", type=int, default=0, help="random seed")
+    parser.add_argument(
+        "--samples", type=_positive_int, default=2000, help="samples per model and budget"
+    )
+
+
+def _run_seam(args: argparse.Namespace) -> int:
+    """Runs the seam experiment and prints its table."""
+    import torch
+
+    from grasp_bench.methods.graspmf.toy_seam import run_seam_experiment
+
+    torch.set_num_threads(1)
+    rows = run_seam_experiment(args.out, steps=args.steps, seed=args.seed, num_samples=args.samples)
+    print(f"{'model':<9} {'T':>3} {'within10deg':>11} {'mean_deg':>9} {'coverage':>9} {'ks':>7}")
+    for r in rows:
+        print(f"{r.model:<9} {r.T:>3} {r.within10deg:>11.3f} {r.mean_deg:>9.2f} {r.coverage:>9.2f} {r.ks:>7.3f}")
+    print(f"wrote {args.out / 'seam.csv'} and {args.out / 'seam.png'}")
+    return 0
+
+
+def _interleaved_medians(calls: list[Callable[[], object]], warmup: int, repeats: int) -> list[float]:
+    """Median ms of each call, timed in turn within every repeat so that a change in the
+    machine's load affects them alike."""
+    for _ in range(warmup):
+        for call in calls:
+            call()
+    times: list[list[float]] = [[] for _ in calls]
+    for _ in range(repeats):
+        for call, out in zip(calls, times):
+            start = time.perf_counter()
+            call()
+            out.append((time.perf_counter() - start) * 1e3)
+    return [statistics.median(t) for t in times]
+
+
+def _configure_encoder(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--points", type=int, default=1024, help="points per cloud (default 1024)")
+    parser.add_argument("--batch", type=int, default=2, help="clouds in the forward+backward batch (default 2)")
+    parser.add_argument("--repeats", type=int, default=20, help="timed calls after 3 warm-ups (default 20)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads, pinned (default 1)")
+
+
+def _run_encoder(args: argparse.Namespace) -> int:
+    """The VN encoder at GraspMF's shipped sizes against its plain reference, in one run: the
+    forward of one cloud without gradients and forward+backward of a batch, median ms."""
+    import torch
+
+    from grasp_bench.bench.paths import checkpoint_dir
+    from grasp_bench.bench.threads import pinned_threads
+    from grasp_bench.methods.common.checkpoint import read_checkpoint
+    from grasp_bench.methods.common.point_encoder import VNPointEncoder
+    from grasp_bench.methods.common.vn_reference import reference_encoder
+    from grasp_bench.methods.graspmf.config import ModelConfig
+
+    if min(args.points, args.batch, args.repeats, args.threads) < 1:
+        raise GraspBenchError("--points, --batch, --repeats and --threads must be positive")
+    config = ModelConfig().encoder
+    torch.manual_seed(0)
+    encoder = VNPointEncoder(config)
+    shipped = checkpoint_dir() / "graspmf.pt"
+    if shipped.exists():  # trained weights give outputs of a realistic size for the difference
+        weights = read_checkpoint(shipped).weights
+        encoder.load_state_dict({k.removeprefix("encoder."): v for k, v in weights.items()
+                                 if k.startswith("encoder.")})  # fmt: skip
+    params = dict(encoder.named_parameters())
+    clouds = torch.randn(args.batch, args.points, 3)
+    variants = {"fast": encoder, "reference": lambda x: reference_encoder(params, x, config)}
+
+    def forward(fn: Callable) -> Callable[[], object]:
+        def call() -> None:
+            with torch.no_grad():
+                fn(clouds[:1])
+        return call
+
+    def forward_backward(fn: Callable) -> Callable[[], object]:
+        def call() -> None:
+            encoder.zero_grad(set_to_none=True)
+            fn(clouds).square().sum().backward()
+        return call
+
+    with pinned_threads(args.threads) as threads, torch.no_grad():
+        reference = variants["reference"](clouds)
+        difference = (encoder(clouds) - reference).abs().max().item()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"VN encoder {config} ({'shipped' if shipped.exists() else 'random'} weights), "
+          f"torch threads {threads}, load average {load:.2f}, "
+          f"median of {args.repeats} interleaved calls after 3 warm-ups")
+    if load > 0.5:
+        print("warning: the machine is busy; timings and ratios may be off")
+    print(f"max |fast - reference| output: {difference:.2e} (outputs up to {reference.abs().max():.2e})")
+    print(f"{'':<34} {'fast ms':>9} {'reference ms':>13} {'speed-up':>9}")
+    with pinned_threads(args.threads):
+        for label, make in ((f"forward, 1 x {args.points} points, no grad", forward),
+                            (f"forward+backward, batch {args.batch}", forward_backward)):
+            fast, ref = _interleaved_medians([make(fn) for fn in variants.values()], 3, args.repeats)
+            print(f"{label:<34} {fast:9.2f} {ref:13.2f} {ref / fast:8.2f}x")
+    return 0
+
+
+COMMANDS = (
+    CommandExtension("toy", "seam",
+                     "SO(3) baseball-seam toy: Flow Matching vs MeanFlow at T in {1,2,3,5,10,50}",
+                     _configure_seam, _run_seam),
+    CommandExtension("bench", "encoder",
+                     "VN point encoder vs its reference formulation: ms and speed-up",
+                     _configure_encoder, _run_encoder),
+)
