@@ -1,0 +1,143 @@
+"""Imports run one way between the package's rooms (read from the source with `ast`):
+
+* the package root's own modules (`errors`, `hashing`, `atomic`) import no room;
+* `sim/` imports nothing from `bench/`, `methods/` or `reports/`: the simulator stands alone;
+* `bench/` (all but its CLI) imports no method, no report and not the CLI;
+* a method imports no other method (`methods/common/` is shared), nor the CLI or `reports/`;
+* `reports/` imports no method and not the CLI;
+* the CLI (`bench/cli/`, `bench/__main__.py`) wires everything, but reaches a particular
+  method's commands through `grasp_bench.commands` entry points, not by importing it.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ROOMS = ("bench", "methods", "reports", "sim")
+
+
+def room(module: str) -> str:
+    """The room of a dotted module name under `grasp_bench`: base, sim, bench, cli, reports,
+    methods (the package itself), methods.common or methods.NAME."""
+    parts = module.split(".")[1:]
+    if not parts or parts[0] not in ROOMS:
+        return "base"
+    if parts[0] == "bench" and len(parts) > 1 and parts[1] in ("cli", "__main__"):
+        return "cli"
+    if parts[0] == "methods" and len(parts) > 1:
+        return f"methods.{parts[1]}"
+    return parts[0]
+
+
+def allowed(src: str, dst: str) -> bool:
+    """Whether a module of room `src` may import one of room `dst`."""
+    if src == dst or dst == "base":
+        return True
+    lower = {"base": set(), "sim": set(), "bench": {"sim"}, "reports": {"sim", "bench"}}
+    if src in lower:
+        return dst in lower[src]
+    if src == "cli":
+        return dst in ("sim", "bench", "reports", "methods", "methods.common")
+    if src.startswith("methods."):
+        return dst in ("sim", "bench", "methods") or (dst == "methods.common" and src != dst)
+    return False
+
+
+def module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(["grasp_bench", *parts])
+
+
+def imported(tree: ast.AST, module: str, is_package: bool) -> set[str]:
+    """Every `grasp_bench` module a source imports, relative imports resolved, function-level
+    imports included."""
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = module.split(".")[: len(module.split(".")) - node.level + is_package]
+                base = ".".join(anchor + ([base] if base else []))
+            found.add(base)
+            found |= {f"{base}.{a.name}" for a in node.names}
+    return {name for name in found if name.startswith("grasp_bench.")}
+
+
+def violations(root: Path) -> list[str]:
+    """'module -> imported (src room -> dst room)' for every import against the direction."""
+    out = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).parts
+        if rel[0] not in ROOMS and len(rel) > 1:
+            continue  # tests/, build folders, virtual environments
+        module = module_name(path, root)
+        src = room(module)
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for name in sorted(imported(tree, module, path.name == "__init__.py")):
+            if not allowed(src, room(name)):
+                out.append(f"{module} -> {name} ({src} -> {room(name)})")
+    return out
+
+
+def test_imports_run_one_way():
+    assert violations(ROOT) == []
+
+
+def test_the_rooms_are_where_the_check_looks():
+    assert all((ROOT / name / "__init__.py").is_file() for name in ROOMS)
+    assert len(list((ROOT / "sim").glob("*.py"))) > 5
+
+
+@pytest.mark.parametrize(
+    ("path", "source", "expected"),
+    [
+        ("sim/x.py", "from grasp_bench.bench.errors import GraspBenchError",
+         "grasp_bench.sim.x -> grasp_bench.bench.errors (sim -> bench)"),
+        ("sim/x.py", "def f():\n    from ..bench import store",
+         "grasp_bench.sim.x -> grasp_bench.bench.store (sim -> bench)"),
+        ("bench/cli/toy_cmd.py", "import grasp_bench.methods.graspmf.toy_seam",
+         "grasp_bench.bench.cli.toy_cmd -> grasp_bench.methods.graspmf.toy_seam (cli -> methods.graspmf)"),
+        ("methods/egf/sampler.py", "from grasp_bench.methods.graspmf import flow",
+         "grasp_bench.methods.egf.sampler -> grasp_bench.methods.graspmf (methods.egf -> methods.graspmf)"),
+        ("methods/common/x.py", "from grasp_bench.methods.egf.model import EGFNet",
+         "grasp_bench.methods.common.x -> grasp_bench.methods.egf.model (methods.common -> methods.egf)"),
+        ("reports/x.py", "from grasp_bench.methods.common import MLP",
+         "grasp_bench.reports.x -> grasp_bench.methods.common (reports -> methods.common)"),
+        ("bench/sweep.py", "from grasp_bench.reports.summary import summary_table",
+         "grasp_bench.bench.sweep -> grasp_bench.reports.summary (bench -> reports)"),
+        ("errors.py", "from grasp_bench.sim import SimConfig",
+         "grasp_bench.errors -> grasp_bench.sim (base -> sim)"),
+    ],
+)
+def test_an_import_against_the_direction_is_reported(tmp_path, path, source, expected):
+    for name in ROOMS:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "__init__.py").write_text("")
+    (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / path).write_text(source + "\n")
+    assert expected in violations(tmp_path)
+
+
+def test_allowed_imports_are_not_reported(tmp_path):
+    sources = {
+        "sim/x.py": "from grasp_bench.errors import GraspBenchError\nfrom . import y",
+        "bench/x.py": "from grasp_bench.sim import SimConfig",
+        "bench/cli/x.py": "from grasp_bench.reports import report\nfrom grasp_bench.methods.common import trainer",
+        "methods/egf/x.py": "from grasp_bench.bench.interface import GraspSampler\nfrom ..common import mlp",
+        "reports/x.py": "from grasp_bench.bench.store import ResultsStore",
+    }
+    for name in ROOMS:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "__init__.py").write_text("")
+    for path, source in sources.items():
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / path).write_text(source + "\n")
+    assert violations(tmp_path) == []
