@@ -40,7 +40,7 @@ class SimConfig:
     Protocol per grasp: python-fcl pre-check -> pre-grasp (backed off along -z) -> approach ->
     close -> lift (retreat along -approach) -> linear shake along the approach axis ->
     rotational shake about the finger (closing) axis -> success test. Defaults are the values
-    calibrated against the ACRONYM FleX labels (see sim/CALIBRATION.md).
+    calibrated against the ACRONYM FleX labels (see docs/simulator.md).
     """
 
     # --- world ---------------------------------------------------------------------------
@@ -70,7 +70,7 @@ class SimConfig:
     object_collision: str = "mesh"
     """Collision shape of the moving object: "mesh", its exact triangle mesh (calibrated, the
     default), "vhacd", a V-HACD convex decomposition cached on disk (faster, less faithful;
-    see sim/CALIBRATION.md), or "coacd", a CoACD decomposition cached likewise. The fcl
+    see docs/simulator.md), or "coacd", a CoACD decomposition cached likewise. The fcl
     pre-check always uses the exact mesh."""
     vhacd_resolution: int = 100_000
     """V-HACD voxel resolution for `object_collision="vhacd"`."""
@@ -87,7 +87,7 @@ class SimConfig:
     collision_margin: float = 0.001
     """Bullet collision margin of the object and the hand pieces (m). Bullet keeps shapes this
     far apart. 1 mm (Bullet's default) agreed best with FleX: 0.5 mm scored 0.845 against 0.88
-    on the tuning subset (sim/CALIBRATION.md)."""
+    on the tuning subset (docs/simulator.md)."""
 
     simulated_mass: float | None = 0.05
     """When set (kg), every object is simulated at this mass, its inertia scaled by the same
@@ -166,7 +166,7 @@ class SimConfig:
     """When set (m), the rotational shake's amplitude of a grasp is scaled by
     (lever_ref / L)^`rotation_shake_lever_exponent`, L the distance from the object's centre of
     mass to the finger axis through the grasp centre, clipped to [lever_ref / 2, 2 lever_ref]:
-    gentler for long levers, harsher near the centre of mass (sim/CALIBRATION.md, lever table).
+    gentler for long levers, harsher near the centre of mass (docs/simulator.md, lever table).
     None: the same amplitude for every grasp."""
     rotation_shake_lever_exponent: float = 0.5
     """Exponent of the lever scaling of `rotation_shake_lever_ref`."""
@@ -177,7 +177,7 @@ class SimConfig:
     would give: the fingers have closed fully with no part of the object within 1 cm of them
     (nothing can be held again), or, with zero gravity, the object has moved beyond the reach of
     every colliding hand piece for the rest of the trial and is moving away. Verdicts are those
-    of the full trial (all 2000 holdout trials of sim/CALIBRATION.md; tests/sim/
+    of the full trial (all 2000 holdout trials of docs/simulator.md; tests/sim/
     test_v2_options.py); only the number of physics steps changes."""
 
     # --- finger pads ---------------------------------------------------------------------

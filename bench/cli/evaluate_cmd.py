@@ -59,7 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "cached V-HACD decomposition (faster)")
     parser.add_argument("--vhacd-resolution", type=int, default=SimConfig.vhacd_resolution,
                         help=f"V-HACD voxel resolution (default {SimConfig.vhacd_resolution}; "
-                             "1000000 agreed best with FleX, see sim/CALIBRATION.md)")
+                             "1000000 agreed best with FleX, see docs/simulator.md)")
     add_sim_option(parser)
     parser.set_defaults(func=run)
 

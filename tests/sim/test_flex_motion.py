@@ -41,7 +41,7 @@ def test_a_centred_box_barely_moves_and_an_offset_one_is_pushed_to_the_centre():
     the first finger pushes it about 1 cm before the second one meets it. Held, it slips about
     5 mm in the hand: the rotational shake starts abruptly (its angular velocity jumps to its
     peak), and friction needs ~10 ms to bring the box up to the hand's speed (without that
-    shake it slips 0.1 mm; sim/CALIBRATION.md)."""
+    shake it slips 0.1 mm; docs/simulator.md)."""
     world = MotionWorld(box((0.04, 0.04, 0.04)), SimConfig())
     try:
         reason, still = world.motion(centred_grasp())
@@ -67,7 +67,7 @@ def test_flex_motion_is_read_from_the_file_and_compared_per_category(mug, tmp_pa
     assert set(table.category) == {"Mug", "pooled"} and set(table.measure) == set(MEASURES)
     close = table[(table.category == "pooled") & (table.measure == "close_lin")].iloc[0]
     assert close.n == (trials.close_lin.notna()).sum()
-    assert 0.3 < close.ratio < 3  # the same scale as FleX's (the 20 objects: 0.85, sim/CALIBRATION.md)
+    assert 0.3 < close.ratio < 3  # the same scale as FleX's (the 20 objects: 0.85, docs/simulator.md)
 
 
 def test_a_file_without_flex_motion_reads_as_none(tmp_path):

@@ -1,5 +1,5 @@
 """Agreement with ACRONYM's FleX labels on a fixed stratified subset of the Mug (a test that can
-fail: the threshold sits a little below the measured value, see sim/CALIBRATION.md)."""
+fail: the threshold sits a little below the measured value, see docs/simulator.md)."""
 
 import dataclasses
 
@@ -12,7 +12,7 @@ from grasp_bench.sim.agreement import Agreement, stratified_subset
 SUBSET_PER_CLASS = 20
 SUBSET_SEED = 1  # the calibration tuned on 25 per class (seed 0); this subset measured 0.95
 MIN_BALANCED = 0.85  # the Mug target; naive replays score 0.46-0.64, all 2000 grasps 0.858
-MIN_BALANCED_400 = 0.82  # all 2000 grasps measured 0.858 (session 2's 0.8625 on these 400)
+MIN_BALANCED_400 = 0.82  # all 2000 grasps measured 0.858 (0.8625 on these 400 at the v1 settings)
 MASS_SUBSET_PER_CLASS = 10
 MIN_SAME_VERDICT = 0.85
 
@@ -38,7 +38,7 @@ def test_mug_agreement_on_400_grasps(mug):
 def test_verdicts_carry_over_to_an_8x_heavier_mug(mug, simulated_mass):
     """Every object is simulated at one mass by default, so the same geometry 8x heavier keeps
     every verdict; with its own mass and a grip proportional to it, it keeps most of them (0.94
-    on the 200-grasp tuning subset; sim/CALIBRATION.md)."""
+    on the 200-grasp tuning subset; docs/simulator.md)."""
     config = SimConfig(simulated_mass=simulated_mass)
     subset = stratified_subset(mug.labels, MASS_SUBSET_PER_CLASS, SUBSET_SEED)
     heavy = dataclasses.replace(mug.obj, mass=8 * mug.obj.mass, inertia=8 * mug.obj.inertia)
