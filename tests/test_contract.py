@@ -6,12 +6,18 @@ import pytest
 from grasp_bench.bench import registry
 from grasp_bench.bench.contract import CONTRACT_CHECKS, contract_observation, run_contract
 from grasp_bench.methods.prior import PriorSampler
+from grasp_bench.methods.template.sampler import TemplateSampler
 
 
 @pytest.mark.parametrize("check", CONTRACT_CHECKS, ids=lambda c: c.__name__)
 @pytest.mark.parametrize("method", registry.names())
 def test_registered_method_meets_contract(method, check):
     check(registry.load_class(method))
+
+
+@pytest.mark.parametrize("check", CONTRACT_CHECKS, ids=lambda c: c.__name__)
+def test_the_method_template_meets_contract(check):
+    check(TemplateSampler)
 
 
 class _NotRotations(PriorSampler):

@@ -3,7 +3,8 @@
 * the package root's own modules (`errors`, `hashing`, `atomic`) import no room;
 * `sim/` imports nothing from `bench/`, `methods/` or `reports/`: the simulator stands alone;
 * `bench/` (all but its CLI) imports no method, no report and not the CLI;
-* a method imports no other method (`methods/common/` is shared), nor the CLI or `reports/`;
+* a method imports no other method (`methods/common/` and `methods/api.py` are shared), nor the
+  CLI or `reports/`;
 * `reports/` imports no method and not the CLI;
 * the CLI (`bench/cli/`, `bench/__main__.py`) wires everything, but reaches a particular
   method's commands through `grasp_bench.commands` entry points, not by importing it.
@@ -18,6 +19,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ROOMS = ("bench", "methods", "reports", "sim")
+SHARED_METHOD_MODULES = ("common", "api")  # what every method may import: the shared layer
 
 
 def room(module: str) -> str:
@@ -29,7 +31,7 @@ def room(module: str) -> str:
     if parts[0] == "bench" and len(parts) > 1 and parts[1] in ("cli", "__main__"):
         return "cli"
     if parts[0] == "methods" and len(parts) > 1:
-        return f"methods.{parts[1]}"
+        return "methods.common" if parts[1] in SHARED_METHOD_MODULES else f"methods.{parts[1]}"
     return parts[0]
 
 
@@ -132,6 +134,7 @@ def test_allowed_imports_are_not_reported(tmp_path):
         "bench/x.py": "from grasp_bench.sim import SimConfig",
         "bench/cli/x.py": "from grasp_bench.reports import report\nfrom grasp_bench.methods.common import trainer",
         "methods/egf/x.py": "from grasp_bench.bench.interface import GraspSampler\nfrom ..common import mlp",
+        "methods/template/x.py": "from grasp_bench.methods.api import TorchSampler",
         "reports/x.py": "from grasp_bench.bench.store import ResultsStore",
     }
     for name in ROOMS:

@@ -28,6 +28,7 @@ from grasp_bench.methods.common.trainer import (
     state_path,
     validation_path,
 )
+from grasp_bench.methods.template.sampler import TemplateSampler
 
 
 # -- a throwaway learned method, written only against the shared layer --------------------------
@@ -120,8 +121,13 @@ def test_a_throwaway_method_trains_loads_and_passes_the_contract(train_data, tmp
         registry.load_class("graspmf").load(ckpt)
 
 
-# -- the training contract over every trainable registered method ------------------------------
-TRAINABLE = [n for n in registry.names() if registry.load_class(n).is_trainable()]
+# -- the training contract over every trainable registered method and the method template ------
+TRAINABLE = [n for n in registry.names() if registry.load_class(n).is_trainable()] + ["template"]
+
+
+def _class(method: str):
+    """The sampler class of a trainable registered method, or the (unregistered) template."""
+    return TemplateSampler if method == "template" else registry.load_class(method)
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +138,7 @@ def trained(train_data, tmp_path_factory):
     def get(method: str) -> Path:
         if method not in cache:
             out = tmp_path_factory.mktemp("trained") / f"{method}.pt"
-            cache[method] = registry.load_class(method).train(_options(out, train_data))
+            cache[method] = _class(method).train(_options(out, train_data))
         return cache[method]
 
     return get
@@ -141,13 +147,13 @@ def trained(train_data, tmp_path_factory):
 @pytest.mark.parametrize("check", CONTRACT_CHECKS, ids=lambda c: c.__name__)
 @pytest.mark.parametrize("method", TRAINABLE)
 def test_trained_checkpoint_meets_the_contract(method, check, trained):
-    cls, ckpt = registry.load_class(method), trained(method)
+    cls, ckpt = _class(method), trained(method)
     check(cls, lambda: cls.load(ckpt))
 
 
 @pytest.mark.parametrize("method", TRAINABLE)
 def test_trained_checkpoint_round_trips(method, trained, tmp_path):
-    cls, ckpt = registry.load_class(method), trained(method)
+    cls, ckpt = _class(method), trained(method)
     assert ckpt.is_file()
     if issubclass(cls, TorchSampler):  # re-saving the loaded network changes nothing
         loaded = cls.load(ckpt)
@@ -158,8 +164,8 @@ def test_trained_checkpoint_round_trips(method, trained, tmp_path):
         assert loaded.config == type(cls.default_config).from_dict(read_checkpoint(ckpt).config)
 
 
-def test_the_training_contract_covers_graspmf_and_its_ablations():
-    assert {"graspmf", "graspmf-gs", "graspmf-nosdf", "graspmf-nosched"} <= set(TRAINABLE)
+def test_the_training_contract_covers_graspmf_its_ablations_and_the_template():
+    assert {"graspmf", "graspmf-gs", "graspmf-nosdf", "graspmf-nosched", "template"} <= set(TRAINABLE)
     assert "oracle" not in TRAINABLE and "prior" not in TRAINABLE
 
 
