@@ -9,7 +9,7 @@ source), `model` (the VN encoder, the keypoint
 trunk and the velocity, score and drift heads), `loss`, `integrator` (the public SDE samplers and an
 ODE on the drift) and `sampler` (the benchmark plugin on the shared `TorchSampler`).
 
-Deviations from the public code (`clear-nus/bridger_grasp`, methods notes section 3):
+Deviations from the public code (the repository `clear-nus/bridger_grasp`):
 
 * the backbone is the project's (the shared VN encoder, principal object frame, SE3Dif keypoints
   and per-point trunk, at the sizes of graspmf and se3dif) instead of the public VNN with a

@@ -1,6 +1,6 @@
 """BRIDGER's learned source: a conditional VAE over 6-D grasp coordinates x = [p, log R].
 
-The public grasp code (`pcl_cvae`, methods notes section 3.2) trains a CVAE on the grasps first and
+The public grasp code (`pcl_cvae` in `clear-nus/bridger_grasp`) trains a CVAE on the grasps first and
 then bridges from its samples to the data. Here it is a small module of the BRIDGER network:
 
 * encoder q(w | x, z): Linear -> ELU -> Linear -> ELU -> Linear to the mean and the softplus

@@ -51,7 +51,7 @@ SE3DIF_KEYPOINTS_SCALED: tuple[tuple[float, float, float], ...] = (
     (-0.070302, -0.157671, 0.169396),
     (-0.292920, 0.046133, 0.406806),
 )
-"""SE3Dif's 30 keypoints in its x8 scaled units (methods notes, appendix)."""
+"""SE3Dif's 30 keypoints in its x8 scaled units (the control points of SE3Dif's public code, `robotgradient/grasp_diffusion`)."""
 
 SE3DIF_KEYPOINTS: Tensor = torch.tensor(SE3DIF_KEYPOINTS_SCALED, dtype=torch.float64) / 8.0
 """(30, 3) the same keypoints in metres, hand frame."""

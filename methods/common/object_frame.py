@@ -14,7 +14,7 @@ Two equivariant quantities of a re-centred cloud X (N points):
 backbone modes (`frame` in the configs):
 
 * "none", the paper's plain configuration: z = the C output vectors scaled to unit RMS (the raw
-  output is tiny and nearly rank 1, see issue 12) and M, both in the frame of the data; the trunk
+  output is tiny and nearly rank 1, docs/training.md) and M, both in the frame of the data; the trunk
   must learn SO(3) from augmentation.
 * "principal": everything is expressed in the principal frame F: z = F^T V (invariant), the
   eigenvalues of M, and the grasp is mapped in by (R, p) -> (F^T R, F^T p) and its prediction out

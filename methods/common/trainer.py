@@ -56,7 +56,7 @@ class TrainConfig:
         cloud_points: points per training cloud.
         sdf_points: SDF samples per object.
         lr: Adam learning rate (the GraspMF paper: 1e-4, constant, over ~10K GPU epochs; 1e-3
-            with warm-up and cosine decay fits the CPU budget and trains stably, issue 12).
+            with warm-up and cosine decay fits the CPU budget and trains stably, docs/training.md).
         warmup_fraction: share of `steps` over which the learning rate ramps up linearly to lr.
         lr_schedule: "constant", or "cosine" (decay to 0 at `steps` after the warm-up).
         grad_clip: clip the global gradient norm to this value (None: no clipping).

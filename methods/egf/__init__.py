@@ -6,7 +6,7 @@ matching along the geodesic from Haar x N(0, I) with classifier-free guidance (`
 4th-order Runge-Kutta-Munthe-Kaas integrator on the group (`rkmk`). `config` holds every size,
 `sampler` the benchmark plugin on the shared `TorchSampler`. Submodules are imported on use.
 
-Deviations from the public code (`bdlim99/EquiGraspFlow`, methods notes section 2), all for the
+Deviations from the public code (the repository `bdlim99/EquiGraspFlow`), all for the
 project's CPU budget or its shared conventions:
 
 * sizes: 512 cloud points instead of 1024, encoder channels (16, 16, 32, 32) with k = 16
@@ -26,13 +26,13 @@ project's CPU budget or its shared conventions:
   overfit test does not move the rotations within 300 steps (38.1 deg against 35.2 deg);
 * the integrator is the classical RKMK4 (Munthe-Kaas 1999) with dexp^-1 truncated after the
   double bracket, instead of the public variant's commutator-corrected update (I1, I2 terms,
-  methods notes section 2.5, whose order is not checked here); ours is checked to be 4th order in
+  in `bdlim99/EquiGraspFlow`, whose order is not checked here); ours is checked to be 4th order in
   the tests, and exact on constant body or spatial velocities;
 * the prior draw is expressed in the cloud's principal frame (R0 <- F R0, p0 <- F p0), a
   rotation that leaves Haar x isotropic Gaussian unchanged in distribution, so that the same seed
   gives exactly rotated grasps for a rotated cloud (sample-level equivariance, tested);
 * the geodesic uses the project's quaternion-based SO(3) log (the public log has errors near pi,
-  methods notes section 2.6);
+  in `bdlim99/EquiGraspFlow`);
 * the guidance dropout is drawn per object during training only (the public mask is also active
   in validation).
 """

@@ -85,7 +85,7 @@ def semigroup_residual(
     translation within a ball of radius `target_bound` (normalised units) about the cloud
     centroid. The target is the network's own extrapolation by (1 - s) / (t - s) (up to 100x), so
     without a bound a drifting prediction feeds a larger target, which it then follows: the
-    runaway of issue 12 (the semigroup term from 0.4 to 1e26 within 2000 steps at lr 1e-3). A
+    runaway seen on the plain backbone (the semigroup term from 0.4 to 1e26 within 2000 steps at lr 1e-3). A
     target inside the bounds is left exactly as it is.
 
     Args:

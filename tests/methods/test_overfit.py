@@ -19,7 +19,7 @@ OBJECT = "Mug_00_1.0"
 STEPS = 300
 # Share within 20 deg / 2 cm that a method reaches in STEPS one-object steps. A flow map gets
 # there fast; the score-based methods fit more slowly (SE3Dif: 0.04-0.06 at 300 steps, 0.43 at
-# 1500, issue 13), so they are held to the error criterion alone.
+# 1500), so they are held to the error criterion alone.
 MIN_WITHIN = {"graspmf": 0.3}
 
 
