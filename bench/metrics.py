@@ -24,6 +24,8 @@ from grasp_bench.bench.success import SuccessSummary, summarize_success
 from grasp_bench.bench.threads import pinned_threads
 
 __all__ = [
+    "CENTRE_DEPTH",
+    "nearest_positive_errors",
     "SuccessSummary",
     "summarize_success",
     "grasp_cost_matrix",
@@ -166,3 +168,34 @@ def sampler_latency(sampler: GraspSampler, observation: ObjectObservation, n: in
     with sampler.grad_mode():
         return measure_latency(lambda: sampler.sample(sampler.encode(observation), n=n, T=T, seed=0),
                                warmup=warmup, repeats=repeats, threads=threads)
+
+
+_FLIP_Z3 = np.diag([-1.0, -1.0, 1.0])  # the gripper flip, on rotations
+CENTRE_DEPTH = 0.10  # m along the approach axis, between the fingers
+
+
+def _centres(poses: np.ndarray) -> np.ndarray:
+    return poses[:, :3, 3] + CENTRE_DEPTH * poses[:, :3, 2]
+
+
+def nearest_positive_errors(poses: np.ndarray, positives: np.ndarray, max_deg: float = 20.0,
+                            max_m: float = 0.02) -> dict[str, float]:  # fmt: skip
+    """Nearest-positive errors of sampled grasps.
+
+    Args:
+        poses: (n, 4, 4) samples; positives: (m, 4, 4) successful grasps, same frame.
+    Returns:
+        rot_deg (mean over samples of the smallest angle to any positive, flip allowed),
+        centre_cm (mean smallest centre distance) and within (share of samples with one positive
+        within `max_deg` and `max_m` at once).
+    """
+    R, Rp = poses[:, :3, :3], positives[:, :3, :3]
+    cos = []
+    for flip in (np.eye(3), _FLIP_Z3):
+        trace = np.einsum("nij,mij->nm", R, Rp @ flip)  # tr(R_i^T R_j)
+        cos.append(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
+    angle = np.degrees(np.arccos(np.maximum(*cos)))  # (n, m)
+    dist = np.linalg.norm(_centres(poses)[:, None] - _centres(positives)[None], axis=-1)
+    within = ((angle <= max_deg) & (dist <= max_m)).any(axis=1)
+    return {"rot_deg": float(angle.min(1).mean()), "centre_cm": float(100 * dist.min(1).mean()),
+            "within": float(within.mean())}  # fmt: skip

@@ -33,43 +33,13 @@ from torch import nn
 
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.metrics import nearest_positive_errors
 from grasp_bench.bench.observation import surface_observation
 from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation, rotate_observation
 
 __all__ = ["VALIDATION_SPLITS", "nearest_positive_errors", "sampler_validation", "validation_split"]
 
 VALIDATION_SPLITS = ("val", "real")
-
-_FLIP_Z = np.diag([-1.0, -1.0, 1.0])
-CENTRE_DEPTH = 0.10  # m along the approach axis, between the fingers
-
-
-def _centres(poses: np.ndarray) -> np.ndarray:
-    return poses[:, :3, 3] + CENTRE_DEPTH * poses[:, :3, 2]
-
-
-def nearest_positive_errors(poses: np.ndarray, positives: np.ndarray, max_deg: float = 20.0,
-                            max_m: float = 0.02) -> dict[str, float]:  # fmt: skip
-    """Nearest-positive errors of sampled grasps.
-
-    Args:
-        poses: (n, 4, 4) samples; positives: (m, 4, 4) successful grasps, same frame.
-    Returns:
-        rot_deg (mean over samples of the smallest angle to any positive, flip allowed),
-        centre_cm (mean smallest centre distance) and within (share of samples with one positive
-        within `max_deg` and `max_m` at once).
-    """
-    R, Rp = poses[:, :3, :3], positives[:, :3, :3]
-    cos = []
-    for flip in (np.eye(3), _FLIP_Z):
-        trace = np.einsum("nij,mij->nm", R, Rp @ flip)  # tr(R_i^T R_j)
-        cos.append(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
-    angle = np.degrees(np.arccos(np.maximum(*cos)))  # (n, m)
-    dist = np.linalg.norm(_centres(poses)[:, None] - _centres(positives)[None], axis=-1)
-    within = ((angle <= max_deg) & (dist <= max_m)).any(axis=1)
-    return {"rot_deg": float(angle.min(1).mean()), "centre_cm": float(100 * dist.min(1).mean()),
-            "within": float(within.mean())}  # fmt: skip
-
 
 def validation_split(manifest: Manifest) -> str:
     """The split the validation curve reads (see the module docstring)."""
