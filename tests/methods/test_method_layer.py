@@ -8,18 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from torch import nn
 
 from grasp_bench.bench import cli, registry
 from grasp_bench.bench.contract import CONTRACT_CHECKS, run_contract
 from grasp_bench.bench.errors import GraspBenchError, TorchFileError
-from grasp_bench.bench.interface import ObjectObservation, TrainOptions
-from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
-from grasp_bench.methods.common import MLP
+from grasp_bench.bench.interface import TrainOptions
 from grasp_bench.methods.common.checkpoint import load_torch_file, read_checkpoint, save_checkpoint
 from grasp_bench.methods.common.config_io import SerialisableConfig
-from grasp_bench.methods.common.frame import from_frame, normalise_batch, resample_cloud, to_frame
-from grasp_bench.methods.common.se3 import interpolate, lie_euler_step, relative_log, sample_prior
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 from grasp_bench.methods.common.validation import nearest_positive_errors
 from grasp_bench.methods.common.trainer import (
@@ -28,82 +23,22 @@ from grasp_bench.methods.common.trainer import (
     state_path,
     validation_path,
 )
+from grasp_bench.methods.template.config import TemplateConfig
+from grasp_bench.methods.template.loss import TemplateLoss
+from grasp_bench.methods.template.model import TemplateNet
 from grasp_bench.methods.template.sampler import TemplateSampler
 
 
 # -- a throwaway learned method, written only against the shared layer --------------------------
-@dataclass(frozen=True)
-class TinyConfig(SerialisableConfig):
-    num_points: int = 64
-    scale: float = 8.0
-    hidden: tuple[int, ...] = (16,)
-    prior_std: float = 1.0
+# The throwaway method of these tests is the method template (`methods/template/`) under a name
+# of its own: what a new method's author starts from.
+TinyConfig, TinyNet, TinyFlowLoss = TemplateConfig, TemplateNet, TemplateLoss
 
 
-class TinyNet(nn.Module):
-    """Velocity field (omega, v)(H, t | z) with z = the per-axis spread of the normalised cloud."""
-
-    def __init__(self, config: TinyConfig) -> None:
-        super().__init__()
-        self.mlp = MLP(3 + 9 + 3 + 1, config.hidden, 6)
-
-    def describe(self, cloud: torch.Tensor) -> torch.Tensor:
-        """(B, N, 3) -> (B, 3)."""
-        return cloud.pow(2).mean(-2)
-
-    def forward(self, z, R, p, t):
-        out = self.mlp(torch.cat((z.expand(*p.shape[:-1], 3), R.flatten(-2), p, t[..., None]), -1))
-        return out[..., :3], out[..., 3:]
-
-
-class TinyFlowLoss:
-    """Flow matching on the geodesic interpolant: the target body velocity is log(H0^-1 H1)."""
-
-    def __init__(self, config: TinyConfig) -> None:
-        self.config = config
-
-    def __call__(self, net, batch, step, total_steps):
-        nb = normalise_batch({k: batch[k] for k in ("cloud", "grasps")}, self.config.scale)
-        shape = nb["p1"].shape[:-1]
-        R0, p0 = sample_prior(shape.numel(), translation_std=self.config.prior_std)
-        R0, p0 = R0.reshape(*shape, 3, 3), p0.reshape(*shape, 3)
-        t = torch.rand(shape)
-        Rt, pt = interpolate(R0, p0, nb["R1"], nb["p1"], t)
-        omega, v = relative_log(R0, p0, nb["R1"], nb["p1"])
-        w, u = net(net.describe(nb["cloud"])[:, None], Rt, pt, t)
-        return (w - omega).pow(2).mean() + (u - v).pow(2).mean()
-
-
-class TinyFlow(TorchSampler):
+class TinyFlow(TemplateSampler):
     name = "tiny-flow"
     description = "test method: flow matching with Lie-Euler steps"
-    native_T = 3
-    nfe_per_step = 1
     checkpoint_file = "tiny-flow.pt"
-    default_config = TinyConfig()
-
-    @classmethod
-    def build_network(cls, config):
-        return TinyNet(config)
-
-    @classmethod
-    def build_loss(cls, config):
-        return TinyFlowLoss(config)
-
-    def encode(self, observation: ObjectObservation):
-        cloud = torch.as_tensor(resample_cloud(observation.cloud, self.config.num_points))
-        centroid = cloud.mean(0)
-        return self.net.describe(to_frame(cloud, centroid, self.config.scale)), centroid
-
-    def _sample(self, encoding, n, T, seed):
-        z, centroid = encoding
-        R, p = sample_prior(n, generator=torch.Generator().manual_seed(seed),
-                            translation_std=self.config.prior_std)  # fmt: skip
-        with torch.no_grad():
-            for k in range(T):
-                R, p = lie_euler_step(R, p, *self.net(z, R, p, torch.full((n,), k / T)), 1.0 / T)
-        p = from_frame(p, centroid, self.config.scale)
-        return pose_to_matrix(project_to_so3(R.double()), p.double()).numpy()
 
 
 def _options(out: Path, data: Path, **kw) -> TrainOptions:
