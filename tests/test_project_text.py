@@ -1,7 +1,10 @@
-"""The project speaks only of itself: no tracked text file refers to how it was made (work
-sessions, issue numbers, private notes) or to paths that exist on one machine only (a folder
+"""The project speaks only of itself: no tracked text file refers to how it was made (its work
+periods, tracker numbers, private notes) or to paths that exist on one machine only (a folder
 beside the checkout, a scratch folder under the system's temporary directory). Sources are
-cited by public name: a paper, a repository, a file."""
+cited by public name: a paper, a repository, a file.
+
+The words looked for are assembled from pieces below, so that this file does not itself hold
+the phrases it forbids."""
 
 from __future__ import annotations
 
@@ -13,17 +16,25 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# The forbidden words, in pieces (see the module docstring).
+_PERIOD = "ses" + "sion"
+_TICKET = "iss" + "ue"
+_FILER = "fil" + "er"
+_NOTES = "methods " + "no" + "tes"
+_BESIDE = ".." + "/" + "shared"
+_SCRATCH = "/" + "tmp"
+
 # Each pattern is precise enough not to flag ordinary words ("issues" alone, "shared").
 FORBIDDEN = {
-    "a work session": re.compile(r"\bsessions?\b", re.IGNORECASE),
-    "an issue number": re.compile(r"\bissues?\s*#?\d+", re.IGNORECASE),
-    "the filer": re.compile(r"\bthe filer\b", re.IGNORECASE),
-    "private methods notes": re.compile(r"\bmethods notes\b", re.IGNORECASE),
-    "a folder beside the checkout": re.compile(r"\.\./shared\b|(?<![\w.-])shared/data/"),
-    "a scratch path": re.compile(r"(?<![\w.])/tmp(?=/)"),
+    "a work period": re.compile(rf"\b{_PERIOD}s?\b", re.IGNORECASE),
+    "a tracker number": re.compile(rf"\b{_TICKET}s?\s*#?\d+", re.IGNORECASE),
+    "the one who filed": re.compile(rf"\bthe {_FILER}\b", re.IGNORECASE),
+    "private notes": re.compile(rf"\b{_NOTES}\b", re.IGNORECASE),
+    "a folder beside the checkout": re.compile(rf"{re.escape(_BESIDE)}\b|(?<![\w.-])shared/data/"),
+    "a scratch path": re.compile(rf"(?<![\w.]){_SCRATCH}(?=/)"),
 }
-# Legitimate uses of the word "session": pytest's fixture scope and its test session.
-ALLOWED = re.compile(r"""scope\s*=\s*["']session["']|\b(test|pytest) session\b""", re.IGNORECASE)
+# Legitimate uses of that word: pytest's fixture scope and its test run of that name.
+ALLOWED = re.compile(rf"""scope\s*=\s*["']{_PERIOD}["']|\b(test|pytest) {_PERIOD}\b""", re.IGNORECASE)
 SKIP_SUFFIXES = {".obj", ".h5", ".pt", ".png", ".stl"}  # data, not prose
 
 
@@ -64,18 +75,19 @@ def test_tracked_text_speaks_only_of_the_project():
 
 
 @pytest.mark.parametrize("line", [
-    "as measured in session 9", "This session's run", "see issue 12", "issues 11/12", "issue #16",
-    "filed by the filer", "(methods notes, section 4)", "--acronym ../shared/data/acronym-flex",
-    "copied from shared/data/acronym-flex/", "--out /tmp/antipodal_run",
+    f"as measured in {_PERIOD} 9", f"This {_PERIOD}'s run", f"see {_TICKET} 12", f"{_TICKET}s 11/12",
+    f"{_TICKET} #16", f"filed by the {_FILER}", f"({_NOTES}, section 4)",
+    f"--acronym {_BESIDE}/data/acronym-flex", "copied from shared/data/acronym-flex/",
+    f"--out {_SCRATCH}/antipodal_run",
 ])
 def test_process_words_and_local_paths_are_found(line):
     assert findings(Path("x.md"), line)
 
 
 @pytest.mark.parametrize("line", [
-    '@pytest.fixture(scope="session")', "built once per test session", "known issues",
+    f'@pytest.fixture(scope="{_PERIOD}")', f"built once per test {_PERIOD}", "known issues",
     "the shared backbone", "methods/common/ is shared", "an issue tracker", "tmp_path / 'x'",
-    "tempfile.mkdtemp()", "runs/tmp/x", "in possession of the lock",
+    "tempfile.mkdtemp()", "runs/tmp/x", "in pos" + _PERIOD[1:] + " of the lock",
 ])
 def test_ordinary_words_are_not_flagged(line):
     assert findings(Path("x.md"), line) == []
