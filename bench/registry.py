@@ -96,6 +96,27 @@ def find_checkpoint(cls: type[GraspSampler], directory: Path | None = None) -> P
     return path if path.is_file() else None
 
 
+def checkpoint_for(cls: type[GraspSampler], given: Path | None = None) -> Path | None:
+    """The checkpoint a command loads `cls` from: `given` (a `--checkpoint` option) when set,
+    else the shipped one (None for a method that needs none).
+
+    Raises:
+        GraspBenchError: `given` is not a file.
+        CheckpointMissingError: the method needs a checkpoint and none is shipped.
+    """
+    from grasp_bench.bench.errors import CheckpointMissingError, GraspBenchError
+
+    if given is not None:
+        if not given.is_file():
+            raise GraspBenchError(f"{given}: no such checkpoint file")
+        return given
+    found = find_checkpoint(cls)
+    if cls.needs_checkpoint and found is None:
+        raise CheckpointMissingError(f"method {cls.name!r} has no checkpoint ({cls.checkpoint_file}); train it "
+                                     f"with `grasp-bench train {cls.name}` or pass --checkpoint")  # fmt: skip
+    return found
+
+
 def runnable(
     requested: tuple[str, ...] | list[str] | None, directory: Path | None = None
 ) -> tuple[list[tuple[MethodEntry, type[GraspSampler], Path | None]], list[str]]:

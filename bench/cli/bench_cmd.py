@@ -294,7 +294,6 @@ def _run_memorisation(args: argparse.Namespace) -> int:
 
     from grasp_bench.bench import registry
     from grasp_bench.bench.atomic import atomic_path, check_writable
-    from grasp_bench.bench.cli.predict_cmd import _checkpoint
     from grasp_bench.bench.memorisation import memorisation_rows
     from grasp_bench.bench.threads import pinned_threads
 
@@ -305,7 +304,7 @@ def _run_memorisation(args: argparse.Namespace) -> int:
     cls = registry.load_class(args.method)
     if cls.is_reference or cls.ignores_budget:
         raise GraspBenchError(f"{args.method!r} is not a learned method; nothing to memorise")
-    sampler = cls.load(_checkpoint(cls, args.checkpoint))
+    sampler = cls.load(registry.checkpoint_for(cls, args.checkpoint))
     objects = [o.strip() for o in args.objects.split(",") if o.strip()] if args.objects else None
     with pinned_threads(args.threads):
         rows = memorisation_rows(sampler, args.data, objects, args.samples, args.T, args.grasps)

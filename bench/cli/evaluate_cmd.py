@@ -96,15 +96,16 @@ def _read_npy_input(mesh: Path, scale: float, grasps_path: Path):  # noqa: ANN20
     return SimObject.from_mesh(mesh, scale=scale), grasps, None
 
 
-def _collision_options(args: argparse.Namespace) -> dict[str, object]:
+def _collision_options(args: argparse.Namespace, sim_options: dict[str, object]) -> dict[str, object]:
     """The SimConfig changes that --object-collision and --vhacd-resolution ask for (none when
-    they are not given, so `--sim object_collision=…` may set the field instead)."""
+    they are not given, so `--sim object_collision=…` may set the field instead; `sim_options`
+    are the parsed `--sim` changes, which must not set the same field)."""
     options: dict[str, object] = {}
     if args.object_collision is not None:
         options["object_collision"] = args.object_collision
     if args.vhacd_resolution is not None:
         options["vhacd_resolution"] = args.vhacd_resolution
-    clash = sorted(set(options) & set(parse_options(args.sim)))
+    clash = sorted(set(options) & set(sim_options))
     if clash:
         raise GraspBenchError(f"--sim {clash[0]}=… repeats an option given on its own; give one")
     return options
@@ -114,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.sim import evaluate_grasps
     from grasp_bench.sim.agreement import Agreement
 
-    config = SimConfig().replace(**_collision_options(args), **parse_options(args.sim))
+    sim_options = parse_options(args.sim)
+    config = SimConfig().replace(**_collision_options(args, sim_options), **sim_options)
     if args.workers is not None and args.workers < 1:
         raise GraspBenchError("--workers must be >= 1")
     if args.acronym is not None:

@@ -41,21 +41,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def _checkpoint(cls: type, given: Path | None) -> Path | None:
-    from grasp_bench.bench import registry
-    from grasp_bench.bench.errors import CheckpointMissingError
-
-    if given is not None:
-        if not given.is_file():
-            raise GraspBenchError(f"{given}: no such checkpoint file")
-        return given
-    found = registry.find_checkpoint(cls)
-    if cls.needs_checkpoint and found is None:
-        raise CheckpointMissingError(f"method {cls.name!r} has no checkpoint ({cls.checkpoint_file}); train it "
-                                     f"with `grasp-bench train {cls.name}` or pass --checkpoint")  # fmt: skip
-    return found
-
-
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -76,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     cloud = read_cloud(args.cloud)
     if (warning := units_warning(cloud)) is not None:
         print(warning, file=sys.stderr)
-    checkpoint = _checkpoint(cls, args.checkpoint)
+    checkpoint = registry.checkpoint_for(cls, args.checkpoint)
     device = resolve_device(args.device)
     sampler = cls.load(checkpoint, device=device)
     T = args.T or cls.native_T
