@@ -14,6 +14,7 @@ import trimesh
 from grasp_bench.bench.cli import main
 from grasp_bench.bench.data import load_manifest, load_mesh, read_grasp_file
 from grasp_bench.bench.data.build import (
+    LARGE_TRAIN_CANDIDATES,
     LARGE_TRAIN_INSTANCES,
     BuildConfig,
     ObjectSpec,
@@ -134,3 +135,15 @@ def test_cli_names_the_large_set(tmp_path: Path, capsys: pytest.CaptureFixture) 
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert f"grasp-bench data build --train-set large --out {missing}" in err
+
+
+def test_each_set_has_its_candidate_default() -> None:
+    from grasp_bench.bench.cli.data_cmd import _build_config
+    from grasp_bench.bench.cli import build_parser
+
+    def config(*argv: str) -> BuildConfig:
+        return _build_config(build_parser().parse_args(["data", "build", *argv]))
+
+    assert config().candidates == BuildConfig.candidates
+    assert config("--train-set", "large").candidates == LARGE_TRAIN_CANDIDATES
+    assert config("--train-set", "large", "--candidates", "40").candidates == 40

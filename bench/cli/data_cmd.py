@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from grasp_bench.bench.data.build import LARGE_TRAIN_INSTANCES, BuildConfig
+from grasp_bench.bench.data.build import LARGE_TRAIN_CANDIDATES, LARGE_TRAIN_INSTANCES, BuildConfig
 from grasp_bench.bench.errors import GraspBenchError
 
 if TYPE_CHECKING:
@@ -27,8 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="output folder (default: the packaged embedded dataset folder; for "
                         "--train-set large $GRASP_BENCH_CACHE/data/large)")  # fmt: skip
     b.add_argument("--seed", type=int, default=0)
-    b.add_argument("--candidates", type=int, default=BuildConfig.candidates,
-                   help=f"grasp candidates per object (default {BuildConfig.candidates})")  # fmt: skip
+    b.add_argument("--candidates", type=int, default=None,
+                   help=f"grasp candidates per object (default {BuildConfig.candidates}; "
+                        f"--train-set large {LARGE_TRAIN_CANDIDATES})")  # fmt: skip
     b.add_argument("--workers", type=int, default=None,
                    help="simulator worker processes (default: CPU count)")  # fmt: skip
     b.add_argument("--objects-per-category", type=int, default=None, metavar="K",
@@ -95,7 +96,8 @@ def _build_config(args: argparse.Namespace) -> BuildConfig:
         raise GraspBenchError("--candidates, --objects-per-category, --wide-instances and --workers must be >= 1")
     k = args.objects_per_category or BuildConfig.objects_per_category
     n = args.wide_instances or LARGE_TRAIN_INSTANCES
-    return BuildConfig(seed=args.seed, candidates=args.candidates, objects_per_category=k,
+    candidates = args.candidates or (LARGE_TRAIN_CANDIDATES if large else BuildConfig.candidates)
+    return BuildConfig(seed=args.seed, candidates=candidates, objects_per_category=k,
                        wide_instances=n if large else 0)  # fmt: skip
 
 

@@ -52,13 +52,17 @@ from grasp_bench.bench.data.views import (
 from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = [
-    "BuildConfig", "ObjectSpec", "LARGE_TRAIN_INSTANCES", "plan_objects", "build_object",
+    "BuildConfig", "ObjectSpec", "LARGE_TRAIN_INSTANCES", "LARGE_TRAIN_CANDIDATES", "plan_objects",
+    "build_object",
     "build_dataset",
 ]  # fmt: skip
 
 DENSITY = 150.0  # kg/m^3, ACRONYM's
 FRICTION = 1.0
 LARGE_TRAIN_INSTANCES = 30  # per ID category: 300 train objects (the paper trains on 374)
+# Candidates per large-set object: 300 x 150 = 45 000 labelled grasps, 2.5x the embedded train
+# split's, at a build time of about an hour on 2 cores (labelling is ~90 % of it).
+LARGE_TRAIN_CANDIDATES = 150
 _WIDE_STREAM = 1  # appended to a wide object's seed words: its own random stream
 
 
