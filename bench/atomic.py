@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import filecmp
 import os
 import re
 import shutil
@@ -25,7 +26,7 @@ from grasp_bench.atomic import atomic_path, check_out_dir, check_out_file, make_
 from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = ["atomic_dir", "atomic_path", "check_out_dir", "check_out_file", "check_writable",
-           "make_out_dir", "reserve_space"]
+           "copy_if_changed", "make_out_dir", "reserve_space"]
 
 
 def _remove_stale(path: Path) -> None:
@@ -108,3 +109,13 @@ def reserve_space(f: IO, nbytes: int, path: str | Path) -> None:
                 raise
     except OSError as exc:
         raise GraspBenchError(f"{path}: cannot write there ({exc.strerror or exc})") from None
+
+
+def copy_if_changed(src: str | Path, dst: str | Path) -> None:
+    """Copy `src` to `dst` byte for byte (through `atomic_path`) unless `dst` already holds the
+    same bytes; processes racing to copy one file each write their own temporary file."""
+    src, dst = Path(src), Path(dst)
+    if dst.is_file() and filecmp.cmp(src, dst, shallow=False):
+        return
+    with atomic_path(dst) as tmp:
+        shutil.copyfile(src, tmp)

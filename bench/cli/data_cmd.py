@@ -1,4 +1,5 @@
-"""`grasp-bench data {build,info,show,subset}`: make, summarise, look at and subset grasp datasets."""
+"""`grasp-bench data {build,prepare,info,show,subset}`: make, prepare, summarise, look at and subset
+grasp datasets."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from grasp_bench.bench.data.build import LARGE_TRAIN_CANDIDATES, LARGE_TRAIN_INSTANCES, BuildConfig
+from grasp_bench.bench.data.prepare import PrepareConfig
 from grasp_bench.bench.errors import GraspBenchError
 
 if TYPE_CHECKING:
@@ -39,6 +41,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"large set: wide-shape train instances per ID category "
                         f"(default {LARGE_TRAIN_INSTANCES})")  # fmt: skip
 
+    p = sub.add_parser("prepare", help="make a raw ACRONYM download into a dataset (resumable)",
+                       description="Copy each object of a raw ACRONYM folder (grasps/*.h5 and meshes/) "
+                       "into --out with what training and the sweep read (surface cloud, SDF samples, "
+                       "single views), and split it by mesh as the GraspMF paper does. The source "
+                       "folder is only read; rerunning the same command resumes.")  # fmt: skip
+    p.add_argument("acronym", type=Path, metavar="ACRONYM_DIR",
+                   help="the download: grasps/<Category>_<mesh id>_<scale>.h5, meshes named by object/file")  # fmt: skip
+    p.add_argument("--out", type=Path, required=True, help="output folder (a new one, or an earlier prepare's)")
+    p.add_argument("--id-categories", type=_categories, default=None, metavar="A,B",
+                   help="categories split 90/10 by mesh into train/id (default: the GraspMF paper's ten)")  # fmt: skip
+    p.add_argument("--ood-categories", type=_categories, default=None, metavar="A,B",
+                   help="categories that go whole into ood (default: the paper's six; '' for none)")  # fmt: skip
+    p.add_argument("--held-out-fraction", type=float, default=PrepareConfig.held_out_fraction,
+                   help=f"share of each ID category's meshes in id (default {PrepareConfig.held_out_fraction})")  # fmt: skip
+    p.add_argument("--val-meshes", type=int, default=PrepareConfig.val_meshes, metavar="N",
+                   help=f"train meshes held out as the val split the validation curve reads (default "
+                        f"{PrepareConfig.val_meshes}; 0: none)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="split and sampling seed (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     i = sub.add_parser("info", help="print the splits of a dataset")
     i.add_argument("--data", type=Path, default=None, help="dataset folder (default: embedded)")
     i.add_argument("--acronym", action="store_true",
@@ -65,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
     if action is None:
         args._parser.print_help()
         return 2
-    return {"build": _build, "info": _info, "show": _show, "subset": _subset}[action](args)
+    return {"build": _build, "prepare": _prepare, "info": _info, "show": _show,
+            "subset": _subset}[action](args)
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -99,6 +123,51 @@ def _build_config(args: argparse.Namespace) -> BuildConfig:
     candidates = args.candidates or (LARGE_TRAIN_CANDIDATES if large else BuildConfig.candidates)
     return BuildConfig(seed=args.seed, candidates=candidates, objects_per_category=k,
                        wide_instances=n if large else 0)  # fmt: skip
+
+
+def _categories(text: str) -> tuple[str, ...]:
+    """A comma-separated category list ('' for none), each entry once, in the given order."""
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if "_" in n]
+    if bad:
+        raise argparse.ArgumentTypeError(f"a category name has no '_' (file names are "
+                                         f"<Category>_<mesh id>_<scale>.h5), got {bad[0]!r}")
+    return tuple(dict.fromkeys(names))
+
+
+def _prepare(args: argparse.Namespace) -> int:
+    import sys
+
+    from tqdm import tqdm
+
+    from grasp_bench.bench.atomic import make_out_dir
+    from grasp_bench.bench.data.prepare import prepare_dataset
+
+    if args.workers < 1 or args.val_meshes < 0 or args.seed < 0:
+        raise GraspBenchError("--workers must be >= 1, --val-meshes and --seed >= 0")
+    if not 0.0 <= args.held_out_fraction <= 1.0:
+        raise GraspBenchError(f"--held-out-fraction must be in [0, 1], got {args.held_out_fraction}")
+    defaults = PrepareConfig()
+    config = PrepareConfig(
+        seed=args.seed, held_out_fraction=args.held_out_fraction, val_meshes=args.val_meshes,
+        id_categories=defaults.id_categories if args.id_categories is None else args.id_categories,
+        ood_categories=defaults.ood_categories if args.ood_categories is None else args.ood_categories,
+    )  # fmt: skip
+    result = prepare_dataset(args.acronym, make_out_dir(args.out), config, workers=args.workers,
+                             progress=not args.no_progress,
+                             on_skip=lambda message: tqdm.write(f"warning: skipped {message}", file=sys.stderr))  # fmt: skip
+    m = result.manifest
+    sizes = ", ".join(f"{s} {len(v)}" for s, v in m.data["splits"].items())
+    print(f"wrote {args.out} (manifest {m.hash[:16]}): {sizes} objects; {result.prepared} prepared now, "
+          f"{result.reused} already there")
+    if result.skipped:
+        counts = ", ".join(f"{n} {reason}" for reason, n in result.skip_counts().items())
+        print(f"skipped {len(result.skipped)} objects ({counts}); listed under 'skipped' in the manifest",
+              file=sys.stderr)
+    if result.unlisted:
+        print("left out, in neither category list: "
+              + ", ".join(f"{cat} ({n} files)" for cat, n in result.unlisted.items()), file=sys.stderr)
+    return 0
 
 
 def _default_out(train_set: str) -> Path:

@@ -1,8 +1,10 @@
 """Reader for ACRONYM-format grasp files (the real dataset and the embedded default alike).
 
 An ACRONYM h5 holds one object: `object/file` (mesh path relative to a mesh root), `object/scale`
-(raw mesh units -> metres), physical properties, and `grasps/transforms` (n, 4, 4): Panda-hand
-poses (origin at the hand base, +z approach, fingers along +-x) in the *scaled* mesh frame.
+(raw mesh units -> metres; the file name `<Category>_<mesh id>_<scale>.h5` carries it at full
+precision, and that value is the one used, `parse_acronym_name`), physical properties, and
+`grasps/transforms` (n, 4, 4): Panda-hand poses (origin at the hand base, +z approach, fingers
+along +-x) in the *scaled* mesh frame.
 The success label lives under `grasps/qualities/<source>/object_in_gripper` where source is
 `flex` (the original ACRONYM labels) or `pybullet` (labels made by this project's simulator).
 
@@ -23,7 +25,10 @@ from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = [
     "DataFileError",
+    "MeshNotFoundError",
     "LABEL_SOURCES",
+    "AcronymName",
+    "parse_acronym_name",
     "GraspFile",
     "read_grasp_file",
     "load_mesh",
@@ -38,6 +43,68 @@ class DataFileError(GraspBenchError):
     """A grasp file, its mesh or a manifest is missing, truncated or lacks a key."""
 
 
+class MeshNotFoundError(DataFileError):
+    """The mesh a grasp file names (`object/file`) does not exist under the mesh root."""
+
+
+_SCALE_RTOL = 1e-3  # a stored `object/scale` within this of the name's is that number, rounded
+
+
+@dataclass(frozen=True)
+class AcronymName:
+    """The parts of an ACRONYM file name, `<Category>_<mesh id>_<scale>.h5`.
+
+    Attributes:
+        category: the prefix (ShapeNetSem category, e.g. `Mug`).
+        mesh: the mesh id (ShapeNetSem hash): every scale of one mesh shares it.
+        scale: raw mesh units -> metres at full precision, or None when the name ends in no
+            number (then `mesh` is the whole stem after the category).
+    """
+
+    category: str
+    mesh: str
+    scale: float | None
+
+
+def parse_acronym_name(path: str | Path) -> AcronymName:
+    """Split a grasp file's name into category, mesh id and scale (see `AcronymName`).
+
+    `Mug_10f6e0..._0.0002682457830986903.h5` -> (`Mug`, `10f6e0...`, 0.0002682457830986903);
+    `Box_test_1.0.h5` -> (`Box`, `test`, 1.0); `cube.h5` -> (`cube`, `cube`, None).
+    """
+    parts = Path(path).stem.split("_")
+    if len(parts) >= 3:
+        try:
+            scale = float(parts[-1])
+        except ValueError:
+            scale = None
+        if scale is not None and np.isfinite(scale) and scale > 0:
+            return AcronymName(parts[0], "_".join(parts[1:-1]), scale)
+    return AcronymName(parts[0], "_".join(parts[1:]) or parts[0], None)
+
+
+def _scale(stored: float, path: Path) -> float:
+    """The object's scale: the file name's (full precision) where it has one, else `object/scale`.
+
+    ACRONYM writes the scale into the file name at full precision; the stored value may be
+    rounded (float32, or to 10 decimals in some redistributions), so the name's is used when the
+    two agree to rounding (relative 1e-3).
+
+    Raises:
+        DataFileError: the stored scale is not a positive number, or the name and the stored
+            value disagree (a renamed or rewritten file: which size is right is unknown).
+    """
+    if not (np.isfinite(stored) and stored > 0):
+        raise DataFileError(f"{path}: key 'object/scale' is {stored}, want a positive number")
+    named = parse_acronym_name(path).scale
+    if named is None:
+        return stored
+    if abs(named - stored) > _SCALE_RTOL * named:
+        raise DataFileError(f"{path}: key 'object/scale' ({stored:.6g}) disagrees with the scale in the "
+                            f"file name ({named:.6g}); rename the file or fix the key")
+    return named
+
+
 @dataclass
 class GraspFile:
     """One object of an ACRONYM-format dataset, fully in memory.
@@ -45,7 +112,7 @@ class GraspFile:
     Attributes:
         path: the h5 file.
         mesh_file: absolute path of the (unscaled) mesh.
-        scale: raw mesh units -> metres.
+        scale: raw mesh units -> metres (the file name's, `parse_acronym_name`, where it has one).
         transforms: (n, 4, 4) float64 grasp poses in the scaled mesh frame.
         success: (n,) bool simulator verdicts.
         label_source: "flex" or "pybullet": which `grasps/qualities/<source>` held the label.
@@ -151,7 +218,8 @@ def read_grasp_file(
         load_extras: also read `cloud/`, `sdf/`, `views/` arrays when present.
     Raises:
         DataFileError: the file is missing, unreadable or truncated, a required key is absent,
-            the transforms are not (n, 4, 4), or the mesh file does not exist.
+            the transforms are not (n, 4, 4), or the scale in the name and in `object/scale`
+            disagree; `MeshNotFoundError` when the mesh file does not exist.
     """
     path = Path(path)
     root = Path(mesh_root) if mesh_root is not None else path.parent.parent
@@ -178,13 +246,13 @@ def read_grasp_file(
                 f"{transforms.shape[0]} transforms"
             )
         mesh_rel = _text(_get(f, "object/file", path))
-        scale = float(_get(f, "object/scale", path))
+        scale = _scale(float(_get(f, "object/scale", path)), path)
         mass = _optional_float(f, "object/mass", path)
         friction = _optional_float(f, "object/friction", path)
         category = (
             _text(_get(f, "object/category", path))
             if "object/category" in f
-            else path.stem.split("_")[0]
+            else parse_acronym_name(path).category
         )
         extras: dict[str, np.ndarray] = {}
         if load_extras:
@@ -194,7 +262,7 @@ def read_grasp_file(
                         extras[f"{group}/{name}"] = _get(f, f"{group}/{name}", path)
     mesh_file = root / mesh_rel
     if not mesh_file.is_file():
-        raise DataFileError(
+        raise MeshNotFoundError(
             f"{path}: mesh named by key 'object/file' not found: {mesh_file} (mesh root {root})"
         )
     return GraspFile(
@@ -222,7 +290,7 @@ def load_mesh(
     mesh_file = Path(mesh_file)
     where = f"{h5_path}: mesh {mesh_file}" if h5_path else f"{mesh_file}"
     if not mesh_file.is_file():
-        raise DataFileError(f"{where}: not found")
+        raise MeshNotFoundError(f"{where}: not found")
     try:
         # process=False keeps the file's topology: merging near-coincident vertices can break
         # a boolean result's watertightness; files with split seams are merged below instead.

@@ -15,9 +15,7 @@ objects of the published figures, from one self-contained folder.
 
 from __future__ import annotations
 
-import filecmp
 import json
-import shutil
 import zlib
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -27,13 +25,14 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from grasp_bench.bench.atomic import atomic_path
+from grasp_bench.bench.atomic import atomic_path, copy_if_changed
 from grasp_bench.bench.data.acronym import DataFileError, load_mesh, read_grasp_file
 from grasp_bench.bench.data.antipodal import antipodal_candidates
 from grasp_bench.bench.data.label import label_grasps, simulator_fingerprint
 from grasp_bench.bench.data.manifest import (
     ID_CATEGORIES,
     MANIFEST_FORMAT,
+    MANIFEST_NAME,
     OOD_CATEGORIES,
     Manifest,
     default_data_dir,
@@ -42,13 +41,7 @@ from grasp_bench.bench.data.manifest import (
 )
 from grasp_bench.bench.data.real import REAL_OBJECTS, load_real_mesh
 from grasp_bench.bench.data.shapes import make_object
-from grasp_bench.bench.data.views import (
-    fibonacci_sphere,
-    observed_grasps,
-    render_view,
-    sdf_samples,
-    surface_cloud,
-)
+from grasp_bench.bench.data.views import sdf_samples, single_views, surface_cloud
 from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = [
@@ -149,19 +142,6 @@ def _write_mesh(mesh: trimesh.Trimesh, path: Path) -> None:
         tmp.write_text(mesh.export(file_type="obj", include_normals=False, digits=7))
 
 
-def _views(mesh, grasps, config, rng):  # noqa: ANN001, ANN202 - internal
-    dirs = fibonacci_sphere(config.views)
-    points = np.zeros((config.views, config.view_points, 3), dtype=np.float32)
-    observed = np.zeros((config.views, len(grasps)), dtype=bool)
-    for v, d in enumerate(dirs):
-        hits = render_view(mesh, d)
-        observed[v] = observed_grasps(grasps, hits)
-        if len(hits):
-            pick = rng.choice(len(hits), config.view_points, replace=len(hits) < config.view_points)
-            points[v] = hits[np.sort(pick)]
-    return dirs.astype(np.float32), points, observed
-
-
 def build_object(
     spec: ObjectSpec, out: Path, config: BuildConfig, workers: int | None = 1
 ) -> dict[str, object]:
@@ -181,7 +161,7 @@ def build_object(
     )
     cloud = surface_cloud(mesh, config.cloud_points, rng)
     sdf_p, sdf_v = sdf_samples(mesh, config.sdf_points, rng)
-    view_dirs, view_pts, observed = _views(mesh, grasps, config, rng)
+    view_dirs, view_pts, observed = single_views(mesh, grasps, config.views, config.view_points, rng)
 
     path = out / "grasps" / f"{spec.stem}.h5"
     z = {"compression": "gzip", "shuffle": True}
@@ -218,34 +198,30 @@ def _summary(spec: ObjectSpec, n: int, n_pos: int) -> dict[str, object]:
 BUILD_STAMP = "build.json"
 
 
-def _check_build_stamp(out: Path, stamp: dict[str, object]) -> None:
-    """Resume only a build made with the same settings: `out/build.json` records them.
+def check_build_stamp(out: Path, stamp: dict[str, object], *, name: str = BUILD_STAMP,
+                      command: str = "build") -> None:
+    """Resume only a build made with the same settings: `out/<name>` records them.
+
+    Shared by `data build` (`build.json`) and `data prepare` (`prepare.json`, `command="prepare"`).
 
     Raises:
         GraspBenchError: `out` holds objects from another build (other seed, candidates,
-            simulator, ...), or grasp files with no record of how they were built.
+            simulator, ...), or grasp files or a manifest with no record of how they were made.
     """
-    path = out / BUILD_STAMP
+    path = out / name
     if path.is_file():
         recorded = json.loads(path.read_text())
         if recorded != json.loads(json.dumps(stamp)):
             changed = sorted(k for k in {*recorded, *stamp} if recorded.get(k) != stamp.get(k))
             raise GraspBenchError(
-                f"{out} was built with other settings ({', '.join(changed)} differ); "
-                "build into a new --out or delete it"
+                f"{out} was made with other settings ({', '.join(changed)} differ); "
+                f"{command} into a new --out or delete it"
             )
         return
-    if any((out / "grasps").glob("*.h5")):
-        raise GraspBenchError(f"{out} holds grasp files but no {BUILD_STAMP}; build into a new --out")
+    if any((out / "grasps").glob("*.h5")) or (command != "build" and (out / MANIFEST_NAME).exists()):
+        raise GraspBenchError(f"{out} holds a dataset but no {name}; {command} into a new --out")
     out.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(stamp, sort_keys=True, indent=1) + "\n")
-
-
-def _copy_if_changed(src: Path, dst: Path) -> None:
-    if dst.is_file() and filecmp.cmp(src, dst, shallow=False):
-        return
-    with atomic_path(dst) as tmp:
-        shutil.copyfile(src, tmp)
 
 
 def _copy_object(spec: ObjectSpec, out: Path, source: Manifest) -> dict[str, object]:
@@ -259,8 +235,8 @@ def _copy_object(spec: ObjectSpec, out: Path, source: Manifest) -> dict[str, obj
         raise GraspBenchError(f"{source.root}: no {spec.split} object {spec.stem} to copy")
     with h5py.File(source.root / rel, "r") as f:
         mesh_rel = f["object/file"][()].decode()
-    _copy_if_changed(source.mesh_root / mesh_rel, out / mesh_rel)
-    _copy_if_changed(source.root / rel, out / rel)
+    copy_if_changed(source.mesh_root / mesh_rel, out / mesh_rel)
+    copy_if_changed(source.root / rel, out / rel)
     return dict(source.data["objects"][rel])
 
 
@@ -281,7 +257,7 @@ def build_dataset(
     source = load_manifest(default_data_dir()) if config.wide_instances else None
     if source is not None:
         stamp["embedded"] = source.hash  # a relabelled embedded dataset is another build
-    _check_build_stamp(out, stamp)
+    check_build_stamp(out, stamp)
     specs = plan_objects(config) if specs is None else specs
     objects: dict[str, dict[str, object]] = {}
     bar = tqdm(specs, desc="data build", unit="obj", disable=not progress)

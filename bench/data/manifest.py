@@ -1,4 +1,4 @@
-"""Dataset manifests: which grasp files form the `train`, `id`, `ood` (and `real`) splits.
+"""Dataset manifests: which grasp files form the `train`, `id`, `ood` (and `val`, `real`) splits.
 
 A dataset is a folder with `manifest.json` and ACRONYM-format h5 files. The manifest is plain
 JSON::
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +27,7 @@ import numpy as np
 
 from grasp_bench.bench.atomic import atomic_path
 from grasp_bench.hashing import sha256_json
-from grasp_bench.bench.data.acronym import DataFileError, GraspFile, read_grasp_file
+from grasp_bench.bench.data.acronym import DataFileError, GraspFile, parse_acronym_name, read_grasp_file
 
 __all__ = [
     "MANIFEST_NAME",
@@ -44,12 +44,13 @@ __all__ = [
     "write_manifest",
     "subset_manifest",
     "is_subset",
+    "acronym_splits",
     "build_acronym_manifest",
 ]
 
 MANIFEST_NAME = "manifest.json"
 MANIFEST_FORMAT = "grasp-bench/manifest-v1"
-SPLITS: tuple[str, ...] = ("train", "id", "ood", "real")
+SPLITS: tuple[str, ...] = ("train", "val", "id", "ood", "real")
 
 ID_CATEGORIES: tuple[str, ...] = (
     "Book", "Bottle", "Bowl", "Cap", "CellPhone", "Cup", "Hammer", "Mug", "Scissors", "Shampoo",
@@ -237,6 +238,63 @@ def is_subset(data: dict) -> bool:
     return isinstance(source, dict) and isinstance(source.get("manifest_hash"), str)
 
 
+def acronym_splits(
+    files: Sequence[str],
+    id_categories: Sequence[str] = ID_CATEGORIES,
+    ood_categories: Sequence[str] = OOD_CATEGORIES,
+    *,
+    held_out_fraction: float = 0.1,
+    seed: int = 0,
+    val_meshes: int = 0,
+) -> dict[str, list[str]]:
+    """The GraspMF paper's split of ACRONYM files, by mesh: {"train", "val", "id", "ood"} -> files.
+
+    A file's category and mesh come from its name (`parse_acronym_name`: `<Category>_<mesh
+    id>_<scale>.h5`). Inside each ID category the *meshes* are shuffled with `seed` and
+    `round(held_out_fraction * n)` of them (at least one when n >= 2) go to `id` with every file
+    (scale) of each, the rest to `train`: ACRONYM has many meshes at two or more scales, and one
+    mesh in both `train` and a test split would leak its shape into the test. Then `val_meshes`
+    meshes are drawn from `train` into `val` (all their files), never a category's last training
+    mesh. Every file of an OOD category goes to `ood`; files of other categories are left out.
+    The result depends on the names, `seed` and the settings alone, not on the order of `files`
+    or of the category lists.
+
+    Raises:
+        DataFileError: a category is in both lists, or the fraction is outside [0, 1].
+    """
+    overlap = set(id_categories) & set(ood_categories)
+    if overlap:
+        raise DataFileError(f"categories both ID and OOD: {', '.join(sorted(overlap))}")
+    if not 0.0 <= held_out_fraction <= 1.0:
+        raise DataFileError(f"held-out fraction must be in [0, 1], got {held_out_fraction}")
+    by_mesh: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
+    for f in sorted(set(files)):
+        name = parse_acronym_name(f)
+        by_mesh[name.category][name.mesh].append(f)
+    rng = np.random.default_rng(seed)
+    splits: dict[str, list[str]] = {s: [] for s in ("train", "val", "id", "ood")}
+    train_meshes: list[tuple[str, str]] = []
+    for cat in sorted(set(id_categories)):  # sorted: the draw must not depend on the list order
+        meshes = sorted(by_mesh.get(cat, {}))
+        order = rng.permutation(len(meshes))
+        n_held = max(1, round(held_out_fraction * len(meshes))) if len(meshes) >= 2 else 0
+        for i in order[:n_held]:
+            splits["id"] += by_mesh[cat][meshes[i]]
+        train_meshes += sorted((cat, meshes[i]) for i in order[n_held:])
+    left = Counter(cat for cat, _ in train_meshes)
+    taken: set[tuple[str, str]] = set()
+    for i in rng.permutation(len(train_meshes)) if val_meshes > 0 else ():
+        cat, mesh = train_meshes[i]
+        if len(taken) < val_meshes and left[cat] > 1:
+            taken.add((cat, mesh))
+            left[cat] -= 1
+    for cat, mesh in train_meshes:
+        splits["val" if (cat, mesh) in taken else "train"] += by_mesh[cat][mesh]
+    for cat in sorted(set(ood_categories)):
+        splits["ood"] += [f for mesh in sorted(by_mesh.get(cat, {})) for f in by_mesh[cat][mesh]]
+    return {s: sorted(v) for s, v in splits.items()}
+
+
 def build_acronym_manifest(
     data_dir: str | Path,
     id_categories: Sequence[str] = ID_CATEGORIES,
@@ -248,12 +306,10 @@ def build_acronym_manifest(
     mesh_root: str = ".",
     write: bool = False,
 ) -> Manifest:
-    """Split a real ACRONYM download into train / id / ood by category and instance.
+    """Split a real ACRONYM download into train / id / ood by category and mesh (`acronym_splits`).
 
-    Files are `<data_dir>/<grasp_dir>/<Category>_<id>_<scale>.h5` (category = name prefix).
-    Inside each ID category the instances are shuffled with `seed` and
-    `round(held_out_fraction * n)` of them (at least one when n >= 2) go to `id`, the rest to
-    `train`; every file of an OOD category goes to `ood`. Files are not opened.
+    Files are `<data_dir>/<grasp_dir>/<Category>_<mesh id>_<scale>.h5`; they are not opened.
+    `grasp-bench data prepare` splits with the same function, adding a `val` split.
 
     Raises:
         DataFileError: the grasp folder is missing, a category is in both lists, or no file
@@ -263,24 +319,10 @@ def build_acronym_manifest(
     gdir = root / grasp_dir
     if not gdir.is_dir():
         raise DataFileError(f"{gdir}: grasp folder not found")
-    overlap = set(id_categories) & set(ood_categories)
-    if overlap:
-        raise DataFileError(f"categories both ID and OOD: {', '.join(sorted(overlap))}")
-    by_cat: dict[str, list[str]] = defaultdict(list)
-    for p in sorted(gdir.glob("*.h5")):
-        by_cat[p.name.split("_")[0]].append(f"{grasp_dir}/{p.name}")
-    rng = np.random.default_rng(seed)
-    splits: dict[str, list[str]] = {s: [] for s in ("train", "id", "ood")}
-    for cat in sorted(id_categories):  # sorted: the draw must not depend on the list order
-        files = by_cat.get(cat, [])
-        order = rng.permutation(len(files))
-        n_held = max(1, round(held_out_fraction * len(files))) if len(files) >= 2 else 0
-        splits["id"] += [files[i] for i in order[:n_held]]
-        splits["train"] += [files[i] for i in order[n_held:]]
-    for cat in sorted(ood_categories):
-        splits["ood"] += by_cat.get(cat, [])
-    for s in splits:
-        splits[s].sort()
+    files = [f"{grasp_dir}/{p.name}" for p in gdir.glob("*.h5")]
+    splits = acronym_splits(files, id_categories, ood_categories,
+                            held_out_fraction=held_out_fraction, seed=seed)  # fmt: skip
+    del splits["val"]
     if not any(splits.values()):
         raise DataFileError(f"{gdir}: no grasp file of the listed categories")
     data = {

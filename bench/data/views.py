@@ -28,6 +28,7 @@ __all__ = [
     "render_view",
     "visible_points",
     "observed_grasps",
+    "single_views",
 ]
 
 MIN_OBSERVED_POINTS = 5
@@ -142,3 +143,30 @@ def observed_grasps(
     local = np.einsum("nji,nkj->nki", R, points[None] - t[:, None])  # R^T (p - t)
     inside = (np.abs(local - centre) <= extents / 2).all(axis=-1)
     return inside.sum(axis=1) >= min_points
+
+
+def single_views(
+    mesh: trimesh.Trimesh, grasps: np.ndarray, n_views: int, n_points: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stored single views of an object (`views/*` of a dataset's h5 files).
+
+    Cameras on `fibonacci_sphere(n_views)`; each view's first hits (`render_view`) are resampled
+    to `n_points` (with replacement when fewer, sorted in hit order); a view that sees nothing
+    stays all zeros.
+
+    Args:
+        grasps: (n, 4, 4) the object's grasps, for the observed masks.
+    Returns:
+        (directions (V, 3) float32, points (V, P, 3) float32, observed (V, n) bool:
+        `observed_grasps` of each grasp in each view).
+    """
+    dirs = fibonacci_sphere(n_views)
+    points = np.zeros((n_views, n_points, 3), dtype=np.float32)
+    observed = np.zeros((n_views, len(grasps)), dtype=bool)
+    for v, d in enumerate(dirs):
+        hits = render_view(mesh, d)
+        observed[v] = observed_grasps(grasps, hits)
+        if len(hits):
+            pick = rng.choice(len(hits), n_points, replace=len(hits) < n_points)
+            points[v] = hits[np.sort(pick)]
+    return dirs.astype(np.float32), points, observed

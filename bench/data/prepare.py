@@ -1,0 +1,359 @@
+"""`grasp-bench data prepare`: a raw ACRONYM download made into a dataset every command reads.
+
+A raw ACRONYM folder (`grasps/<Category>_<mesh id>_<scale>.h5`, meshes under `meshes/`, path in
+`object/file`) holds grasps and FleX labels, but not what training reads: `GraspDataset` needs
+SDF samples, the validation curve a stored cloud, single-view sweeps stored views. Per object
+(deterministic for (seed, file name), independent of the others, so it runs in any order, in
+parallel, and resumes by skipping objects already written):
+
+read the h5 and its mesh at the file name's scale (`acronym.read_grasp_file`) -> check it
+(`check_object`: mesh found, largest extent 1 cm - 1 m, within the simulator's limits,
+watertight) -> surface cloud, SDF samples and single views with the grasps each observes
+(`bench.data.views`, exactly as `data build` makes them, same keys and shapes) -> a copy of the
+source h5 with those groups added, and a copy of its mesh, in the output folder (written to a
+temporary name and renamed; the source folder is only read).
+
+Labels are not touched: training, the `oracle` and EMD use the file's FleX labels
+(`grasps/qualities/flex/object_in_gripper`); the simulator judges only sampled grasps.
+
+An object that fails a check is skipped with a one-line warning and listed, with its reason,
+under `skipped` in the manifest; the others are prepared. The splits (`manifest.acronym_splits`:
+the GraspMF paper's ID/OOD categories, ID meshes 90/10 into `train`/`id`, a few `train` meshes
+into `val`) are drawn from the file names alone, before any check, so a skipped object never
+moves another between splits.
+"""
+
+from __future__ import annotations
+
+import shutil
+import zlib
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+import trimesh
+from tqdm import tqdm
+
+from grasp_bench.bench.atomic import atomic_path, copy_if_changed
+from grasp_bench.bench.data.acronym import (
+    DataFileError,
+    GraspFile,
+    MeshNotFoundError,
+    parse_acronym_name,
+    read_grasp_file,
+)
+from grasp_bench.bench.data.build import check_build_stamp
+from grasp_bench.bench.data.manifest import (
+    ID_CATEGORIES,
+    MANIFEST_FORMAT,
+    OOD_CATEGORIES,
+    Manifest,
+    acronym_splits,
+    write_manifest,
+)
+from grasp_bench.bench.data.views import sdf_samples, single_views, surface_cloud
+from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.sim.config import SimConfig
+from grasp_bench.sim.errors import InvalidMeshError, WorkerCrashedError
+from grasp_bench.sim.inputs import check_mesh_limits
+from grasp_bench.sim.objects import SimObject
+
+__all__ = [
+    "PREPARE_STAMP", "MIN_EXTENT", "MAX_EXTENT", "VAL_MESHES", "PrepareConfig", "PrepareResult",
+    "UnusableObjectError", "check_object", "prepare_object", "prepare_dataset",
+]  # fmt: skip
+
+PREPARE_STAMP = "prepare.json"
+MIN_EXTENT = 0.01  # m: the largest extent of a graspable object at its scale (ACRONYM's: 8-35 cm)
+MAX_EXTENT = 1.0
+VAL_MESHES = 3  # the validation curve reads 3 objects (`methods.common.validation`)
+_FORMAT = "grasp-bench/prepare-v1"
+
+
+class UnusableObjectError(DataFileError):
+    """An ACRONYM object that `data prepare` cannot make training data of.
+
+    Attributes:
+        reason: its kind, for the summary: `size`, `simulator limits` or `not watertight`.
+    """
+
+    def __init__(self, message: str, reason: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class PrepareConfig:
+    """What `data prepare` makes per object (the sizes of the embedded dataset's arrays) and how
+    it splits the download (`manifest.acronym_splits`).
+
+    Only the per-object fields enter `prepare.json` (`stamp`): a rerun with other categories or
+    split settings reuses every object already prepared and writes a new manifest.
+    """
+
+    seed: int = 0
+    cloud_points: int = 1024
+    sdf_points: int = 2048
+    views: int = 4
+    view_points: int = 512
+    id_categories: tuple[str, ...] = ID_CATEGORIES
+    ood_categories: tuple[str, ...] = OOD_CATEGORIES
+    held_out_fraction: float = 0.1
+    val_meshes: int = VAL_MESHES
+
+    def stamp(self) -> dict[str, object]:
+        """The per-object settings that `prepare.json` and the manifest record."""
+        keys = ("seed", "cloud_points", "sdf_points", "views", "view_points")
+        return {"format": _FORMAT, **{k: v for k, v in asdict(self).items() if k in keys}}
+
+
+@dataclass
+class PrepareResult:
+    """What `prepare_dataset` did.
+
+    Attributes:
+        manifest: the written manifest.
+        prepared: objects made in this run; reused: objects found already made.
+        skipped: h5 path (relative) -> (reason, one-line message) of each object left out.
+        unlisted: category -> files of the download in neither category list.
+    """
+
+    manifest: Manifest
+    prepared: int = 0
+    reused: int = 0
+    skipped: dict[str, tuple[str, str]] = field(default_factory=dict)
+    unlisted: dict[str, int] = field(default_factory=dict)
+
+    def skip_counts(self) -> dict[str, int]:
+        """reason -> number of skipped objects."""
+        return dict(sorted(Counter(reason for reason, _ in self.skipped.values()).items()))
+
+
+def check_object(g: GraspFile) -> trimesh.Trimesh:
+    """The object's mesh in metres, after the checks that make it usable for training and the
+    simulator.
+
+    Raises:
+        MeshNotFoundError: the mesh file is missing.
+        DataFileError: the mesh cannot be read.
+        UnusableObjectError: its largest extent is outside [MIN_EXTENT, MAX_EXTENT] (a wrong
+            scale), it exceeds what the simulator accepts (`sim.objects.SimObject`,
+            `sim.inputs.check_mesh_limits`), or it is not watertight (signed distances, and so
+            the SDF samples, need a closed surface).
+    """
+    mesh = g.mesh()
+    extent = float(mesh.extents.max())
+    if not MIN_EXTENT <= extent <= MAX_EXTENT:
+        raise UnusableObjectError(
+            f"{g.path}: largest extent {extent:.4g} m at scale {g.scale:.6g} is outside "
+            f"{MIN_EXTENT * 100:g} cm - {MAX_EXTENT:g} m; wrong scale in the file name?", "size")
+    try:
+        obj = SimObject.from_mesh(mesh, mass=g.mass, friction=g.friction, name=str(g.mesh_file))
+        check_mesh_limits(obj, SimConfig(), remedy="simplify the mesh")
+    except InvalidMeshError as exc:
+        raise UnusableObjectError(f"{g.path}: {exc}", "simulator limits") from None
+    if not mesh.is_watertight:
+        raise UnusableObjectError(
+            f"{g.path}: mesh {g.mesh_file} is not watertight (open edges): its signed distances "
+            "would be wrong; repair it (e.g. with Manifold, as ACRONYM's meshes were) or leave it out",
+            "not watertight")
+    return mesh
+
+
+def _mesh_rel(g: GraspFile, source: Path) -> str:
+    """The mesh's path in the output folder: `object/file` itself where it names a file inside
+    the source folder, else `meshes/<Category>/<file name>` (the copy's `object/file` says which)."""
+    try:
+        rel = g.mesh_file.relative_to(source)  # read_grasp_file made it source / object/file
+    except ValueError:
+        rel = None
+    if rel is None or ".." in rel.parts:
+        return f"meshes/{g.category}/{g.mesh_file.name}"
+    return rel.as_posix()
+
+
+def prepare_object(rel: str, source: Path, out: Path, config: PrepareConfig) -> dict[str, object]:
+    """Check one object, make its training arrays and write it to `out`; its manifest summary.
+
+    Writes `out/<rel>` (the source h5 copied, plus `cloud/points` (C, 3), `sdf/points` (S, 3),
+    `sdf/values` (S,), `views/directions` (V, 3), `views/points` (V, P, 3), `views/observed`
+    (V, n) over every grasp, `object/category`, `object/source`) and the mesh, byte for byte.
+
+    Raises:
+        DataFileError: the file cannot be read, or `check_object` refuses it.
+    """
+    src = source / rel
+    g = read_grasp_file(src, source, load_extras=False)
+    mesh = check_object(g)
+    rng = np.random.default_rng([config.seed, zlib.crc32(src.stem.encode())])
+    cloud = surface_cloud(mesh, config.cloud_points, rng)
+    sdf_p, sdf_v = sdf_samples(mesh, config.sdf_points, rng)
+    view_dirs, view_pts, observed = single_views(mesh, g.transforms, config.views, config.view_points, rng)
+
+    mesh_rel = _mesh_rel(g, source)
+    copy_if_changed(g.mesh_file, out / mesh_rel)
+    z = {"compression": "gzip", "shuffle": True}
+    with atomic_path(out / rel) as tmp:
+        shutil.copyfile(src, tmp)
+        with h5py.File(tmp, "a") as f:
+            for key in ("cloud", "sdf", "views", "object/file", "object/category", "object/source"):
+                if key in f:
+                    del f[key]
+            f["object/file"] = mesh_rel
+            f["object/category"] = g.category
+            f["object/source"] = f"acronym:{rel}"
+            f.create_dataset("cloud/points", data=cloud, **z)
+            f.create_dataset("sdf/points", data=sdf_p, **z)
+            f.create_dataset("sdf/values", data=sdf_v, **z)
+            f.create_dataset("views/directions", data=view_dirs, **z)
+            f.create_dataset("views/points", data=view_pts, **z)
+            f.create_dataset("views/observed", data=observed, **z)
+    return _summary(g, rel)
+
+
+def _summary(g: GraspFile, rel: str) -> dict[str, object]:
+    name = parse_acronym_name(rel)
+    return {"category": g.category, "mesh": name.mesh, "scale": g.scale, "labels": g.label_source,
+            "n_grasps": len(g.success), "n_positive": int(g.success.sum())}  # fmt: skip
+
+
+_NEEDED = ("cloud/points", "sdf/points", "sdf/values", "views/points", "views/observed")
+
+
+def _prepared(rel: str, out: Path) -> dict[str, object] | None:
+    """The summary of an object already prepared in `out`, None when it must be (re)made."""
+    path = out / rel
+    if not path.is_file():
+        return None
+    try:
+        g = read_grasp_file(path, out, load_extras=False)
+        with h5py.File(path, "r") as f:
+            if not all(key in f for key in _NEEDED):
+                return None
+    except (DataFileError, OSError):
+        return None
+    return _summary(g, rel)
+
+
+def _reason(exc: GraspBenchError) -> str:
+    if isinstance(exc, UnusableObjectError):
+        return exc.reason
+    if isinstance(exc, MeshNotFoundError):
+        return "mesh not found"
+    return "unreadable"
+
+
+def _prepare_task(rel: str, source: Path, out: Path, config: PrepareConfig) -> tuple:
+    """`prepare_object` in a worker: ("ok", summary) or ("skip", reason, message) (an exception
+    with extra fields does not survive the trip back to the parent)."""
+    try:
+        return ("ok", prepare_object(rel, source, out, config))
+    except DataFileError as exc:
+        return ("skip", _reason(exc), str(exc))
+
+
+def _check_source_out(source: Path, out: Path) -> None:
+    """Refuse an `out` that would write over the download.
+
+    Raises:
+        GraspBenchError: `source` has no `grasps/` folder, or `out` is the source folder.
+    """
+    if not (source / "grasps").is_dir():
+        raise DataFileError(f"{source / 'grasps'}: grasp folder not found (want an ACRONYM folder: "
+                            "grasps/*.h5 and meshes/)")
+    if out.resolve() == source.resolve() or (out / "grasps").resolve() == (source / "grasps").resolve():
+        raise GraspBenchError(f"--out {out} is the ACRONYM folder itself: its files would be replaced; "
+                              "name a new folder (inside it is fine)")
+
+
+def prepare_dataset(
+    source: str | Path, out: str | Path, config: PrepareConfig = PrepareConfig(),
+    workers: int = 1, progress: bool = True, on_skip: Callable[[str], None] | None = None,
+) -> PrepareResult:
+    """Prepare (or resume) every object of the listed categories of `source` into `out` and
+    write its manifest (see the module docstring).
+
+    Args:
+        source: the ACRONYM folder (`grasps/`, and the meshes `object/file` names, relative to it).
+        out: the output folder (made if absent; never `source` itself).
+        workers: processes (`sim.pool.WorkerPool`; 1: in this process).
+        on_skip: called with the one-line message of each skipped object, as it is skipped.
+    Raises:
+        GraspBenchError: `out` is the source or holds another dataset or other settings; no
+            file of the listed categories; no object could be prepared.
+    """
+    source, out = Path(source), Path(out)
+    _check_source_out(source, out)
+    files = sorted(f"grasps/{p.name}" for p in (source / "grasps").glob("*.h5"))
+    splits = acronym_splits(files, config.id_categories, config.ood_categories,
+                            held_out_fraction=config.held_out_fraction, seed=config.seed,
+                            val_meshes=config.val_meshes)  # fmt: skip
+    listed = sorted({f for v in splits.values() for f in v})
+    if not listed:
+        raise DataFileError(f"{source / 'grasps'}: no grasp file of the listed categories "
+                            f"(ID {', '.join(config.id_categories) or 'none'}; OOD "
+                            f"{', '.join(config.ood_categories) or 'none'})")
+    stamp = config.stamp()
+    check_build_stamp(out, stamp, name=PREPARE_STAMP, command="prepare")
+    in_splits = set(listed)
+    unlisted = Counter(parse_acronym_name(f).category for f in files if f not in in_splits)
+    objects: dict[str, dict[str, object]] = {}
+    skipped: dict[str, tuple[str, str]] = {}
+    todo = []
+    for rel in listed:
+        summary = _prepared(rel, out)
+        if summary is None:
+            todo.append(rel)
+        else:
+            objects[rel] = summary
+    reused = len(objects)
+
+    def finish(rel: str, outcome: tuple) -> None:
+        if outcome[0] == "ok":
+            objects[rel] = outcome[1]
+        else:
+            skipped[rel] = (outcome[1], outcome[2])
+            if on_skip is not None:
+                on_skip(outcome[2])
+
+    bar = tqdm(total=len(todo), desc="data prepare", unit="obj", disable=not progress or not todo)
+    try:
+        if workers <= 1:
+            for rel in todo:
+                bar.set_postfix_str(Path(rel).stem[:40])
+                finish(rel, _prepare_task(rel, source, out, config))
+                bar.update()
+        else:
+            from grasp_bench.sim.pool import WorkerPool
+
+            with WorkerPool(workers) as pool:
+                futures = {rel: pool.submit(_prepare_task, rel, source, out, config) for rel in todo}
+                for rel, future in futures.items():
+                    try:
+                        finish(rel, future.result())
+                    except WorkerCrashedError as exc:  # that object alone; a rerun retries it
+                        finish(rel, ("skip", "worker died", f"{source / rel}: {exc}"))
+                    bar.update()
+    finally:
+        bar.close()
+    if not objects:
+        first = next(iter(skipped.values()))[1]
+        raise DataFileError(f"no object could be prepared ({len(skipped)} skipped); the first: {first}")
+    manifest = write_manifest(out, {
+        "format": MANIFEST_FORMAT,
+        "name": f"acronym:{source.resolve().name}",
+        "seed": config.seed,
+        "mesh_root": ".",
+        "splits": {s: [f for f in v if f in objects] for s, v in splits.items()},
+        "objects": objects,
+        "skipped": {rel: reason for rel, (reason, _) in sorted(skipped.items())},
+        "categories": {"id": sorted(config.id_categories), "ood": sorted(config.ood_categories)},
+        "held_out_fraction": config.held_out_fraction,
+        "val_meshes": config.val_meshes,
+        "prepare": stamp,
+    })
+    return PrepareResult(manifest, prepared=len(objects) - reused, reused=reused,
+                         skipped=dict(sorted(skipped.items())), unlisted=dict(sorted(unlisted.items())))
