@@ -149,6 +149,10 @@ def test_each_unusable_object_is_skipped_with_its_reason_in_one_line(tmp_path: P
     assert m.data["skipped"]["grasps/Box_open_0.01.h5"] == "not watertight"
     assert result.skip_counts() == {"mesh not found": 1, "not watertight": 1, "simulator limits": 1, "size": 2}
     assert issubclass(UnusableObjectError, DataFileError)
+    only_bad = tmp_path / "bad"
+    _box_file(only_bad, "Box_open_0.01", mesh=_open_box())
+    with pytest.raises(DataFileError, match=r"no object could be prepared \(1 skipped\); the first: .*not watertight"):
+        prepare_dataset(only_bad, tmp_path / "out2", PrepareConfig(id_categories=("Box",)), progress=False)
 
 
 def test_cli_prepares_resumes_and_refuses_in_one_line(tmp_path: Path, capsys, monkeypatch) -> None:
@@ -185,6 +189,7 @@ def test_cli_prepares_resumes_and_refuses_in_one_line(tmp_path: Path, capsys, mo
         (["--seed", "1"], "was made with other settings (seed differ)"),
         (["--id-categories", "Cup", "--ood-categories", ""], "no grasp file of the listed categories"),
         (["--held-out-fraction", "1.5"], "--held-out-fraction must be in [0, 1]"),
+        (["--workers", "0"], "--workers must be >= 1"),
     ]:
         assert cli.main([*argv, *bad]) == 2
         err = capsys.readouterr().err

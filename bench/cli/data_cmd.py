@@ -65,7 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     i = sub.add_parser("info", help="print the splits of a dataset")
     i.add_argument("--data", type=Path, default=None, help="dataset folder (default: embedded)")
     i.add_argument("--acronym", action="store_true",
-                   help="DIR is a raw ACRONYM download without manifest: split it by category")  # fmt: skip
+                   help="DIR is a raw ACRONYM download without manifest: split it by category and "
+                        "mesh, as `data prepare` does (without its val split)")  # fmt: skip
 
     s = sub.add_parser("show", help="write a rerun recording and a PNG of one object")
     s.add_argument("object", help="object id (h5 file stem), e.g. Mug_00_1.0")
@@ -140,7 +141,6 @@ def _prepare(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from grasp_bench.bench.atomic import make_out_dir
     from grasp_bench.bench.data.prepare import prepare_dataset
 
     if args.workers < 1 or args.val_meshes < 0 or args.seed < 0:
@@ -153,7 +153,7 @@ def _prepare(args: argparse.Namespace) -> int:
         id_categories=defaults.id_categories if args.id_categories is None else args.id_categories,
         ood_categories=defaults.ood_categories if args.ood_categories is None else args.ood_categories,
     )  # fmt: skip
-    result = prepare_dataset(args.acronym, make_out_dir(args.out), config, workers=args.workers,
+    result = prepare_dataset(args.acronym, args.out, config, workers=args.workers,
                              progress=not args.no_progress,
                              on_skip=lambda message: tqdm.write(f"warning: skipped {message}", file=sys.stderr))  # fmt: skip
     m = result.manifest
@@ -187,14 +187,14 @@ def _manifest(args: argparse.Namespace):  # noqa: ANN202
 
 
 def _info(args: argparse.Namespace) -> int:
-    from grasp_bench.bench.data.acronym import read_grasp_file
+    from grasp_bench.bench.data.acronym import parse_acronym_name, read_grasp_file
 
     m = _manifest(args)
     print(f"dataset {m.name} at {m.root}  manifest sha256 {m.hash}")
     summaries = m.data.get("objects", {})
     for split in m.split_names():
         files = m.data["splits"][split]
-        cats = sorted({Path(f).name.split("_")[0] for f in files})
+        cats = sorted({parse_acronym_name(f).category for f in files})
         print(f"\n[{split}] {len(files)} objects, {len(cats)} categories: {', '.join(cats)}")
         for rel in files:
             s = summaries.get(rel)

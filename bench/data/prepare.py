@@ -37,7 +37,7 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from grasp_bench.bench.atomic import atomic_path, copy_if_changed
+from grasp_bench.bench.atomic import atomic_path, copy_if_changed, make_out_dir
 from grasp_bench.bench.data.acronym import (
     DataFileError,
     GraspFile,
@@ -246,7 +246,7 @@ def _reason(exc: GraspBenchError) -> str:
     return "unreadable"
 
 
-def _prepare_task(rel: str, source: Path, out: Path, config: PrepareConfig) -> tuple:
+def _prepare_task(rel: str, source: Path, out: Path, config: PrepareConfig) -> tuple[object, ...]:
     """`prepare_object` in a worker: ("ok", summary) or ("skip", reason, message) (an exception
     with extra fields does not survive the trip back to the parent)."""
     try:
@@ -282,8 +282,8 @@ def prepare_dataset(
         workers: processes (`sim.pool.WorkerPool`; 1: in this process).
         on_skip: called with the one-line message of each skipped object, as it is skipped.
     Raises:
-        GraspBenchError: `out` is the source or holds another dataset or other settings; no
-            file of the listed categories; no object could be prepared.
+        GraspBenchError: `out` is the source, not a folder, or holds another dataset or one made
+            with other settings; no file of the listed categories; no object could be prepared.
     """
     source, out = Path(source), Path(out)
     _check_source_out(source, out)
@@ -297,7 +297,7 @@ def prepare_dataset(
                             f"(ID {', '.join(config.id_categories) or 'none'}; OOD "
                             f"{', '.join(config.ood_categories) or 'none'})")
     stamp = config.stamp()
-    check_build_stamp(out, stamp, name=PREPARE_STAMP, command="prepare")
+    check_build_stamp(make_out_dir(out), stamp, name=PREPARE_STAMP, command="prepare")
     in_splits = set(listed)
     unlisted = Counter(parse_acronym_name(f).category for f in files if f not in in_splits)
     objects: dict[str, dict[str, object]] = {}
@@ -311,13 +311,13 @@ def prepare_dataset(
             objects[rel] = summary
     reused = len(objects)
 
-    def finish(rel: str, outcome: tuple) -> None:
+    def finish(rel: str, outcome: tuple[object, ...]) -> None:
         if outcome[0] == "ok":
-            objects[rel] = outcome[1]
+            objects[rel] = outcome[1]  # type: ignore[assignment]
         else:
-            skipped[rel] = (outcome[1], outcome[2])
+            skipped[rel] = (str(outcome[1]), str(outcome[2]))
             if on_skip is not None:
-                on_skip(outcome[2])
+                on_skip(str(outcome[2]))
 
     bar = tqdm(total=len(todo), desc="data prepare", unit="obj", disable=not progress or not todo)
     try:
