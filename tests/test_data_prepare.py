@@ -271,6 +271,9 @@ def test_prepared_acronym_trains_sweeps_and_reports(prepared, tmp_path: Path, ca
                      "--objects-per-batch", "1", "--grasps-per-object", "4", "--no-progress"]) == 0  # fmt: skip
     curve = ckpt.with_name("graspmf.validation.csv")
     assert curve.is_file() and "T1_within" in curve.read_text()
+    from grasp_bench.methods.common.validation import validation_split
+
+    assert validation_split(load_manifest(out)) == "val"  # held-out shapes, not the training objects
     run = tmp_path / "run"
     assert cli.main(["sweep", "--methods", "graspmf,oracle", "--checkpoints", str(ckpt.parent), "--data", str(out),
                      "--split", "id,ood", "--objects", "1", "--grasps", "3", "--T", "1", "--latency-repeats", "1",
