@@ -51,6 +51,16 @@ def test_build_is_deterministic_and_resumes(built: Path, tmp_path: Path) -> None
     assert again.data["objects"][f"grasps/{h5.name}"] == fresh.data["objects"][f"grasps/{h5.name}"]
 
 
+def test_objects_built_in_parallel_are_the_same_files(built: Path, tmp_path: Path) -> None:
+    parallel = build_dataset(tmp_path, CONFIG, workers=2, progress=False, specs=SPECS)
+    assert parallel.hash == load_manifest(built).hash
+    for spec in SPECS:
+        a, b = (read_grasp_file(root / "grasps" / f"{spec.stem}.h5") for root in (built, tmp_path))
+        assert np.array_equal(a.transforms, b.transforms) and np.array_equal(a.success, b.success)
+        for key in ("cloud/points", "sdf/values", "views/points", "views/observed"):
+            assert np.array_equal(a.extras[key], b.extras[key]), key
+
+
 def test_torch_dataset_recentres_and_rotates(built: Path) -> None:
     ds = GraspDataset(built, "train", n_grasps=5, n_points=256, n_sdf=100, seed=1)
     item = ds[0]

@@ -33,7 +33,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"grasp candidates per object (default {BuildConfig.candidates}; "
                         f"--train-set large {LARGE_TRAIN_CANDIDATES})")  # fmt: skip
     b.add_argument("--workers", type=int, default=None,
-                   help="simulator worker processes (default: CPU count)")  # fmt: skip
+                   help="objects built at once, one process and one simulator each (default: CPU "
+                        "count); the files do not depend on it")  # fmt: skip
     b.add_argument("--objects-per-category", type=int, default=None, metavar="K",
                    help="embedded set: instances per ID category (OOD: min(K, 2); real: min(2K, 10); "
                         "default 5)")  # fmt: skip
@@ -99,7 +100,9 @@ def _build(args: argparse.Namespace) -> int:
 
     config = _build_config(args)
     out = make_out_dir(args.out) if args.out is not None else _default_out(args.train_set)
-    manifest = build_dataset(out, config, workers=args.workers)
+    import os
+
+    manifest = build_dataset(out, config, workers=args.workers or os.cpu_count() or 1)
     print(f"wrote {out} (manifest {manifest.hash[:16]})")
     return 0
 

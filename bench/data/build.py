@@ -46,7 +46,7 @@ from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = [
     "BuildConfig", "ObjectSpec", "LARGE_TRAIN_INSTANCES", "LARGE_TRAIN_CANDIDATES", "plan_objects",
-    "build_object",
+    "build_object", "check_build_stamp",
     "build_dataset",
 ]  # fmt: skip
 
@@ -240,6 +240,31 @@ def _copy_object(spec: ObjectSpec, out: Path, source: Manifest) -> dict[str, obj
     return dict(source.data["objects"][rel])
 
 
+def _build_objects(todo: list[ObjectSpec], out: Path, config: BuildConfig, workers: int,
+                   objects: dict[str, dict[str, object] | None], progress: bool) -> None:
+    """Build `todo` into `out`, `workers` objects at a time, each labelled by one simulator
+    process; every object depends on (seed, object) alone, so the files do not depend on
+    `workers`. Fills `objects[rel]` with each summary."""
+    bar = tqdm(total=len(todo), desc="data build", unit="obj", disable=not progress or not todo)
+    try:
+        if workers == 1 or len(todo) <= 1:
+            for spec in todo:
+                bar.set_postfix_str(spec.stem)
+                objects[f"grasps/{spec.stem}.h5"] = build_object(spec, out, config, workers)
+                bar.update()
+            return
+        from grasp_bench.sim.pool import WorkerPool
+
+        with WorkerPool(workers) as pool:
+            futures = [(spec, pool.submit(build_object, spec, out, config, 1)) for spec in todo]
+            for spec, future in futures:
+                objects[f"grasps/{spec.stem}.h5"] = future.result()  # an object's h5 is written
+                bar.set_postfix_str(spec.stem)  # before its future completes: a rerun resumes
+                bar.update()
+    finally:
+        bar.close()
+
+
 def build_dataset(
     out: str | Path, config: BuildConfig = BuildConfig(), workers: int | None = 1,
     progress: bool = True, specs: list[ObjectSpec] | None = None,
@@ -250,6 +275,8 @@ def build_dataset(
     training-set build every non-`train` object is copied from the embedded dataset.
 
     Args:
+        workers: objects built at once, in that many processes with one simulator each (1:
+            one object at a time in this process; `None`: 1). Labels do not depend on it.
         specs: build only these objects (default `plan_objects(config)`).
     """
     out = Path(out)
@@ -259,10 +286,9 @@ def build_dataset(
         stamp["embedded"] = source.hash  # a relabelled embedded dataset is another build
     check_build_stamp(out, stamp)
     specs = plan_objects(config) if specs is None else specs
-    objects: dict[str, dict[str, object]] = {}
-    bar = tqdm(specs, desc="data build", unit="obj", disable=not progress)
-    for spec in bar:
-        bar.set_postfix_str(spec.stem)
+    objects: dict[str, dict[str, object] | None] = {}
+    todo: list[ObjectSpec] = []
+    for spec in specs:
         rel = f"grasps/{spec.stem}.h5"
         if source is not None and spec.split != "train":
             objects[rel] = _copy_object(spec, out, source)
@@ -271,7 +297,9 @@ def build_dataset(
             g = read_grasp_file(out / rel, out, load_extras=False)
             objects[rel] = _summary(spec, len(g.success), int(g.success.sum()))
         except DataFileError:
-            objects[rel] = build_object(spec, out, config, workers)
+            objects[rel] = None  # filled in below, keeping the plan's order
+            todo.append(spec)
+    _build_objects(todo, out, config, workers or 1, objects, progress)
     splits = {s: sorted(f"grasps/{p.stem}.h5" for p in specs if p.split == s)
               for s in ("train", "id", "ood", "real")}  # fmt: skip
     data = {

@@ -198,19 +198,22 @@ def test_the_object_code_keeps_the_objects_size():
         assert torch.nn.functional.cosine_similarity(z_big.flatten(), z.flatten(), dim=0) > 0.99
 
 
-def test_shipped_checkpoint_moves_grasps_with_the_objects_size():
+@pytest.mark.parametrize("folder", ["shipped", "large"])
+def test_trained_checkpoint_moves_grasps_with_the_objects_size(folder: str):
     """Scaling a cloud by s moves the mean distance of the grasp centres from the centroid by
-    s (within 10 %), on five embedded objects; for an EGF checkpoint trained with `keep_size`."""
+    s (within 10 %), on five embedded objects; for every EGF checkpoint trained with `keep_size`:
+    the shipped one and the one trained on the large training set (`checkpoints/large/`)."""
     from grasp_bench.bench import registry
     from grasp_bench.bench.data.manifest import load_manifest
     from grasp_bench.bench.interface import ObjectObservation
+    from grasp_bench.bench.paths import checkpoint_dir
 
-    checkpoint = registry.find_checkpoint(EGFSampler)
+    checkpoint = registry.find_checkpoint(EGFSampler, None if folder == "shipped" else checkpoint_dir() / "large")
     if checkpoint is None:
-        pytest.skip("no EGF checkpoint")
+        pytest.skip(f"no {folder} EGF checkpoint")
     sampler = EGFSampler.load(checkpoint)
     if not sampler.config.model.keep_size:
-        pytest.skip("the shipped EGF checkpoint was trained before keep_size (blind to size)")
+        pytest.skip(f"the {folder} EGF checkpoint was trained before keep_size (blind to size)")
     ratios = []
     for g in load_manifest().open("id")[:5]:
         cloud = np.asarray(g.extras["cloud/points"], dtype=np.float64)
