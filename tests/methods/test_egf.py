@@ -198,11 +198,16 @@ def test_the_object_code_keeps_the_objects_size():
         assert torch.nn.functional.cosine_similarity(z_big.flatten(), z.flatten(), dim=0) > 0.99
 
 
+SHRINK = 0.8
+
+
 @pytest.mark.parametrize("folder", ["shipped", "large"])
 def test_trained_checkpoint_moves_grasps_with_the_objects_size(folder: str):
-    """Scaling a cloud by s moves the mean distance of the grasp centres from the centroid by
-    s (within 10 %), on five embedded objects; for every EGF checkpoint trained with `keep_size`:
-    the shipped one and the one trained on the large training set (`checkpoints/large/`)."""
+    """Scaling a cloud by s = 0.8 moves the mean distance of the grasp centres from the centroid
+    by s (within 10 %; a size-blind code gives 1.0), on five embedded objects; for every EGF
+    checkpoint trained with `keep_size`: the shipped one and the one trained on the large training
+    set (`checkpoints/large/`). s < 1 because above it the hand's 8 cm opening changes which grasps
+    exist (a 1.3x CellPhone is too wide to grasp across), so the centres need not scale with s."""
     from grasp_bench.bench import registry
     from grasp_bench.bench.data.manifest import load_manifest
     from grasp_bench.bench.interface import ObjectObservation
@@ -219,11 +224,11 @@ def test_trained_checkpoint_moves_grasps_with_the_objects_size(folder: str):
         cloud = np.asarray(g.extras["cloud/points"], dtype=np.float64)
         centre = cloud.mean(0)
         spreads = []
-        for s in (1.0, 1.3):
+        for s in (1.0, SHRINK):
             observation = ObjectObservation(g.object_id, ((cloud - centre) * s).astype(np.float32))
             with sampler.grad_mode():
                 poses = sampler.sample(sampler.encode(observation), n=100, T=sampler.native_T, seed=0).poses
             centres = poses[:, :3, 3] + 0.1 * poses[:, :3, 2]
             spreads.append(np.linalg.norm(centres, axis=1).mean())
         ratios.append(spreads[1] / spreads[0])
-    assert all(abs(r / 1.3 - 1.0) <= 0.1 for r in ratios), ratios
+    assert all(abs(r / SHRINK - 1.0) <= 0.1 for r in ratios), ratios
