@@ -41,7 +41,7 @@ from grasp_bench.bench.data.manifest import (
 )
 from grasp_bench.bench.data.real import REAL_OBJECTS, load_real_mesh
 from grasp_bench.bench.data.shapes import make_object
-from grasp_bench.bench.data.views import sdf_samples, single_views, surface_cloud
+from grasp_bench.bench.data.views import sdf_samples, single_views, surface_cloud, write_training_arrays
 from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = [
@@ -182,12 +182,7 @@ def build_object(
         f["object/com"] = np.asarray(mesh.center_mass)
         f["object/category"] = spec.category
         f["object/source"] = source
-        f.create_dataset("cloud/points", data=cloud, **z)
-        f.create_dataset("sdf/points", data=sdf_p, **z)
-        f.create_dataset("sdf/values", data=sdf_v, **z)
-        f.create_dataset("views/directions", data=view_dirs, **z)
-        f.create_dataset("views/points", data=view_pts, **z)
-        f.create_dataset("views/observed", data=observed, **z)
+        write_training_arrays(f, cloud, (sdf_p, sdf_v), (view_dirs, view_pts, observed))
     return _summary(spec, len(grasps), int(success.sum()))
 
 

@@ -54,7 +54,7 @@ from grasp_bench.bench.data.manifest import (
     acronym_splits,
     write_manifest,
 )
-from grasp_bench.bench.data.views import sdf_samples, single_views, surface_cloud
+from grasp_bench.bench.data.views import sdf_samples, single_views, surface_cloud, write_training_arrays
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.errors import InvalidMeshError, WorkerCrashedError
@@ -195,7 +195,6 @@ def prepare_object(rel: str, source: Path, out: Path, config: PrepareConfig) -> 
 
     mesh_rel = _mesh_rel(g, source)
     copy_if_changed(g.mesh_file, out / mesh_rel)
-    z = {"compression": "gzip", "shuffle": True}
     with atomic_path(out / rel) as tmp:
         shutil.copyfile(src, tmp)
         with h5py.File(tmp, "a") as f:
@@ -205,12 +204,7 @@ def prepare_object(rel: str, source: Path, out: Path, config: PrepareConfig) -> 
             f["object/file"] = mesh_rel
             f["object/category"] = g.category
             f["object/source"] = f"acronym:{rel}"
-            f.create_dataset("cloud/points", data=cloud, **z)
-            f.create_dataset("sdf/points", data=sdf_p, **z)
-            f.create_dataset("sdf/values", data=sdf_v, **z)
-            f.create_dataset("views/directions", data=view_dirs, **z)
-            f.create_dataset("views/points", data=view_pts, **z)
-            f.create_dataset("views/observed", data=observed, **z)
+            write_training_arrays(f, cloud, (sdf_p, sdf_v), (view_dirs, view_pts, observed))
     return _summary(g, rel)
 
 

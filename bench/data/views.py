@@ -14,12 +14,18 @@ SDF sign convention: negative inside the solid, positive outside (trimesh's is t
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import trimesh
 
 from grasp_bench.sim.gripper import GRASP_CENTER, closing_region
 
+if TYPE_CHECKING:
+    import h5py
+
 __all__ = [
+    "write_training_arrays",
     "MIN_OBSERVED_POINTS",
     "CENTRE_HALF_DEPTH",
     "surface_cloud",
@@ -170,3 +176,23 @@ def single_views(
             pick = rng.choice(len(hits), n_points, replace=len(hits) < n_points)
             points[v] = hits[np.sort(pick)]
     return dirs.astype(np.float32), points, observed
+
+
+def write_training_arrays(
+    f: h5py.File, cloud: np.ndarray, sdf: tuple[np.ndarray, np.ndarray],
+    views: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """Write the arrays training reads beside an object's grasps (one definition of their keys,
+    for `data build` and `data prepare`), gzip-compressed.
+
+    Args:
+        f: the object's h5 file, open for writing.
+        cloud: (N, 3) surface sample -> `cloud/points`.
+        sdf: (S, 3) points and (S,) signed distances -> `sdf/points`, `sdf/values`.
+        views: (V, 3) directions, (V, P, 3) points and (V, n) observed masks -> `views/...`.
+    """
+    z = {"compression": "gzip", "shuffle": True}
+    arrays = {"cloud/points": cloud, "sdf/points": sdf[0], "sdf/values": sdf[1],
+              "views/directions": views[0], "views/points": views[1], "views/observed": views[2]}
+    for key, data in arrays.items():
+        f.create_dataset(key, data=data, **z)
