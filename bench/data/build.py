@@ -53,8 +53,9 @@ __all__ = [
 DENSITY = 150.0  # kg/m^3, ACRONYM's
 FRICTION = 1.0
 LARGE_TRAIN_INSTANCES = 30  # per ID category: 300 train objects (the paper trains on 374)
-# Candidates per large-set object: 300 x 150 = 45 000 labelled grasps, 2.5x the embedded train
-# split's, at a build time of about an hour on 2 cores (labelling is ~90 % of it).
+# Candidates per large-set object, not the embedded build's 500: labelling is most of an object's
+# cost, and at seed 0 this gives 43 500 labelled grasps (37 389 positive, 2.2x the embedded train
+# split's) in 51 min on 2 cores (bench/data/README.md).
 LARGE_TRAIN_CANDIDATES = 150
 _WIDE_STREAM = 1  # appended to a wide object's seed words: its own random stream
 
