@@ -237,10 +237,11 @@ def _copy_object(spec: ObjectSpec, out: Path, source: Manifest) -> dict[str, obj
 
 
 def _build_objects(todo: list[ObjectSpec], out: Path, config: BuildConfig, workers: int,
-                   objects: dict[str, dict[str, object] | None], progress: bool) -> None:
+                   progress: bool) -> dict[str, dict[str, object]]:
     """Build `todo` into `out`, `workers` objects at a time, each labelled by one simulator
     process; every object depends on (seed, object) alone, so the files do not depend on
-    `workers`. Fills `objects[rel]` with each summary."""
+    `workers`. Returns each object's manifest summary by its h5 path."""
+    objects: dict[str, dict[str, object]] = {}
     bar = tqdm(total=len(todo), desc="data build", unit="obj", disable=not progress or not todo)
     try:
         if workers == 1 or len(todo) <= 1:
@@ -248,7 +249,7 @@ def _build_objects(todo: list[ObjectSpec], out: Path, config: BuildConfig, worke
                 bar.set_postfix_str(spec.stem)
                 objects[f"grasps/{spec.stem}.h5"] = build_object(spec, out, config, workers)
                 bar.update()
-            return
+            return objects
         from grasp_bench.sim.pool import WorkerPool
 
         with WorkerPool(workers) as pool:
@@ -259,6 +260,7 @@ def _build_objects(todo: list[ObjectSpec], out: Path, config: BuildConfig, worke
                 bar.update()
     finally:
         bar.close()
+    return objects
 
 
 def build_dataset(
@@ -282,7 +284,7 @@ def build_dataset(
         stamp["embedded"] = source.hash  # a relabelled embedded dataset is another build
     check_build_stamp(out, stamp)
     specs = plan_objects(config) if specs is None else specs
-    objects: dict[str, dict[str, object] | None] = {}
+    objects: dict[str, dict[str, object]] = {}  # the manifest sorts its keys
     todo: list[ObjectSpec] = []
     for spec in specs:
         rel = f"grasps/{spec.stem}.h5"
@@ -293,9 +295,8 @@ def build_dataset(
             g = read_grasp_file(out / rel, out, load_extras=False)
             objects[rel] = _summary(spec, len(g.success), int(g.success.sum()))
         except DataFileError:
-            objects[rel] = None  # filled in below, keeping the plan's order
             todo.append(spec)
-    _build_objects(todo, out, config, workers or 1, objects, progress)
+    objects.update(_build_objects(todo, out, config, workers or 1, progress))
     splits = {s: sorted(f"grasps/{p.stem}.h5" for p in specs if p.split == s)
               for s in ("train", "id", "ood", "real")}  # fmt: skip
     data = {
