@@ -75,6 +75,19 @@ def test_val_never_takes_a_categorys_last_training_mesh() -> None:
     assert cats == {"train": ["Bowl", "Mug"], "val": ["Mug"], "id": ["Mug"], "ood": []}
 
 
+def test_a_test_folders_files_go_whole_to_id_and_ood_and_share_no_mesh() -> None:
+    files = _names({"Mug": 6, "Hat": 1})
+    tests = [f"grasps/Mug_t{m}_0.01.h5" for m in range(3)] + ["grasps/Hat_t9_0.01.h5", "grasps/Box_t5_0.01.h5"]
+    splits = acronym_splits(files, ("Mug",), ("Hat",), held_out_fraction=0.0, val_meshes=1, test_files=tests)
+    assert splits["id"] == sorted(tests[:3])  # a fraction of 0 holds out none of the download
+    assert len(splits["train"]) + len(splits["val"]) == 12 and len(splits["val"]) == 2
+    assert splits["ood"] == sorted([f for f in files if "Hat" in f] + [tests[3]])  # Box: in no list
+    held = acronym_splits(files, ("Mug",), ("Hat",), held_out_fraction=0.5, test_files=tests)
+    assert len(held["id"]) == 3 + 2 * 3  # the fraction still splits the download's own meshes
+    with pytest.raises(DataFileError, match=r"1 meshes are both in the training folder and a test folder \(first: Mug_mug002\)"):
+        acronym_splits(files, ("Mug",), ("Hat",), test_files=["grasps/Mug_mug002_0.5.h5"])
+
+
 def test_data_info_acronym_splits_by_mesh(tmp_path: Path) -> None:
     grasps = tmp_path / "acr" / "grasps"
     grasps.mkdir(parents=True)
@@ -198,6 +211,31 @@ def test_cli_prepares_resumes_and_refuses_in_one_line(tmp_path: Path, capsys, mo
     (tmp_path / "other" / "manifest.json").write_text("{}")
     assert cli.main([*argv, "--out", str(tmp_path / "other")]) == 2
     assert "holds a dataset but no prepare.json" in capsys.readouterr().err
+
+
+def test_cli_adds_test_folders_objects_to_id_and_ood_only(tmp_path: Path, capsys) -> None:
+    src, test = tmp_path / "acr", tmp_path / "acr-test"
+    for name in ("Box_a_0.01", "Box_a_0.012", "Box_b_0.01", "Ball_c_0.01"):
+        _box_file(src, name)
+    for name in ("Box_t_0.01", "Ball_u_0.01"):
+        _box_file(test, name)
+    argv = ["data", "prepare", str(src), "--test", str(test), "--out", str(tmp_path / "out"),
+            "--id-categories", "Box", "--ood-categories", "Ball", "--val-meshes", "0", "--no-progress"]  # fmt: skip
+    assert cli.main(argv) == 0
+    assert "train 3, val 0, id 1, ood 2 objects; 6 prepared now" in capsys.readouterr().out
+    m = load_manifest(tmp_path / "out")
+    assert m.data["splits"]["id"] == ["grasps/Box_t_0.01.h5"]
+    assert m.data["name"] == "acronym:acr+acronym:acr-test"
+    g = read_grasp_file(tmp_path / "out" / "grasps" / "Ball_u_0.01.h5", tmp_path / "out")
+    assert g.mesh_file == tmp_path / "out" / "meshes" / "Ball" / "u.obj" and g.mesh_file.is_file()
+
+    _box_file(test, "Box_b_0.02")  # mesh b is a training mesh: refused, whatever its scale
+    assert cli.main(argv) == 2
+    assert "1 meshes are both in the training folder and a test folder (first: Box_b)" in capsys.readouterr().err
+    (test / "grasps" / "Box_b_0.02.h5").unlink()
+    _box_file(test, "Box_a_0.01")
+    assert cli.main(argv) == 2
+    assert "grasps/Box_a_0.01.h5 is in both" in capsys.readouterr().err
 
 
 def test_the_scale_is_the_file_names_and_must_agree_with_the_stored_one(tmp_path: Path) -> None:

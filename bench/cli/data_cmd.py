@@ -54,8 +54,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="categories split 90/10 by mesh into train/id (default: the GraspMF paper's ten)")  # fmt: skip
     p.add_argument("--ood-categories", type=_categories, default=None, metavar="A,B",
                    help="categories that go whole into ood (default: the paper's six; '' for none)")  # fmt: skip
-    p.add_argument("--held-out-fraction", type=float, default=PrepareConfig.held_out_fraction,
-                   help=f"share of each ID category's meshes in id (default {PrepareConfig.held_out_fraction})")  # fmt: skip
+    p.add_argument("--test", type=Path, action="append", default=[], metavar="DIR",
+                   help="another ACRONYM folder whose objects are test objects only (ID categories' "
+                        "into id, OOD into ood; no mesh shared with ACRONYM_DIR); repeatable")  # fmt: skip
+    p.add_argument("--held-out-fraction", type=float, default=None,
+                   help=f"share of each ID category's meshes of ACRONYM_DIR in id (default "
+                        f"{PrepareConfig.held_out_fraction}, or 0 with --test: all train)")  # fmt: skip
     p.add_argument("--val-meshes", type=int, default=PrepareConfig.val_meshes, metavar="N",
                    help=f"train meshes held out as the val split the validation curve reads (default "
                         f"{PrepareConfig.val_meshes}; 0: none)")  # fmt: skip
@@ -148,16 +152,19 @@ def _prepare(args: argparse.Namespace) -> int:
 
     if args.workers < 1 or args.val_meshes < 0 or args.seed < 0:
         raise GraspBenchError("--workers must be >= 1, --val-meshes and --seed >= 0")
-    if not 0.0 <= args.held_out_fraction <= 1.0:
-        raise GraspBenchError(f"--held-out-fraction must be in [0, 1], got {args.held_out_fraction}")
+    held_out = args.held_out_fraction
+    if held_out is None:
+        held_out = 0.0 if args.test else PrepareConfig.held_out_fraction
+    if not 0.0 <= held_out <= 1.0:
+        raise GraspBenchError(f"--held-out-fraction must be in [0, 1], got {held_out}")
     defaults = PrepareConfig()
     config = PrepareConfig(
-        seed=args.seed, held_out_fraction=args.held_out_fraction, val_meshes=args.val_meshes,
+        seed=args.seed, held_out_fraction=held_out, val_meshes=args.val_meshes,
         id_categories=defaults.id_categories if args.id_categories is None else args.id_categories,
         ood_categories=defaults.ood_categories if args.ood_categories is None else args.ood_categories,
     )  # fmt: skip
     result = prepare_dataset(args.acronym, args.out, config, workers=args.workers,
-                             progress=not args.no_progress,
+                             progress=not args.no_progress, test_sources=args.test,
                              on_skip=lambda message: tqdm.write(f"warning: skipped {message}", file=sys.stderr))  # fmt: skip
     m = result.manifest
     sizes = ", ".join(f"{s} {len(v)}" for s, v in m.data["splits"].items())

@@ -246,21 +246,25 @@ def acronym_splits(
     held_out_fraction: float = 0.1,
     seed: int = 0,
     val_meshes: int = 0,
+    test_files: Sequence[str] = (),
 ) -> dict[str, list[str]]:
     """The GraspMF paper's split of ACRONYM files, by mesh: {"train", "val", "id", "ood"} -> files.
 
     A file's category and mesh come from its name (`parse_acronym_name`: `<Category>_<mesh
     id>_<scale>.h5`). Inside each ID category the *meshes* are shuffled with `seed` and
-    `round(held_out_fraction * n)` of them (at least one when n >= 2) go to `id` with every file
-    (scale) of each, the rest to `train`: ACRONYM has many meshes at two or more scales, and one
-    mesh in both `train` and a test split would leak its shape into the test. Then `val_meshes`
-    meshes are drawn from `train` into `val` (all their files), never a category's last training
-    mesh. Every file of an OOD category goes to `ood`; files of other categories are left out.
-    The result depends on the names, `seed` and the settings alone, not on the order of `files`
-    or of the category lists.
+    `round(held_out_fraction * n)` of them (at least one when n >= 2 and the fraction is above 0)
+    go to `id` with every file (scale) of each, the rest to `train`: ACRONYM has many meshes at two
+    or more scales, and one mesh in both `train` and a test split would leak its shape into the
+    test. Then `val_meshes` meshes are drawn from `train` into `val` (all their files), never a
+    category's last training mesh. Every file of an OOD category goes to `ood`; files of other
+    categories are left out. `test_files` (another folder's files, e.g. a test download) go whole
+    into `id` (ID categories) or `ood` (OOD categories) and never into `train` or `val`. The result
+    depends on the names, `seed` and the settings alone, not on the order of the file or category
+    lists.
 
     Raises:
-        DataFileError: a category is in both lists, or the fraction is outside [0, 1].
+        DataFileError: a category is in both lists, the fraction is outside [0, 1], or a mesh of a
+            listed category is both in `files` and in `test_files`.
     """
     overlap = set(id_categories) & set(ood_categories)
     if overlap:
@@ -271,13 +275,24 @@ def acronym_splits(
     for f in sorted(set(files)):
         name = parse_acronym_name(f)
         by_mesh[name.category][name.mesh].append(f)
+    listed = set(id_categories) | set(ood_categories)
+    test_by_mesh: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
+    for f in sorted(set(test_files)):
+        name = parse_acronym_name(f)
+        if name.category in listed:
+            test_by_mesh[name.category][name.mesh].append(f)
+    shared = sorted(f"{cat}_{mesh}" for cat in test_by_mesh for mesh in test_by_mesh[cat] if mesh in by_mesh.get(cat, {}))
+    if shared:
+        raise DataFileError(f"{len(shared)} meshes are both in the training folder and a test folder "
+                            f"(first: {shared[0]}); one shape on both sides would leak into the test: "
+                            "remove it from one of them")  # fmt: skip
     rng = np.random.default_rng(seed)
     splits: dict[str, list[str]] = {s: [] for s in ("train", "val", "id", "ood")}
     train_meshes: list[tuple[str, str]] = []
     for cat in sorted(set(id_categories)):  # sorted: the draw must not depend on the list order
         meshes = sorted(by_mesh.get(cat, {}))
         order = rng.permutation(len(meshes))
-        n_held = max(1, round(held_out_fraction * len(meshes))) if len(meshes) >= 2 else 0
+        n_held = max(1, round(held_out_fraction * len(meshes))) if len(meshes) >= 2 and held_out_fraction > 0 else 0
         for i in order[:n_held]:
             splits["id"] += by_mesh[cat][meshes[i]]
         train_meshes += sorted((cat, meshes[i]) for i in order[n_held:])
@@ -292,6 +307,8 @@ def acronym_splits(
         splits["val" if (cat, mesh) in taken else "train"] += by_mesh[cat][mesh]
     for cat in sorted(set(ood_categories)):
         splits["ood"] += [f for mesh in sorted(by_mesh.get(cat, {})) for f in by_mesh[cat][mesh]]
+    for cat, meshes_of in test_by_mesh.items():
+        splits["id" if cat in id_categories else "ood"] += [f for fs in meshes_of.values() for f in fs]
     return {s: sorted(v) for s, v in splits.items()}
 
 

@@ -20,7 +20,8 @@ An object that fails a check is skipped with a one-line warning and listed, with
 under `skipped` in the manifest; the others are prepared. The splits (`manifest.acronym_splits`:
 the GraspMF paper's ID/OOD categories, ID meshes 90/10 into `train`/`id`, a few `train` meshes
 into `val`) are drawn from the file names alone, before any check, so a skipped object never
-moves another between splits.
+moves another between splits. Test folders (`test_sources`, e.g. a track's own test download)
+add objects to `id` and `ood` only, sharing no mesh with the training folder.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from __future__ import annotations
 import shutil
 import zlib
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -263,28 +264,45 @@ def _check_source_out(source: Path, out: Path) -> None:
                               "name a new folder (inside it is fine)")
 
 
+def _grasp_files(folder: Path) -> list[str]:
+    return sorted(f"grasps/{p.name}" for p in (folder / "grasps").glob("*.h5"))
+
+
 def prepare_dataset(
     source: str | Path, out: str | Path, config: PrepareConfig = PrepareConfig(),
     workers: int = 1, progress: bool = True, on_skip: Callable[[str], None] | None = None,
+    test_sources: Sequence[str | Path] = (),
 ) -> PrepareResult:
-    """Prepare (or resume) every object of the listed categories of `source` into `out` and
-    write its manifest (see the module docstring).
+    """Prepare (or resume) every object of the listed categories of `source` (and of each
+    `test_sources` folder) into `out` and write its manifest (see the module docstring).
 
     Args:
         source: the ACRONYM folder (`grasps/`, and the meshes `object/file` names, relative to it).
         out: the output folder (made if absent; never `source` itself).
         workers: processes (`sim.pool.WorkerPool`; 1: in this process).
         on_skip: called with the one-line message of each skipped object, as it is skipped.
+        test_sources: more ACRONYM folders whose files are test objects only: ID categories' into
+            `id`, OOD categories' into `ood` (`acronym_splits(test_files=...)`), none shares a mesh
+            with `source`.
     Raises:
-        GraspBenchError: `out` is the source, not a folder, or holds another dataset or one made
-            with other settings; no file of the listed categories; no object could be prepared.
+        GraspBenchError: `out` is a source, not a folder, or holds another dataset or one made
+            with other settings; no file of the listed categories; a mesh in two folders; no
+            object could be prepared.
     """
     source, out = Path(source), Path(out)
-    _check_source_out(source, out)
-    files = sorted(f"grasps/{p.name}" for p in (source / "grasps").glob("*.h5"))
+    tests = [Path(t) for t in test_sources]
+    root_of: dict[str, Path] = {}
+    for folder in [source, *tests]:
+        _check_source_out(folder, out)
+        for f in _grasp_files(folder):
+            if f in root_of:  # one name is one mesh at one scale
+                raise DataFileError(f"{f} is in both {root_of[f]} and {folder}; keep one of them")
+            root_of[f] = folder
+    files = _grasp_files(source)
+    test_files = [f for f in root_of if root_of[f] != source]
     splits = acronym_splits(files, config.id_categories, config.ood_categories,
                             held_out_fraction=config.held_out_fraction, seed=config.seed,
-                            val_meshes=config.val_meshes)  # fmt: skip
+                            val_meshes=config.val_meshes, test_files=test_files)  # fmt: skip
     listed = sorted({f for v in splits.values() for f in v})
     if not listed:
         raise DataFileError(f"{source / 'grasps'}: no grasp file of the listed categories "
@@ -293,7 +311,7 @@ def prepare_dataset(
     stamp = config.stamp()
     check_build_stamp(make_out_dir(out), stamp, name=PREPARE_STAMP, command="prepare")
     in_splits = set(listed)
-    unlisted = Counter(parse_acronym_name(f).category for f in files if f not in in_splits)
+    unlisted = Counter(parse_acronym_name(f).category for f in root_of if f not in in_splits)
     objects: dict[str, dict[str, object]] = {}
     skipped: dict[str, tuple[str, str]] = {}
     todo = []
@@ -318,18 +336,18 @@ def prepare_dataset(
         if workers <= 1:
             for rel in todo:
                 bar.set_postfix_str(Path(rel).stem[:40])
-                finish(rel, _prepare_task(rel, source, out, config))
+                finish(rel, _prepare_task(rel, root_of[rel], out, config))
                 bar.update()
         else:
             from grasp_bench.sim.pool import WorkerPool
 
             with WorkerPool(workers) as pool:
-                futures = {rel: pool.submit(_prepare_task, rel, source, out, config) for rel in todo}
+                futures = {rel: pool.submit(_prepare_task, rel, root_of[rel], out, config) for rel in todo}
                 for rel, future in futures.items():
                     try:
                         finish(rel, future.result())
                     except WorkerCrashedError as exc:  # that object alone; a rerun retries it
-                        finish(rel, ("skip", "worker died", f"{source / rel}: {exc}"))
+                        finish(rel, ("skip", "worker died", f"{root_of[rel] / rel}: {exc}"))
                     bar.update()
     finally:
         bar.close()
@@ -338,7 +356,7 @@ def prepare_dataset(
         raise DataFileError(f"no object could be prepared ({len(skipped)} skipped); the first: {first}")
     manifest = write_manifest(out, {
         "format": MANIFEST_FORMAT,
-        "name": f"acronym:{source.resolve().name}",
+        "name": "+".join(f"acronym:{folder.resolve().name}" for folder in [source, *tests]),
         "seed": config.seed,
         "mesh_root": ".",
         "splits": {s: [f for f in v if f in objects] for s, v in splits.items()},
