@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from grasp_bench.bench.data.build import LARGE_TRAIN_CANDIDATES, LARGE_TRAIN_INSTANCES, BuildConfig
-from grasp_bench.bench.data.prepare import PrepareConfig
+from grasp_bench.bench.data.prepare import HELD_OUT_FRACTION, PrepareConfig
 from grasp_bench.bench.errors import GraspBenchError
 
 if TYPE_CHECKING:
@@ -59,7 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "into id, OOD into ood; no mesh shared with ACRONYM_DIR); repeatable")  # fmt: skip
     p.add_argument("--held-out-fraction", type=float, default=None,
                    help=f"share of each ID category's meshes of ACRONYM_DIR in id (default "
-                        f"{PrepareConfig.held_out_fraction}, or 0 with --test: all train)")  # fmt: skip
+                        f"{HELD_OUT_FRACTION}, or 0 with --test: all train)")  # fmt: skip
     p.add_argument("--val-meshes", type=int, default=PrepareConfig.val_meshes, metavar="N",
                    help=f"train meshes held out as the val split the validation curve reads (default "
                         f"{PrepareConfig.val_meshes}; 0: none)")  # fmt: skip
@@ -153,9 +153,7 @@ def _prepare(args: argparse.Namespace) -> int:
     if args.workers < 1 or args.val_meshes < 0 or args.seed < 0:
         raise GraspBenchError("--workers must be >= 1, --val-meshes and --seed >= 0")
     held_out = args.held_out_fraction
-    if held_out is None:
-        held_out = 0.0 if args.test else PrepareConfig.held_out_fraction
-    if not 0.0 <= held_out <= 1.0:
+    if held_out is not None and not 0.0 <= held_out <= 1.0:
         raise GraspBenchError(f"--held-out-fraction must be in [0, 1], got {held_out}")
     defaults = PrepareConfig()
     config = PrepareConfig(

@@ -63,13 +63,14 @@ from grasp_bench.sim.inputs import check_mesh_limits
 from grasp_bench.sim.objects import SimObject
 
 __all__ = [
-    "PREPARE_STAMP", "MIN_EXTENT", "MAX_EXTENT", "VAL_MESHES", "PrepareConfig", "PrepareResult",
+    "PREPARE_STAMP", "MIN_EXTENT", "MAX_EXTENT", "HELD_OUT_FRACTION", "VAL_MESHES", "PrepareConfig", "PrepareResult",
     "UnusableObjectError", "check_object", "prepare_object", "prepare_dataset",
 ]  # fmt: skip
 
 PREPARE_STAMP = "prepare.json"
 MIN_EXTENT = 0.01  # m: the largest extent of a graspable object at its scale (ACRONYM's: 8-35 cm)
 MAX_EXTENT = 1.0
+HELD_OUT_FRACTION = 0.1  # the GraspMF paper's 90/10 split of each ID category's instances
 VAL_MESHES = 3  # the validation curve reads 3 objects (`methods.common.validation`)
 _FORMAT = "grasp-bench/prepare-v1"
 
@@ -93,6 +94,8 @@ class PrepareConfig:
 
     Only the per-object fields enter `prepare.json` (`stamp`): a rerun with other categories or
     split settings reuses every object already prepared and writes a new manifest.
+    `held_out_fraction=None` is `HELD_OUT_FRACTION`, or 0 when test folders supply the test
+    objects (`prepare_dataset(test_sources=...)`): then every ID mesh of the download trains.
     """
 
     seed: int = 0
@@ -102,7 +105,7 @@ class PrepareConfig:
     view_points: int = 512
     id_categories: tuple[str, ...] = ID_CATEGORIES
     ood_categories: tuple[str, ...] = OOD_CATEGORIES
-    held_out_fraction: float = 0.1
+    held_out_fraction: float | None = None
     val_meshes: int = VAL_MESHES
 
     def stamp(self) -> dict[str, object]:
@@ -298,10 +301,13 @@ def prepare_dataset(
             if f in root_of:  # one name is one mesh at one scale
                 raise DataFileError(f"{f} is in both {root_of[f]} and {folder}; keep one of them")
             root_of[f] = folder
-    files = _grasp_files(source)
-    test_files = [f for f in root_of if root_of[f] != source]
+    files = [f for f, root in root_of.items() if root == source]
+    test_files = [f for f, root in root_of.items() if root != source]
+    held_out = config.held_out_fraction
+    if held_out is None:
+        held_out = 0.0 if tests else HELD_OUT_FRACTION
     splits = acronym_splits(files, config.id_categories, config.ood_categories,
-                            held_out_fraction=config.held_out_fraction, seed=config.seed,
+                            held_out_fraction=held_out, seed=config.seed,
                             val_meshes=config.val_meshes, test_files=test_files)  # fmt: skip
     listed = sorted({f for v in splits.values() for f in v})
     if not listed:
@@ -363,7 +369,7 @@ def prepare_dataset(
         "objects": objects,
         "skipped": {rel: reason for rel, (reason, _) in sorted(skipped.items())},
         "categories": {"id": sorted(config.id_categories), "ood": sorted(config.ood_categories)},
-        "held_out_fraction": config.held_out_fraction,
+        "held_out_fraction": held_out,
         "val_meshes": config.val_meshes,
         "prepare": stamp,
     })
