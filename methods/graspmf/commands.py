@@ -1,7 +1,9 @@
 """GraspMF's own commands, added to the CLI through the `grasp_bench.commands` entry point:
 `grasp-bench toy seam` (the SO(3) seam experiment of the GraspMF paper, Fig. 2) and
 `grasp-bench bench encoder` (the VN point encoder at GraspMF's shipped sizes against its plain
-reference formulation). Torch and the experiment code are imported when a command runs."""
+reference formulation) and `grasp-bench bench endpoint` (one endpoint jump by its start time on
+the interpolant, `endpoint_probe`). Torch and the experiment code are imported when a command
+runs."""
 
 from __future__ import annotations
 
@@ -132,6 +134,92 @@ def _run_encoder(args: argparse.Namespace) -> int:
     return 0
 
 
+def _configure_endpoint(parser: argparse.ArgumentParser) -> None:
+    parser.description = ("From poses on the training interpolant at each start time t, one jump "
+                          "X(H_t, t, 1) of a trained GraspMF network, and the anchor's endpoint X(H_t, t, t): "
+                          "nearest-positive errors of the start and of both, averaged over objects.")
+    parser.add_argument("--method", default="graspmf", help="graspmf or one of its variants (default graspmf)")
+    parser.add_argument("--checkpoint", type=Path, default=None,
+                        help="checkpoint file (default: the method's shipped checkpoint)")
+    parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded)")
+    parser.add_argument("--split", default=None,
+                        help="split of the probed objects (default: the validation curve's, val or real)")
+    parser.add_argument("--objects", type=_positive_int, default=3,
+                        help="first K objects of the split with a positive (default 3)")
+    parser.add_argument("--positives", type=_positive_int, default=100,
+                        help="positives probed per object (default 100)")
+    parser.add_argument("--times", default="0,0.5,0.8,0.9,0.95,0.99",
+                        help="comma-separated start times in [0, 1] (default 0,0.5,0.8,0.9,0.95,0.99)")
+    parser.add_argument("--seed", type=int, default=0, help="draws the positives and the prior poses")
+    parser.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--out", type=Path, default=None, help="CSV of the per-object rows")
+
+
+def _graspmf_class(name: str) -> type:
+    from grasp_bench.methods.graspmf import sampler
+
+    family = {cls.name: cls for cls in map(lambda n: getattr(sampler, n), sampler.__all__)}
+    if name not in family:
+        raise GraspBenchError(f"--method must be one of {', '.join(sorted(family))}, got {name!r}")
+    return family[name]
+
+
+def _run_endpoint(args: argparse.Namespace) -> int:
+    """Per object and start time, the errors of H_t, X(H_t, t, 1) and X(H_t, t, t); prints the means."""
+    import csv
+    from dataclasses import asdict
+
+    from grasp_bench.bench.atomic import atomic_path, check_writable
+    from grasp_bench.bench.data.manifest import load_manifest
+    from grasp_bench.bench.interface import ObjectObservation
+    from grasp_bench.bench.paths import checkpoint_dir
+    from grasp_bench.bench.threads import pinned_threads
+    from grasp_bench.methods.common.validation import validation_split
+    from grasp_bench.methods.graspmf.endpoint_probe import jump_errors
+
+    try:
+        times = [float(t) for t in args.times.split(",") if t.strip()]
+    except ValueError:
+        raise GraspBenchError(f"--times must be comma-separated numbers, got {args.times!r}") from None
+    if not times or any(not 0.0 <= t <= 1.0 for t in times):
+        raise GraspBenchError(f"--times must be numbers in [0, 1], got {args.times!r}")
+    if args.out is not None:
+        check_writable(args.out)
+    cls = _graspmf_class(args.method)
+    checkpoint = args.checkpoint or checkpoint_dir() / cls.checkpoint_file
+    if not checkpoint.exists():
+        raise GraspBenchError(f"no checkpoint at {checkpoint}")
+    sampler = cls.load(checkpoint)
+    manifest = load_manifest(args.data)
+    split = args.split or validation_split(manifest)
+    if split not in manifest.split_names():
+        raise GraspBenchError(f"{manifest.root} has no split {split!r} (it has {', '.join(manifest.split_names())})")
+    files = [g for g in manifest.open(split) if g.success.any()][: args.objects]
+    if not files:
+        raise GraspBenchError(f"split {split!r} has no object with a successful grasp")
+    rows = []
+    with pinned_threads(args.threads):
+        for g in files:
+            observation = ObjectObservation(g.object_id, g.extras["cloud/points"])
+            for row in jump_errors(sampler, observation, g.transforms[g.success], times, args.positives, args.seed):
+                rows.append({"object": g.object_id, **asdict(row)})
+    print(f"{args.method} ({checkpoint}): {len(files)} {split} objects x {args.positives} positives; "
+          "nearest-positive errors of the start H_t and of the jump X(H_t, t, 1)")
+    groups = ("start", "jump", "anchor")
+    print(f"{'':>5} | " + " | ".join(f"{g:<23}" for g in groups))
+    print(f"{'t':>5} | " + " | ".join(f"{'deg':>7} {'cm':>6} {'within':>8}" for _ in groups))
+    for t in times:
+        at = [r for r in rows if r["t"] == t]
+        means = [[sum(r[f"{g}_{k}"] for r in at) / len(at) for k in ("rot_deg", "centre_cm", "within")] for g in groups]
+        print(f"{t:5.2f} | " + " | ".join(f"{m[0]:7.1f} {m[1]:6.2f} {m[2]:8.2f}" for m in means))
+    if args.out is not None:
+        with atomic_path(args.out) as tmp, open(tmp, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    return 0
+
+
 COMMANDS = (
     CommandExtension("toy", "seam",
                      "SO(3) baseball-seam toy: Flow Matching vs MeanFlow at T in {1,2,3,5,10,50}",
@@ -139,4 +227,7 @@ COMMANDS = (
     CommandExtension("bench", "encoder",
                      "VN point encoder vs its reference formulation: ms and speed-up",
                      _configure_encoder, _run_encoder),
+    CommandExtension("bench", "endpoint",
+                     "GraspMF: endpoint jumps from the training interpolant, errors by start time",
+                     _configure_endpoint, _run_endpoint),
 )
