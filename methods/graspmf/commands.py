@@ -1,8 +1,8 @@
 """GraspMF's own commands, added to the CLI through the `grasp_bench.commands` entry point:
 `grasp-bench toy seam` (the SO(3) seam experiment of the GraspMF paper, Fig. 2) and
 `grasp-bench bench encoder` (the VN point encoder at GraspMF's shipped sizes against its plain
-reference formulation) and `grasp-bench bench endpoint` (one endpoint jump by its start time on
-the interpolant, `endpoint_probe`). Torch and the experiment code are imported when a command
+reference formulation) and `grasp-bench bench endpoint` (endpoint jumps from the training
+interpolant by their start time, `endpoint_probe`). Torch and the experiment code are imported when a command
 runs."""
 
 from __future__ import annotations
@@ -204,7 +204,7 @@ def _run_endpoint(args: argparse.Namespace) -> int:
             for row in jump_errors(sampler, observation, g.transforms[g.success], times, args.positives, args.seed):
                 rows.append({"object": g.object_id, **asdict(row)})
     print(f"{args.method} ({checkpoint}): {len(files)} {split} objects x {args.positives} positives; "
-          "nearest-positive errors of the start H_t and of the jump X(H_t, t, 1)")
+          "nearest-positive errors of the start H_t, the jump X(H_t, t, 1) and the anchor's endpoint X(H_t, t, t)")
     groups = ("start", "jump", "anchor")
     print(f"{'':>5} | " + " | ".join(f"{g:<23}" for g in groups))
     print(f"{'t':>5} | " + " | ".join(f"{'deg':>7} {'cm':>6} {'within':>8}" for _ in groups))

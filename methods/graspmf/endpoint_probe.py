@@ -12,8 +12,8 @@ two limits:
 
 - near the data (t -> 1) the jump must land at least as close as its start: if it does not, the
   network cannot hold a pose still and its precision bounds every budget;
-- from far (t -> 0) the jump must find the grasps from the cloud alone: what few-step sampling
-  needs, and what a longer budget does not repair if the chords before the last one are no better.
+- from far (t -> 0) the jump must find the grasps from the cloud alone: what one- and few-step
+  sampling relies on, while many short chords need the map only near its diagonal s = t.
 """
 
 from __future__ import annotations
