@@ -156,12 +156,14 @@ def _configure_endpoint(parser: argparse.ArgumentParser) -> None:
 
 
 def _graspmf_class(name: str) -> type:
-    from grasp_bench.methods.graspmf import sampler
+    """The registered sampler class `name`, refused unless it is GraspMF or one of its variants."""
+    from grasp_bench.bench import registry
+    from grasp_bench.methods.graspmf.sampler import GraspMFSampler
 
-    family = {cls.name: cls for cls in map(lambda n: getattr(sampler, n), sampler.__all__)}
-    if name not in family:
-        raise GraspBenchError(f"--method must be one of {', '.join(sorted(family))}, got {name!r}")
-    return family[name]
+    cls = registry.load_class(name)
+    if not issubclass(cls, GraspMFSampler):
+        raise GraspBenchError(f"--method must be one of graspmf and its variants, got {name!r}")
+    return cls
 
 
 def _run_endpoint(args: argparse.Namespace) -> int:
@@ -169,10 +171,10 @@ def _run_endpoint(args: argparse.Namespace) -> int:
     import csv
     from dataclasses import asdict
 
+    from grasp_bench.bench import registry
     from grasp_bench.bench.atomic import atomic_path, check_writable
     from grasp_bench.bench.data.manifest import load_manifest
     from grasp_bench.bench.interface import ObjectObservation
-    from grasp_bench.bench.paths import checkpoint_dir
     from grasp_bench.bench.threads import pinned_threads
     from grasp_bench.methods.common.validation import validation_split
     from grasp_bench.methods.graspmf.endpoint_probe import jump_errors
@@ -186,9 +188,7 @@ def _run_endpoint(args: argparse.Namespace) -> int:
     if args.out is not None:
         check_writable(args.out)
     cls = _graspmf_class(args.method)
-    checkpoint = args.checkpoint or checkpoint_dir() / cls.checkpoint_file
-    if not checkpoint.exists():
-        raise GraspBenchError(f"no checkpoint at {checkpoint}")
+    checkpoint = registry.checkpoint_for(cls, args.checkpoint)
     sampler = cls.load(checkpoint)
     manifest = load_manifest(args.data)
     split = args.split or validation_split(manifest)
