@@ -1,6 +1,7 @@
 """The `grasp-bench` command line: help, the methods table, one-line errors."""
 
 import errno
+import warnings
 
 import pytest
 
@@ -49,6 +50,18 @@ def test_unexpected_errors_are_one_line_unless_debug(monkeypatch, capsys):
     assert err.count("\n") == 1 and "RuntimeError: kaput" in err and "--debug" in err
     with pytest.raises(RuntimeError):
         cli.main(["--debug", "methods"])
+
+
+def test_warnings_are_one_line_unless_debug(monkeypatch, capsys):
+    def warns(args):
+        warnings.warn("no val split; the curve uses train objects", UserWarning, stacklevel=1)
+        return 0
+    monkeypatch.setattr(methods_cmd, "run", warns)
+    assert cli.main(["methods"]) == 0
+    assert capsys.readouterr().err == "grasp-bench: warning: no val split; the curve uses train objects\n"
+    with pytest.warns(UserWarning, match="no val split"):  # --debug: Python's own handling
+        assert cli.main(["--debug", "methods"]) == 0
+    assert "grasp-bench: warning" not in capsys.readouterr().err
 
 
 def test_an_os_error_no_command_explained_names_the_file_and_the_reason(monkeypatch, capsys):

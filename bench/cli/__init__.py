@@ -9,7 +9,8 @@ exception, unless `--debug`) are printed as one line with a non-zero exit status
 SIGTERM and SIGHUP are handled like Ctrl-C (exit status 143, 129 and 130, each with an
 `interrupted` line), and a closed stdout (`| head`) ends the command quietly (141). An `OSError`
 that no command turned into its own line (a full disk, read-only media) is printed as the file
-and the system's reason.
+and the system's reason. Warnings are one line too (`grasp-bench: warning: …`), without the
+source line Python would print; `--debug` keeps Python's format.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import importlib
 import os
 import signal
 import sys
+import warnings
 from collections.abc import Sequence
 
 from grasp_bench import __version__
@@ -76,7 +78,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        with sigterm_as_interrupt():
+        with sigterm_as_interrupt(), warnings.catch_warnings():
+            if not args.debug:
+                warnings.showwarning = _show_warning_in_one_line
             status = int(args.func(args) or 0)
             # Flush here, not at exit: output smaller than the pipe's buffer would otherwise
             # meet a closed reader in the interpreter's final flush (exit status 120).
@@ -110,6 +114,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
+
+
+def _show_warning_in_one_line(message: Warning | str, category: type[Warning], filename: str,
+                              lineno: int, file=None, line: str | None = None) -> None:
+    """`warnings.showwarning` for users: the message alone, on stderr (or `file`)."""
+    with contextlib.suppress(OSError):  # as Python's own: a closed stderr loses the warning
+        print(f"grasp-bench: warning: {message}", file=sys.stderr if file is None else file)
 
 
 def _discard_stdout() -> None:
