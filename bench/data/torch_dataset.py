@@ -88,7 +88,8 @@ class GraspDataset(Dataset):
             surface = surface_cloud(mesh, PARTIAL_SURFACE_POINTS, rng)
             direction = rng.normal(size=3)
             view = surface[visible_points(surface, direction / np.linalg.norm(direction))]
-            seen = pos & observed_grasps(g.transforms, view)
+            seen = pos.copy()  # only the successful grasps need the (costly) observed test
+            seen[pos] = observed_grasps(g.transforms[pos], view)
             pos = seen if seen.any() else pos
             cloud = view[rng.choice(len(view), self.n_points, replace=len(view) < self.n_points)]
         else:
