@@ -201,24 +201,20 @@ def test_the_object_code_keeps_the_objects_size():
 SHRINK = 0.8
 
 
-@pytest.mark.parametrize("folder", ["shipped", "large"])
-def test_trained_checkpoint_moves_grasps_with_the_objects_size(folder: str):
+def test_trained_checkpoint_moves_grasps_with_the_objects_size():
     """Scaling a cloud by s = 0.8 moves the mean distance of the grasp centres from the centroid
-    by s (within 10 %; a size-blind code gives 1.0), on five embedded objects; for every EGF
-    checkpoint trained with `keep_size`: the shipped one and the one trained on the large training
-    set (`checkpoints/large/`). s < 1 because above it the hand's 8 cm opening changes which grasps
-    exist (a 1.3x CellPhone is too wide to grasp across), so the centres need not scale with s."""
+    by s (within 10 %; a size-blind code gives 1.0), on five embedded objects, for the shipped EGF
+    checkpoint (trained with `keep_size`). s < 1 because above it the hand's 8 cm opening changes
+    which grasps exist (a 1.3x CellPhone is too wide to grasp across), so the centres need not
+    scale with s."""
     from grasp_bench.bench import registry
     from grasp_bench.bench.data.manifest import load_manifest
     from grasp_bench.bench.interface import ObjectObservation
-    from grasp_bench.bench.paths import checkpoint_dir
 
-    checkpoint = registry.find_checkpoint(EGFSampler, None if folder == "shipped" else checkpoint_dir() / "large")
-    if checkpoint is None:
-        pytest.skip(f"no {folder} EGF checkpoint")
+    checkpoint = registry.find_checkpoint(EGFSampler)
+    assert checkpoint is not None, "no shipped EGF checkpoint"
     sampler = EGFSampler.load(checkpoint)
-    if not sampler.config.model.keep_size:
-        pytest.skip(f"the {folder} EGF checkpoint was trained before keep_size (blind to size)")
+    assert sampler.config.model.keep_size, "the shipped EGF checkpoint is blind to size"
     ratios = []
     for g in load_manifest().open("id")[:5]:
         cloud = np.asarray(g.extras["cloud/points"], dtype=np.float64)

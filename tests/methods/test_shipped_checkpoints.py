@@ -1,4 +1,4 @@
-"""Every checkpoint the repository ships (`checkpoints/` and its `acronym/` and `large/` folders)
+"""Every checkpoint the repository ships (`checkpoints/` and its `partial/` and `acronym/` folders)
 loads strictly into the registered method it names, meets the sampler contract's pose checks
 (`bench.contract`) and samples grasps at the object, so a
 stale or broken artifact fails here rather than in a user's sweep; and every registered method
