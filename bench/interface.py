@@ -154,6 +154,10 @@ class GraspSampler(abc.ABC):
         weights_of: for a sampling variant, the registered method whose checkpoint it samples
             with other sampler settings (e.g. `se3dif-fit` of `se3dif`), so it trains nothing
             of its own; None for every method with weights of its own.
+        main_row: a variant that reports show beside the methods, in the main table and the
+            plots, rather than in the variants' table: another public sampler of a method's
+            weights (`se3dif-fit`, `vsigd-fit`: the public SE3Dif script's sampling). Ablations
+            and diagnoses keep False. The default sweep still leaves it out, as every variant.
     """
 
     name: ClassVar[str]
@@ -168,6 +172,7 @@ class GraspSampler(abc.ABC):
     report_budgets: ClassVar[tuple[int, ...]] = ()
     variant_of: ClassVar[str | None] = None
     weights_of: ClassVar[str | None] = None
+    main_row: ClassVar[bool] = False
 
     def __init__(self) -> None:
         self.nfe = NFECounter()
@@ -211,11 +216,11 @@ class GraspSampler(abc.ABC):
 
     @classmethod
     def report_info(cls) -> dict[str, Any]:
-        """The metadata a sweep stores for its report: budgets, reference or not, and the method
-        a variant belongs to (its table of variants)."""
+        """The metadata a sweep stores for its report: budgets, reference or not, the method a
+        variant belongs to (its table of variants) and whether it is a main row all the same."""
         return {"native_T": cls.native_T, "is_reference": cls.is_reference,
                 "ignores_budget": cls.ignores_budget, "report_budgets": list(cls.report_budgets),
-                "variant_of": cls.variant_of}  # fmt: skip
+                "variant_of": cls.variant_of, "main_row": cls.main_row}  # fmt: skip
 
     def grad_mode(self) -> contextlib.AbstractContextManager:
         """The autograd mode `encode` and `sample` run under (see `needs_grad`)."""

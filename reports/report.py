@@ -21,7 +21,7 @@ from grasp_bench.reports.completeness import (
     missing_jobs,
 )
 from grasp_bench.reports.summary import (
-    is_variant,
+    is_main_row,
     load_frames,
     orientations,
     per_budget,
@@ -140,9 +140,9 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
                             "latencies, and EMDs above all, compare only within one count")
         grasps = "/".join(map(str, counts))
     config = {**config, "grasps": grasps}
-    # The plots draw the methods; their variants have their table (a plot of every ablation
-    # beside every method would be unreadable).
-    plotted = budgets[[not is_variant(info, m) for m in budgets.method]]
+    # The plots draw the main table's methods; the other variants have their table (a plot of
+    # every ablation beside every method would be unreadable).
+    plotted = budgets[[is_main_row(info, m) for m in budgets.method]]
     if not plotted.empty:
         figures = [
             plots.budget_plot(plotted, "sr_mean", "success rate (%)", folder / "budget_sr.png", scale=100,

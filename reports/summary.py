@@ -16,7 +16,7 @@ from grasp_bench.bench.observation import OBSERVATIONS
 from grasp_bench.bench.store import ResultsStore, StoreUpgradeNeeded
 from grasp_bench.bench.success import summarize_success
 
-__all__ = ["method_info", "store_method_info", "is_variant", "reference_methods", "load_frames",
+__all__ = ["method_info", "store_method_info", "is_variant", "is_main_row", "reference_methods", "load_frames",
            "current_keys", "per_object", "per_budget", "orientations", "select_observation", "summary_table"]
 
 _KEYS = ["method", "T", "split"]
@@ -49,6 +49,13 @@ def store_method_info(runs: pd.DataFrame) -> dict[str, dict]:
 def is_variant(info: dict[str, dict], method: str) -> bool:
     """Whether `method` was recorded as a variant of another method (`variant_of`)."""
     return bool(info.get(method, {}).get("variant_of"))
+
+
+def is_main_row(info: dict[str, dict], method: str) -> bool:
+    """Whether `method` belongs in the main table and the plots: a method, or a variant recorded
+    with `main_row` (another public sampler of a method's weights). Stores swept before the key
+    existed leave every variant to the variants' table."""
+    return not is_variant(info, method) or bool(info[method].get("main_row"))
 
 
 def orientations(runs: pd.DataFrame, planned: pd.DataFrame) -> list[str]:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from grasp_bench.reports.summary import is_variant, reference_methods
+from grasp_bench.reports.summary import is_main_row, is_variant, reference_methods
 
 __all__ = ["main_table", "variants_table", "table_splits", "latency_table", "write_table", "failure_table"]
 
@@ -48,7 +48,7 @@ def _main_rows(budgets: pd.DataFrame, info: dict[str, dict]) -> list[tuple[str, 
     rows = []
     bounds = reference_methods(info)
     for method in sorted(budgets.method.unique(), key=lambda m: (m in bounds, m)):
-        if not is_variant(info, method):
+        if is_main_row(info, method):
             rows += _rows_of(method, budgets, info)
     return rows
 
@@ -80,20 +80,22 @@ def main_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
     Args:
         info: `summary.method_info` of the run. Reference samplers (`is_reference`: oracle,
             prior) come last, as the bounds the other rows sit between. Variants
-            (`variant_of` set) are left to `variants_table`.
+            (`variant_of` set) are left to `variants_table`, except those recorded with
+            `main_row` (`se3dif-fit` beside `se3dif`).
     """
     return _records(_main_rows(budgets, info), budgets)
 
 
 def variants_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
     """The swept variants (ablations such as `graspmf-gs`, sampling variants such as
-    `se3dif-fit`) grouped by the method they are variants of, each group led by that method's
+    `bridger-flat`) grouped by the method they are variants of, each group led by that method's
     own rows when it was swept too, each at the budgets the main table would show it: the
-    columns of `main_table`. Empty when no variant was swept."""
+    columns of `main_table`. Variants recorded with `main_row` are the main table's. Empty
+    when no such variant was swept."""
     methods = set(budgets.method)
     family: dict[str, list[str]] = {}
     for method in sorted(methods):
-        if is_variant(info, method):
+        if is_variant(info, method) and not is_main_row(info, method):
             family.setdefault(info[method]["variant_of"], []).append(method)
     rows = [r for parent in sorted(family) for m in [parent, *family[parent]] if m in methods
             for r in _rows_of(m, budgets, info)]  # fmt: skip

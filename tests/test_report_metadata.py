@@ -36,6 +36,10 @@ def test_builtin_metadata():
     assert {m for m, i in info.items() if i["is_reference"]} == {"oracle", "prior"}
     assert {m for m, i in info.items() if i["ignores_budget"]} == {"antipodal", "oracle", "prior"}
     assert info["graspmf"]["report_budgets"] == [1, 5]
+    # The public SE3Dif script's sampler is a main row for both score-based methods; every other
+    # variant (ablations, diagnoses) keeps to the variants' table.
+    assert {m for m, i in info.items() if i["main_row"]} == {"se3dif-fit", "vsigd-fit"}
+    assert all(info[m]["variant_of"] for m in ("se3dif-fit", "vsigd-fit"))
 
 
 def test_the_report_says_which_orientation_the_current_jobs_used():

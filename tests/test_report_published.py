@@ -20,9 +20,10 @@ def _budgets(rows, splits=("id", "ood")):
                          for m, T, sr in rows for s in splits])  # fmt: skip
 
 
-def _info(name, native, variant_of=None, budgets=()):
-    return {name: {"native_T": native, "is_reference": False, "ignores_budget": False,
-                   "report_budgets": list(budgets), "variant_of": variant_of}}  # fmt: skip
+def _info(name, native, variant_of=None, budgets=(), main_row=None):
+    info = {"native_T": native, "is_reference": False, "ignores_budget": False,
+            "report_budgets": list(budgets), "variant_of": variant_of}
+    return {name: info | ({} if main_row is None else {"main_row": main_row})}
 
 
 def test_the_method_info_of_every_run_is_kept_and_the_latest_wins():
@@ -52,6 +53,17 @@ def test_variants_leave_the_main_table_for_a_table_of_their_family():
     assert variants_table(_budgets([("a", 5, 0.5)]), info).empty
     only_variants = _budgets([("a-x", 5, 0.4)])
     assert main_table(only_variants, info).empty and variants_table(only_variants, info).method.tolist() == ["a-x"]
+
+
+def test_a_main_row_variant_sits_beside_its_method_and_leaves_the_variants_table():
+    budgets = _budgets([("c", 20, 0.6), ("c-fit", 20, 0.7), ("c-x", 20, 0.5)])
+    info = _info("c", 20) | _info("c-fit", 20, "c", main_row=True) | _info("c-x", 20, "c", main_row=False)
+    assert list(zip(main_table(budgets, info).method, main_table(budgets, info)["T"])) == [("c", 20), ("c-fit", 20)]
+    assert variants_table(budgets, info).method.tolist() == ["c", "c-x"]
+    # A store swept before `main_row` was recorded keeps every variant in the variants' table.
+    older = _info("c", 20) | _info("c-fit", 20, "c") | _info("c-x", 20, "c")
+    assert main_table(budgets, older).method.tolist() == ["c"]
+    assert variants_table(budgets, older).method.tolist() == ["c", "c-fit", "c-x"]
 
 
 def test_table_splits_put_id_and_ood_first():

@@ -63,5 +63,6 @@ class SE3DifFitSampler(SE3DifSampler):
     name: ClassVar[str] = "se3dif-fit"
     variant_of: ClassVar[str | None] = "se3dif"
     weights_of: ClassVar[str | None] = "se3dif"
+    main_row: ClassVar[bool] = True  # the public script's sampler: a row of the main table
     description: ClassVar[str] = "SE3Dif sampled with the public 50 noise-free fitting steps after Langevin"
     sampling_changes: ClassVar[dict[str, int]] = {"fit_steps": PUBLIC_FIT_STEPS}

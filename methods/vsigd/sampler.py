@@ -65,5 +65,6 @@ class VSIGDFitSampler(VSIGDSampler):
     name: ClassVar[str] = "vsigd-fit"
     variant_of: ClassVar[str | None] = "vsigd"
     weights_of: ClassVar[str | None] = "vsigd"
+    main_row: ClassVar[bool] = True  # the public script's sampler: a row of the main table
     description: ClassVar[str] = "VSIGD sampled with SE3Dif's public 50 noise-free fitting steps after Langevin"
     sampling_changes: ClassVar[dict[str, int]] = {"fit_steps": PUBLIC_FIT_STEPS}
