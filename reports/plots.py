@@ -19,9 +19,10 @@ def _colors(methods: list[str]) -> dict[str, tuple]:
 
 
 def budget_plot(budgets: pd.DataFrame, column: str, ylabel: str, path: Path, log_y: bool = False,
-                scale: float = 1.0, err: str | None = None) -> Path:
+                scale: float = 1.0, err: str | None = None, band: tuple[str, str] | None = None) -> Path:
     """`column` against T (log x), one panel per split, one line per method (a level across
-    the budgets for a sampler that ran once), with a ±`err` band."""
+    the budgets for a sampler that ran once), with a band: between the columns `band` names
+    (low, high; e.g. the SR's bootstrap interval, which stays within 0-100 %), else ±`err`."""
     splits = sorted(budgets.split.unique())
     fig, axes = plt.subplots(1, len(splits), figsize=(5.6 * len(splits), 4.2), squeeze=False, sharey=True)
     colors = _colors(sorted(budgets.method.unique()))
@@ -35,7 +36,10 @@ def budget_plot(budgets: pd.DataFrame, column: str, ylabel: str, path: Path, log
                           label=f"{method} (any T)")
                 continue
             ax.plot(rows["T"], y, "-", marker="o", ms=3, color=colors[method], label=method)
-            if err is not None:
+            if band is not None and set(band) <= set(rows.columns):
+                low, high = (scale * rows[c].to_numpy(dtype=float) for c in band)
+                ax.fill_between(rows["T"], low, high, color=colors[method], alpha=0.08)
+            elif err is not None:
                 e = scale * rows[err].to_numpy(dtype=float)
                 ax.fill_between(rows["T"], y - e, y + e, color=colors[method], alpha=0.08)
         ax.set_xscale("log")

@@ -146,7 +146,7 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     if not plotted.empty:
         figures = [
             plots.budget_plot(plotted, "sr_mean", "success rate (%)", folder / "budget_sr.png", scale=100,
-                              err="sr_std"),
+                              band=("sr_ci_low", "sr_ci_high")),
             plots.budget_plot(plotted, "emd_mean", "EMD to ground truth", folder / "budget_emd.png", err="emd_std"),
             plots.budget_plot(plotted, "latency_ms", f"latency for {grasps} grasps (ms)",
                               folder / "budget_latency.png", log_y=True),
