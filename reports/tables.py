@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from grasp_bench.reports.summary import is_main_row, is_variant, reference_methods
+from grasp_bench.reports.summary import is_main_row, reference_methods
 
 __all__ = ["main_table", "variants_table", "table_splits", "latency_table", "write_table", "failure_table"]
 
@@ -95,7 +95,7 @@ def variants_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame
     methods = set(budgets.method)
     family: dict[str, list[str]] = {}
     for method in sorted(methods):
-        if is_variant(info, method) and not is_main_row(info, method):
+        if not is_main_row(info, method):  # a variant the main table does not show
             family.setdefault(info[method]["variant_of"], []).append(method)
     rows = [r for parent in sorted(family) for m in [parent, *family[parent]] if m in methods
             for r in _rows_of(m, budgets, info)]  # fmt: skip
