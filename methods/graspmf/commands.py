@@ -201,7 +201,7 @@ def _run_endpoint(args: argparse.Namespace) -> int:
     with pinned_threads(args.threads):
         for g in files:
             observation = ObjectObservation(g.object_id, g.extras["cloud/points"])
-            for row in jump_errors(sampler, observation, g.transforms[g.success], times, args.positives, args.seed):
+            for row in jump_errors(sampler, observation, g.positives, times, args.positives, args.seed):
                 rows.append({"object": g.object_id, **asdict(row)})
     print(f"{args.method} ({checkpoint}): {len(files)} {split} objects x {args.positives} positives; "
           "nearest-positive errors of the start H_t, the jump X(H_t, t, 1) and the anchor's endpoint X(H_t, t, t)")
