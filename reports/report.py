@@ -31,7 +31,7 @@ from grasp_bench.reports.summary import (
     store_method_info,
 )
 
-__all__ = ["ReportResult", "write_report"]
+__all__ = ["ReportResult", "data_label", "write_report"]
 
 
 @dataclass
@@ -220,6 +220,15 @@ def orientation_line(modes: list[str]) -> str:
     return f"Orientation: {_ORIENTATION_TEXT.get(modes[0], modes[0])}."
 
 
+def data_label(data_dir: str) -> str:
+    """How the report names the swept dataset. The embedded one by its place in the package, the
+    same on every clone and install (the sweep records the absolute folder); any other folder as
+    recorded."""
+    if Path(data_dir).parts[-3:] == ("bench", "data", "embedded"):
+        return "the embedded dataset (`bench/data/embedded`)"
+    return f"`{data_dir}`"
+
+
 def _write_markdown(folder: Path, main, latency, failures, figures, notes, config, modes,
                     partial=None, sections: _MarkdownSections | None = None) -> None:
     lines = ["# grasp-bench report", ""]
@@ -227,7 +236,7 @@ def _write_markdown(folder: Path, main, latency, failures, figures, notes, confi
         lines += ["**Incomplete:**", "", *[f"- {n.strip()}" for n in notes], ""]
     lines += [
         f"Grasps per job: {config.get('grasps', '?')}; seeds: {config.get('seeds', '?')}; "
-        f"data: `{config.get('data_dir', '?')}`.",
+        f"data: {data_label(config.get('data_dir', '?'))}.",
         "",
         orientation_line(modes),
         "",

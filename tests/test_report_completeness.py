@@ -9,7 +9,7 @@ import pytest
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
 from grasp_bench.reports import plots
-from grasp_bench.reports.report import write_report
+from grasp_bench.reports.report import data_label, write_report
 
 
 def _job(split, obj):
@@ -108,3 +108,16 @@ def test_a_store_of_several_grasp_counts_says_so(tmp_path):
     assert result.notes == ["the jobs sampled different numbers of grasps (2, 3): latencies, and EMDs above "
                             "all, compare only within one count"]
     assert "Grasps per job: 2/3;" in (tmp_path / "report" / "report.md").read_text()
+
+
+_EMBEDDED = "the embedded dataset (`bench/data/embedded`)"
+
+
+@pytest.mark.parametrize("data_dir, label", [
+    ("/home/u/grasp-bench/bench/data/embedded", _EMBEDDED),
+    ("/usr/lib/python3.11/site-packages/grasp_bench/bench/data/embedded", _EMBEDDED),
+    ("/data/acronym", "`/data/acronym`"),
+    ("/data/embedded", "`/data/embedded`"),
+])
+def test_the_report_names_the_embedded_dataset_the_same_on_every_clone(data_dir, label):
+    assert data_label(data_dir) == label
