@@ -224,8 +224,11 @@ def data_label(data_dir: str) -> str:
     """How the report names the swept dataset. The embedded one by its place in the package, the
     same on every clone and install (the sweep records the absolute folder); any other folder as
     recorded."""
-    if Path(data_dir).parts[-3:] == ("bench", "data", "embedded"):
-        return "the embedded dataset (`bench/data/embedded`)"
+    from grasp_bench.bench.data.manifest import default_data_dir
+
+    in_package = default_data_dir().parts[-3:]  # ("bench", "data", "embedded")
+    if Path(data_dir).parts[-3:] == in_package:
+        return f"the embedded dataset (`{'/'.join(in_package)}`)"
     return f"`{data_dir}`"
 
 
