@@ -92,6 +92,6 @@ def test_train_passes_the_resolved_device(monkeypatch, no_gpu):
     cls = registry.load_class("graspmf")
     seen = []
     monkeypatch.setattr(cls, "train", classmethod(lambda c, options: seen.append(options.device) or options.out))
-    assert cli.main(["train", "graspmf", "--device", "auto", "--out", "x.pt"]) == 0
+    assert cli.main(["train", "graspmf", "--train-set", "embedded", "--device", "auto", "--out", "x.pt"]) == 0
     assert seen == ["cpu"]
     assert cli.main(["train", "graspmf", "--device", "cuda"]) == 2

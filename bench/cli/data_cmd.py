@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from grasp_bench.bench.data.build import LARGE_TRAIN_CANDIDATES, LARGE_TRAIN_INSTANCES, BuildConfig
+from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES
 from grasp_bench.bench.data.prepare import HELD_OUT_FRACTION, PrepareConfig
 from grasp_bench.bench.errors import GraspBenchError
 
@@ -24,7 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b = sub.add_parser("build", help="build (or resume) the embedded dataset or the large training set")
     b.add_argument("--train-set", choices=("embedded", "large"), default="embedded",
                    help="embedded: the shipped dataset; large: N wide-shape train instances per ID "
-                        "category plus the embedded id/ood/real objects (default: embedded)")  # fmt: skip
+                        "category plus the embedded id/ood/real objects, the shipped checkpoints' "
+                        f"training set (about {LARGE_SET_BUILD_MINUTES} min on 2 cores) "
+                        "(default: embedded)")  # fmt: skip
     b.add_argument("--out", type=Path, default=None,
                    help="output folder (default: the packaged embedded dataset folder; for "
                         "--train-set large $GRASP_BENCH_CACHE/data/large)")  # fmt: skip

@@ -138,4 +138,5 @@ def _why_skipped(config: SweepConfig) -> str:
     where = config.checkpoints if config.checkpoints is not None else checkpoint_dir()
     if not where.is_dir():
         return f"the checkpoint folder {where} does not exist; check --checkpoints"
-    return f"their files are not in {where}; train them with `grasp-bench train NAME`"
+    return (f"their files are not in {where}; train them with `grasp-bench train NAME` and sweep "
+            "with --checkpoints runs/train")

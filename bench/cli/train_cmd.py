@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.observation import OBSERVATIONS
@@ -19,12 +20,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "left out keep the method's shipped training settings.",
     )
     parser.add_argument("method", help="registered method name, e.g. graspmf")
-    parser.add_argument("--data", type=Path, default=None, help="dataset folder (default: the embedded dataset)")
-    parser.add_argument("--train-set", choices=("embedded", "large"), default="embedded",
-                        help="large: the built large training set, at --data or its default folder "
-                             "(`grasp-bench data build --train-set large`); default: embedded")
+    parser.add_argument("--data", type=Path, default=None,
+                        help="dataset folder to train on (default: the large training set)")
+    parser.add_argument("--train-set", choices=("embedded", "large"), default=None,
+                        help="large (the default, the shipped checkpoints' recipe): the built large "
+                             "training set, at --data or its default folder (`grasp-bench data build "
+                             f"--train-set large`, about {LARGE_SET_BUILD_MINUTES} min on 2 cores); "
+                             "embedded: the 40 embedded training objects")
     parser.add_argument("--out", type=Path, default=None,
-                        help="checkpoint file (default: the shipped checkpoint of the method)")
+                        help="checkpoint file (default: runs/train/NAME.pt, runs/train/partial/NAME.pt "
+                             "with --observation partial; a shipped checkpoint is replaced only "
+                             "when --out names it)")
     parser.add_argument("--steps", type=int, default=None, help="optimisation steps")
     parser.add_argument("--lr", type=float, default=None, help="learning rate")
     parser.add_argument("--objects-per-batch", type=int, default=None, help="objects per batch")
@@ -52,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench.data.manifest import train_data_dir
     from grasp_bench.bench.locks import exclusive_lock
     from grasp_bench.bench.interface import TrainOptions
-    from grasp_bench.bench.paths import checkpoint_dir
+    from grasp_bench.bench.paths import default_train_out
     from grasp_bench.methods.common.trainer import validation_path
 
     cls = registry.load_class(args.method)
@@ -68,19 +74,20 @@ def run(args: argparse.Namespace) -> int:
         raise GraspBenchError(f"--observation must be one of {', '.join(OBSERVATIONS)}, got {args.observation!r}")
     partial = args.observation == "partial"
     device = resolve_device(args.device)
-    # Single-view checkpoints go to a folder of their own by default (`grasp-bench sweep
-    # --checkpoints checkpoints/partial`), never over the shipped full-cloud ones.
-    default_dir = checkpoint_dir() / "partial" if partial else checkpoint_dir()
-    out = args.out or default_dir / (cls.checkpoint_file or f"{cls.name}.pt")
+    data = train_data_dir(args.train_set, args.data)  # a missing large set: one line, no work
+    # The default output is a runs folder, never the shipped checkpoints; single views get a
+    # folder of their own (`grasp-bench sweep --checkpoints runs/train/partial`).
+    out = args.out or default_train_out(cls.checkpoint_file or f"{cls.name}.pt", args.observation)
     check_writable(out)  # before training, not after
     options = TrainOptions(
-        out=out, data=train_data_dir(args.train_set, args.data), steps=args.steps, seed=args.seed,
+        out=out, data=data, steps=args.steps, seed=args.seed,
         resume=not args.fresh,
         progress=not args.no_progress, lr=args.lr, objects_per_batch=args.objects_per_batch,
         grasps_per_object=args.grasps_per_object, threads=args.threads,
         budget_minutes=args.budget_minutes, validate_every=args.validate_every,
         partial_views=True if partial else None, device=device,
     )  # fmt: skip
+    print(f"training {cls.name} on {data or 'the embedded dataset'} into {out}", flush=True)
     # One training per output at a time, as one sweep per store: two would write the same
     # state, checkpoint and validation rows.
     with exclusive_lock(Path(f"{out}.lock"), lambda holder: GraspBenchError(

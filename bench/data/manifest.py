@@ -37,7 +37,9 @@ __all__ = [
     "OOD_CATEGORIES",
     "Manifest",
     "default_data_dir",
+    "LARGE_SET_BUILD_MINUTES",
     "large_data_dir",
+    "large_set_build_hint",
     "train_data_dir",
     "manifest_hash",
     "load_manifest",
@@ -57,6 +59,11 @@ ID_CATEGORIES: tuple[str, ...] = (
 )  # fmt: skip
 OOD_CATEGORIES: tuple[str, ...] = ("Car", "Donut", "Laptop", "Pencil", "RubiksCube", "Spoon")
 
+LARGE_SET_BUILD_MINUTES = 39
+"""Wall time of `grasp-bench data build --train-set large --workers 2` on an idle 2-core machine
+(38 min 48 s measured, bench/data/README.md). Every printed duration of the build reads this
+constant, and the README and bench/data/README.md quote it (tests/test_project_text.py)."""
+
 
 def default_data_dir() -> Path:
     """The embedded dataset shipped inside the package (used wherever `--data` is not given)."""
@@ -70,25 +77,36 @@ def large_data_dir() -> Path:
     return Path(root) / "data" / "large"
 
 
-def train_data_dir(train_set: str, data: str | Path | None) -> Path | None:
-    """The dataset folder that `train --train-set` names (None: the embedded dataset).
+def large_set_build_hint(out: Path | None = None) -> str:
+    """The command that builds the large training set (into `out`, else its default folder),
+    with its run time: the one wording every message that points at the build uses."""
+    target = f" --out {out}" if out is not None else ""
+    return (f"`grasp-bench data build --train-set large{target}` "
+            f"(about {LARGE_SET_BUILD_MINUTES} min on 2 cores, resumable)")
 
-    `large` is `data` if given, else `large_data_dir()`; it must have been built.
+
+def train_data_dir(train_set: str | None, data: str | Path | None) -> Path | None:
+    """The dataset folder that `train --train-set/--data` names (None: the embedded dataset).
+
+    `train_set` None is the shipped recipe: `data` if given (any dataset), else the large set.
+    `embedded` is `data` if given, else the embedded dataset. `large` is `data` if given, else
+    `large_data_dir()`; it must have been built.
 
     Raises:
         DataFileError: unknown set, or the large set is not built (the message says how).
     """
+    default = train_set is None and data is None
+    if train_set is None:
+        train_set = "embedded" if data is not None else "large"
     if train_set == "embedded":
         return Path(data) if data is not None else None
     if train_set != "large":
         raise DataFileError(f"unknown training set {train_set!r} (embedded, large)")
     root = Path(data) if data is not None else large_data_dir()
     if not (root / MANIFEST_NAME).is_file():
-        out = f" --out {root}" if data is not None else ""
-        raise DataFileError(
-            f"no large training set at {root}; build it with "
-            f"`grasp-bench data build --train-set large{out}` (about 3 h on 2 cores, resumable)"
-        )
+        other = "; or train on the 40 embedded objects with --train-set embedded" if default else ""
+        raise DataFileError(f"no large training set at {root}; build it with "
+                            f"{large_set_build_hint(root if data is not None else None)}{other}")
     return root
 
 

@@ -333,10 +333,11 @@ def test_train_observation_partial_writes_beside_not_over_the_shipped_checkpoint
     from grasp_bench.bench import paths
 
     monkeypatch.setattr(paths, "checkpoint_dir", lambda: tmp_path / "checkpoints")
+    monkeypatch.chdir(tmp_path)
     assert cli.main(["train", "graspmf", "--data", str(train_data), "--observation", "partial",
                      "--steps", "1", "--grasps-per-object", "4", "--no-progress"]) == 0
-    assert (tmp_path / "checkpoints" / "partial" / "graspmf.pt").is_file()
-    assert not (tmp_path / "checkpoints" / "graspmf.pt").exists()
+    assert (tmp_path / "runs" / "train" / "partial" / "graspmf.pt").is_file()
+    assert not (tmp_path / "checkpoints").exists() and not (tmp_path / "runs" / "train" / "graspmf.pt").exists()
     capsys.readouterr()
     assert cli.main(["train", "graspmf", "--observation", "sideways", "--no-progress"]) == 2
     err = capsys.readouterr().err

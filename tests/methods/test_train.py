@@ -104,7 +104,8 @@ def test_a_second_training_into_the_same_out_stops_before_training(tmp_path, cap
 
     out = tmp_path / "graspmf.pt"
     with exclusive_lock(tmp_path / "graspmf.pt.lock", lambda holder: GraspBenchError(holder)):  # the first run
-        code = cli.main(["train", "graspmf", "--out", str(out), "--steps", "1", "--no-progress"])
+        code = cli.main(["train", "graspmf", "--train-set", "embedded", "--out", str(out), "--steps", "1",
+                         "--no-progress"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and f"{out} is being trained by another process (pid" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["graspmf.pt.lock"]
