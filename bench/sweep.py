@@ -44,6 +44,7 @@ from grasp_bench.bench.executors import Executor, make_executor
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.limits import MAX_SWEEP_GRASPS
 from grasp_bench.bench.machine_load import busy_warning
+from grasp_bench.bench.numerics import numerics_key, numerics_record
 from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
 from grasp_bench.bench.observation import (
     CLOUD_VERSION,
@@ -230,13 +231,16 @@ def plan_jobs(
     it is not `canonical`; the device likewise only when it is not the CPU, so GPU jobs never
     mix with CPU ones. Under `observation="partial"` every (method, T, split, object, seed)
     becomes one job per view, keyed with the observation and the view; a full-cloud job is keyed
-    with `CLOUD_VERSION`, the seeded surface sample it shows (`bench.observation`).
+    with `CLOUD_VERSION`, the seeded surface sample it shows (`bench.observation`). Every key
+    holds the numerics (`bench.numerics.numerics_key`): pinned kernels give one key on every
+    CPU, a process without the pin keys its jobs to its own CPU's kernels.
 
     Args:
         objects: split -> [(object_id, content digest of its grasp file and mesh)].
     """
     jobs = []
     sim_fingerprint = config.sim.fingerprint()
+    numerics = numerics_key()
     views: list[int | None] = list(range(config.views)) if config.observation == "partial" else [None]
     for m in methods:
         budgets = {m.cls.native_T} if m.cls.ignores_budget else set(config.budgets) | {m.cls.native_T}
@@ -249,6 +253,7 @@ def plan_jobs(
                                 "method": m.name, "target": m.entry.target, "checkpoint": m.checkpoint_sha256,
                                 "T": T, "split": split, "object": object_id, "object_digest": sha,
                                 "seed": seed, "grasps": config.grasps, "sim": sim_fingerprint,
+                                "numerics": numerics,
                             }  # fmt: skip
                             if config.orientation != "canonical":
                                 identity["orientation"] = config.orientation
@@ -368,7 +373,8 @@ def run_sweep(
             return result
         described = {**config.describe(), "native_T": {m.name: m.cls.native_T for m in methods},
                      "method_info": {m.name: m.cls.report_info() for m in methods},
-                     "data_dir": str(manifest.root.resolve()), "manifest_hash": manifest.hash}
+                     "data_dir": str(manifest.root.resolve()), "manifest_hash": manifest.hash,
+                     "numerics": numerics_record()}
         run_id = store.start_run(
             described, _versions(),
             {m.name: m.checkpoint_sha256 for m in methods}, config.sim.to_dict(), _git_revision(),

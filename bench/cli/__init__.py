@@ -10,7 +10,8 @@ SIGTERM and SIGHUP are handled like Ctrl-C (exit status 143, 129 and 130, each w
 `interrupted` line), and a closed stdout (`| head`) ends the command quietly (141). An `OSError`
 that no command turned into its own line (a full disk, read-only media) is printed as the file
 and the system's reason. Warnings are one line too (`grasp-bench: warning: …`), without the
-source line Python would print; `--debug` keeps Python's format.
+source line Python would print; `--debug` keeps Python's format. Before anything imports torch,
+its CPU kernels are pinned (`bench.numerics`), so that a job's result is the same on any CPU.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from collections.abc import Sequence
 from grasp_bench import __version__
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.interrupts import Terminated, sigterm_as_interrupt
+from grasp_bench.bench.numerics import pin_cpu_numerics
 
 # Subcommand modules and their one-line summaries, in the order `--help` lists them (a test
 # checks that each module registers its command with this summary).
@@ -72,6 +74,11 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `grasp-bench` script; returns the process exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    try:  # before any subcommand imports torch: the kernels are chosen when torch starts
+        pin_cpu_numerics()
+    except ValueError as exc:
+        print(f"grasp-bench: error: {exc}", file=sys.stderr)
+        return 2
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:

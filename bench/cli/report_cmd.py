@@ -17,16 +17,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "variants_table and the tables against the paper when the store has those rows, "
         "latency_table.{md,csv}, budget_table.csv, per_object.csv, failures.csv, the budget and "
         "Pareto plots, grasps.rrd and report.md (with the commands and revisions behind the numbers). "
-        "Works on a partial store and says what is missing.",
+        "Works on a partial store and says what is missing. With --compare A B, nothing is written: "
+        "the job-by-job differences of two stores are printed, exit status 0 when identical, 1 otherwise.",
     )
     parser.add_argument("--run", type=Path, default=Path("runs/default"), help="run folder (default: runs/default)")
     parser.add_argument("--out", type=Path, default=None,
                         help="report folder, replaced whole (default: RUN/report)")
     parser.add_argument("--no-recording", action="store_true", help="skip grasps.rrd")
+    parser.add_argument("--compare", nargs=2, type=Path, metavar=("A", "B"), default=None,
+                        help="compare two stores (run folders or results.sqlite files) job by job: jobs only "
+                        "in one, jobs whose trials differ (verdicts, failure reasons, poses, EMD), the "
+                        "largest difference, whether their machines differ; exit 0 when identical, else 1")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.compare is not None:
+        return compare(*args.compare)
     from grasp_bench.reports.report import write_report
 
     if not (args.run / "results.sqlite").is_file():
@@ -38,6 +45,16 @@ def run(args: argparse.Namespace) -> int:
         print(note)
     print(f"wrote {len(result.files)} files to {result.folder}")
     return 0
+
+
+def compare(a: Path, b: Path) -> int:
+    """`report --compare A B`: print the differences; 0 when the stores hold identical trials."""
+    from grasp_bench.reports.compare import compare_stores
+
+    comparison = compare_stores(a, b)
+    for line in comparison.lines():
+        print(line)
+    return 0 if comparison.identical else 1
 
 
 def _check_out(out: Path, run: Path) -> None:

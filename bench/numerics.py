@@ -1,0 +1,149 @@
+"""One set of CPU kernels for every machine, so that a job's trials depend on its key alone.
+
+torch picks its CPU kernels by the processor it runs on: ATen's vectorised kernels by the
+instruction set (`default`, `avx2`, `avx512`), MKL's matrix products and LAPACK by vendor and
+instruction set. Each choice rounds differently; a pose that differs in its last bits can flip
+a simulated verdict, so the same job gave different success rates on different CPUs
+(docs/determinism.md). `pin_cpu_numerics` fixes both choices through the environment variables
+torch reads when it starts, which is why it must run before torch is imported (the CLI calls it
+first thing). `numerics_record` says what the running process actually uses, for the store's
+run record.
+
+The pin (`PINNED_ENV`): ATen's `default` kernels and MKL's `COMPATIBLE` branch, the only MKL
+branch that MKL accepts on Intel and AMD processors alike. Both run on every x86-64 CPU.
+`GRASP_BENCH_NUMERICS=native` leaves torch's own choices (faster on some CPUs; results then
+depend on the CPU, and jobs are keyed apart).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import platform
+import re
+import sys
+from collections.abc import MutableMapping
+from functools import cache
+from typing import Any
+
+__all__ = ["MODES", "PINNED_ENV", "PINNED_KEY", "numerics_mode", "pin_cpu_numerics", "numerics_record",
+           "numerics_key", "pinned_in_effect"]
+
+MODES = ("pinned", "native")
+MODE_VARIABLE = "GRASP_BENCH_NUMERICS"
+# What torch reads when it starts: ATen's dispatch level and MKL's conditional numerical
+# reproducibility branch (STRICT: also the same bits whatever the thread count).
+PINNED_ENV = {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "COMPATIBLE,STRICT"}
+# mkl_cbwr.h: the branch codes `mkl_cbwr_get(MKL_CBWR_BRANCH)` returns.
+_MKL_BRANCHES = {0: "OFF", 1: "BRANCH_OFF", 2: "AUTO", 3: "COMPATIBLE", 4: "SSE2", 6: "SSSE3", 7: "SSE4_1",
+                 8: "SSE4_2", 9: "AVX", 10: "AVX2", 11: "AVX512_MIC", 12: "AVX512", 13: "AVX512_MIC_E1",
+                 14: "AVX512_E1"}
+_MKL_CBWR_BRANCH, _MKL_CBWR_STRICT = 1, 0x10000
+# A job key's `numerics` under the pin: the same on every CPU (bump it when PINNED_ENV changes).
+PINNED_KEY = "pinned-1"
+
+
+def numerics_mode(environ: MutableMapping[str, str] = os.environ) -> str:
+    """`pinned` (the default) or `native`, from `GRASP_BENCH_NUMERICS`; anything else is refused."""
+    mode = environ.get(MODE_VARIABLE, "pinned") or "pinned"
+    if mode not in MODES:
+        raise ValueError(f"{MODE_VARIABLE} must be one of {', '.join(MODES)}, got {mode!r}")
+    return mode
+
+
+def pin_cpu_numerics(environ: MutableMapping[str, str] | None = None) -> bool:
+    """Set `PINNED_ENV` (overriding a user's own values) unless the mode is `native`.
+
+    With no `environ`, this process's environment, left alone once torch is imported (torch has
+    chosen its kernels by then; the run record and the job keys say which it chose). A given
+    `environ` (a child process's) is always pinned. Returns whether the pin was set.
+    """
+    if numerics_mode(os.environ if environ is None else environ) == "native":
+        return False
+    if environ is None:
+        if "torch" in sys.modules:
+            return False
+        environ = os.environ
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return False
+    environ.update(PINNED_ENV)
+    return True
+
+
+def pinned_in_effect(record: dict[str, Any] | None = None) -> bool:
+    """Whether this process's torch runs the pinned kernels: ATen `default`, and MKL's
+    `COMPATIBLE` branch in STRICT mode (or no MKL at all)."""
+    record = numerics_record() if record is None else record
+    return record["cpu_capability"] == "DEFAULT" and (
+        record["mkl_branch"] is None or (record["mkl_branch"] == "COMPATIBLE" and record["mkl_strict"]))
+
+
+def numerics_key(record: dict[str, Any] | None = None) -> str:
+    """What a job key holds of the numerics: `PINNED_KEY` where the pin is in effect (the same
+    trials on every CPU), else the kernels this CPU chose, so that such jobs never mix with
+    pinned ones or with another CPU's."""
+    record = numerics_record() if record is None else record
+    if pinned_in_effect(record):
+        return PINNED_KEY
+    return f"native:{record['cpu']}:{record['cpu_capability']}:{record['blas']}:{record['mkl_branch']}"
+
+
+def numerics_record() -> dict[str, Any]:
+    """What decides this process's float results: the CPU, torch's build, the kernels in use.
+
+    Keys: mode, machine, cpu, cpu_capability (ATen's), blas, mkl (version), mkl_branch (MKL's
+    CNR branch in use, None without MKL), mkl_strict, torch, torch_git.
+    """
+    import torch
+
+    config = torch.__config__.show()
+    blas = re.search(r"BLAS_INFO=(\w+)", config)
+    mkl = re.search(r"Math Kernel Library Version ([\w.\-]+)", config)
+    branch, strict = _mkl_branch()
+    return {
+        "mode": "pinned" if os.environ.get("MKL_CBWR") == PINNED_ENV["MKL_CBWR"]
+        and os.environ.get("ATEN_CPU_CAPABILITY") == PINNED_ENV["ATEN_CPU_CAPABILITY"] else "native",
+        "machine": platform.machine(),
+        "cpu": _cpu_model(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "blas": blas.group(1) if blas else None,
+        "mkl": mkl.group(1) if mkl else None,
+        "mkl_branch": branch,
+        "mkl_strict": strict,
+        "torch": torch.__version__,
+        "torch_git": getattr(torch.version, "git_version", None),
+    }
+
+
+def _mkl_branch() -> tuple[str | None, bool | None]:
+    """MKL's conditional-numerical-reproducibility branch in use, read from torch's own MKL
+    (linked into libtorch_cpu); (None, None) where torch has no MKL."""
+    lib = _torch_cpu_library()
+    if lib is None or not hasattr(lib, "mkl_serv_cbwr_get"):
+        return None, None
+    code = lib.mkl_serv_cbwr_get(-1) & 0xFFFFFFFF  # MKL_CBWR_ALL: the branch and the STRICT bit
+    return _MKL_BRANCHES.get(code & 0xFFFF, str(code & 0xFFFF)), bool(code & _MKL_CBWR_STRICT)
+
+
+@cache
+def _torch_cpu_library() -> ctypes.CDLL | None:
+    import torch
+
+    name = {"darwin": "libtorch_cpu.dylib", "win32": "torch_cpu.dll"}.get(sys.platform, "libtorch_cpu.so")
+    path = os.path.join(os.path.dirname(torch.__file__), "lib", name)
+    try:
+        return ctypes.CDLL(path)
+    except OSError:
+        return None
+
+
+def _cpu_model() -> str:
+    """The processor's model name (Linux: /proc/cpuinfo), else what `platform` says."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()

@@ -1,0 +1,43 @@
+"""The CPU numerics pin: which variables it sets, when it stands back, what it refuses."""
+
+from __future__ import annotations
+
+import platform
+
+import pytest
+
+from grasp_bench.bench.numerics import PINNED_ENV, numerics_mode, pin_cpu_numerics
+
+x86 = pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="x86-64 kernels")
+
+
+@x86
+def test_the_pin_overrides_a_users_kernel_choice():
+    env = {"ATEN_CPU_CAPABILITY": "avx512", "MKL_CBWR": "AUTO", "PATH": "/bin"}
+    assert pin_cpu_numerics(env)
+    assert env == {**PINNED_ENV, "PATH": "/bin"}
+
+
+def test_native_mode_leaves_the_environment_alone():
+    env = {"GRASP_BENCH_NUMERICS": "native", "ATEN_CPU_CAPABILITY": "avx2"}
+    assert not pin_cpu_numerics(env)
+    assert env == {"GRASP_BENCH_NUMERICS": "native", "ATEN_CPU_CAPABILITY": "avx2"}
+
+
+@pytest.mark.parametrize("value", ["fast", "PINNED", "0"])
+def test_an_unknown_mode_is_refused(value):
+    with pytest.raises(ValueError, match="GRASP_BENCH_NUMERICS must be one of pinned, native"):
+        numerics_mode({"GRASP_BENCH_NUMERICS": value})
+
+
+def test_an_empty_mode_is_the_default():
+    assert numerics_mode({}) == numerics_mode({"GRASP_BENCH_NUMERICS": ""}) == "pinned"
+
+
+def test_the_cli_refuses_an_unknown_mode_in_one_line(monkeypatch, capsys):
+    from grasp_bench.bench.cli import main
+
+    monkeypatch.setenv("GRASP_BENCH_NUMERICS", "fastest")
+    assert main(["methods"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("grasp-bench: error: GRASP_BENCH_NUMERICS must be")
