@@ -6,8 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.methods.api import GraspBenchError, GraspSampler, ObjectObservation
 
 
 class OracleSampler(GraspSampler):

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.methods.api import GraspSampler, ObjectObservation
 
 # N(0, I) translations in the x8-scaled frame that SE3Dif, EquiGraspFlow and GraspMF train in,
 # expressed in metres.

@@ -8,6 +8,10 @@
 * `reports/` imports no method and not the CLI;
 * the CLI (`bench/cli/`, `bench/__main__.py`) wires everything, but reaches a particular
   method's commands through `grasp_bench.commands` entry points, not by importing it.
+
+And one rule for method authors: a method (every built-in one and `methods/template/`) imports
+grasp-bench only through `grasp_bench.methods.api`, its own package aside; `methods/common/`
+never imports `api` (which gathers it).
 """
 
 from __future__ import annotations
@@ -144,3 +148,82 @@ def test_allowed_imports_are_not_reported(tmp_path):
         (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / path).write_text(source + "\n")
     assert violations(tmp_path) == []
+
+
+API = "grasp_bench.methods.api"
+
+
+def method_import_violations(root: Path) -> list[str]:
+    """'module -> imported' for every grasp-bench import of a method module that is neither
+    `grasp_bench.methods.api` nor of the method's own package, and every `api` import of
+    `methods/common/`."""
+    out = []
+    for path in sorted((root / "methods").rglob("*.py")):
+        parts = path.relative_to(root / "methods").parts
+        if parts[0] in ("api.py", "__init__.py"):
+            continue
+        module = module_name(path, root)
+        own = f"grasp_bench.methods.{parts[0].removesuffix('.py')}"
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        names = imported(tree, module, path.name == "__init__.py")
+        for name in sorted(n for n in names if n.rsplit(".", 1)[0] not in names):  # `from M import x`: M
+            if parts[0] == "common":
+                bad = name == API or name.startswith(f"{API}.")
+            else:
+                bad = not (name == own or name.startswith((f"{own}.", f"{API}.")) or name == API)
+            if bad:
+                out.append(f"{module} -> {name}")
+    return out
+
+
+def test_methods_import_grasp_bench_only_through_the_api():
+    assert method_import_violations(ROOT) == []
+
+
+def test_every_built_in_method_is_held_to_the_api_rule():
+    """The rule's reach: each built-in method and the template exist where the check looks and
+    import the api."""
+    for name in ("graspmf", "se3dif", "vsigd", "egf", "bridger", "antipodal", "template"):
+        sources = "".join(p.read_text() for p in (ROOT / "methods" / name).glob("*.py"))
+        assert f"from {API} import" in sources, name
+    for name in ("oracle", "prior"):
+        assert f"from {API} import" in (ROOT / "methods" / f"{name}.py").read_text(), name
+
+
+@pytest.mark.parametrize(
+    ("path", "source", "expected"),
+    [
+        ("methods/egf/x.py", "from grasp_bench.methods.common.mlp import MLP",
+         "grasp_bench.methods.egf.x -> grasp_bench.methods.common.mlp"),
+        ("methods/oracle.py", "from grasp_bench.bench.interface import GraspSampler",
+         "grasp_bench.methods.oracle -> grasp_bench.bench.interface"),
+        ("methods/template/x.py", "def f():\n    from grasp_bench.sim.gripper import MAX_OPENING",
+         "grasp_bench.methods.template.x -> grasp_bench.sim.gripper"),
+        ("methods/common/x.py", "from grasp_bench.methods.api import MLP",
+         "grasp_bench.methods.common.x -> grasp_bench.methods.api"),
+    ],
+)
+def test_an_import_around_the_api_is_reported(tmp_path, path, source, expected):
+    (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / path).write_text(source + "\n")
+    (tmp_path / "methods" / "egf" / "y.py").parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / "methods" / "egf" / "y.py").write_text(
+        "from grasp_bench.methods.api import MLP\nfrom grasp_bench.methods.egf import model\nfrom . import z\n")
+    assert method_import_violations(tmp_path) == [expected]
+
+
+def test_the_api_exports_every_name_from_where_it_says():
+    """Each exported name is importable, comes from its stated home, and none is listed twice."""
+    import importlib
+
+    from grasp_bench.methods import api
+
+    for module, names in api._EXPORTS.items():
+        home = importlib.import_module(module)
+        for name in names:
+            value = getattr(api, name)
+            expected = getattr(home, name) if hasattr(home, name) else importlib.import_module(f"{module}.{name}")
+            assert value is expected, f"{name} from {module}"
+    assert len(api.__all__) == sum(len(names) for names in api._EXPORTS.values())
+    with pytest.raises(AttributeError):
+        api.not_an_export  # noqa: B018

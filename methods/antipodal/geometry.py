@@ -6,7 +6,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from grasp_bench.methods.antipodal.hand import hand_hulls
-from grasp_bench.sim.gripper import MAX_OPENING
+from grasp_bench.methods.api import MAX_OPENING
 
 __all__ = ["NEIGHBOURS", "FRICTION_DEG", "estimate_normals", "antipodal_pairs"]
 

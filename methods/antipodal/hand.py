@@ -11,7 +11,7 @@ import functools
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from grasp_bench.sim.gripper import GRASP_CENTER_Z, MAX_OPENING, gripper_meshes
+from grasp_bench.methods.api import GRASP_CENTER_Z, MAX_OPENING, gripper_meshes
 
 __all__ = ["CLEARANCE_M", "DEPTHS_M", "hand_hulls", "collision_counts"]
 

@@ -8,11 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_bench.bench.data.antipodal import chord_grasps
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.methods.api import GRASP_CENTER_Z, GraspSampler, ObjectObservation, chord_grasps
 from grasp_bench.methods.antipodal.geometry import FRICTION_DEG, antipodal_pairs, estimate_normals
 from grasp_bench.methods.antipodal.hand import CLEARANCE_M, DEPTHS_M, collision_counts
-from grasp_bench.sim.gripper import GRASP_CENTER_Z
 
 __all__ = ["AntipodalEncoding", "AntipodalSampler"]
 

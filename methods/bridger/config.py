@@ -5,8 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from grasp_bench.methods.common.backbone_config import KeypointBackboneConfig
-from grasp_bench.methods.common.config_io import SerialisableConfig
+from grasp_bench.methods.api import KeypointBackboneConfig, SerialisableConfig
 
 __all__ = ["BridgerModelConfig", "InterpolantConfig", "IntegratorConfig", "CVAESourceConfig", "BridgerConfig",
            "BridgerCVAEConfig", "SOURCES", "INTEGRATORS"]  # fmt: skip

@@ -8,14 +8,12 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import so3_log
+from grasp_bench.methods.api import normalise_batch, pose_into_frame, so3_log
 from grasp_bench.methods.bridger.config import BridgerConfig
 from grasp_bench.methods.bridger.cvae import kl_weight
 from grasp_bench.methods.bridger.interpolant import gamma_dot, interpolate, si_losses
 from grasp_bench.methods.bridger.model import BridgerNet
 from grasp_bench.methods.bridger.source import cloud_radius, sample_source
-from grasp_bench.methods.common.frame import normalise_batch
-from grasp_bench.methods.common.object_frame import pose_into_frame
 
 __all__ = ["InterpolantOutput", "InterpolantLoss", "grasp_coordinates"]
 

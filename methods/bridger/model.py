@@ -13,10 +13,17 @@ from __future__ import annotations
 
 from torch import Tensor, nn
 
-from grasp_bench.bench.lie import so3_exp
-from grasp_bench.methods.common import MLP, SE3DIF_KEYPOINTS, KeypointEmbedding, TimeEmbedding, VNPointEncoder
-from grasp_bench.methods.common.keypoint_trunk import trunk_input
-from grasp_bench.methods.common.object_frame import context_dim, object_context
+from grasp_bench.methods.api import (
+    MLP,
+    SE3DIF_KEYPOINTS,
+    KeypointEmbedding,
+    TimeEmbedding,
+    VNPointEncoder,
+    context_dim,
+    object_context,
+    so3_exp,
+    trunk_input,
+)
 from grasp_bench.methods.bridger.config import BridgerModelConfig, CVAESourceConfig
 from grasp_bench.methods.bridger.cvae import GraspCVAE
 

@@ -15,17 +15,21 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.bench.lie import so3_exp
+from grasp_bench.methods.api import (
+    BACKBONE_TEST_SIZES,
+    ObjectCode,
+    ObjectObservation,
+    TorchSampler,
+    encode_object,
+    pose_out_of_frame,
+    poses_in_metres,
+    so3_exp,
+)
 from grasp_bench.methods.bridger.config import BridgerConfig, BridgerCVAEConfig
 from grasp_bench.methods.bridger.integrator import integrate
 from grasp_bench.methods.bridger.loss import InterpolantLoss
 from grasp_bench.methods.bridger.model import BridgerNet
 from grasp_bench.methods.bridger.source import cloud_radius, sample_source
-from grasp_bench.methods.common.backbone_config import BACKBONE_TEST_SIZES
-from grasp_bench.methods.common.frame import ObjectCode, encode_object, poses_in_metres
-from grasp_bench.methods.common.object_frame import pose_out_of_frame
-from grasp_bench.methods.common.torch_sampler import TorchSampler
 
 __all__ = ["BridgerCode", "BridgerSampler", "BridgerCVAESampler", "BridgerFlatSampler"]
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import random_so3, so3_log
+from grasp_bench.methods.api import random_so3, so3_log
 
 __all__ = ["cloud_radius", "sample_source"]
 

@@ -1,4 +1,5 @@
-"""What the learned samplers share, so that no method copies (or imports) another.
+"""What the learned samplers share, so that no method copies (or imports) another. Methods import
+these names through `grasp_bench.methods.api`; nothing here imports that module.
 
 The method layer (import the modules themselves): `torch_sampler` (the `TorchSampler` base:
 load, seeded `for_tests`, NFE counting, device, gradient mode, `train`), `trainer` (the one

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from grasp_bench.methods.common.config_io import SerialisableConfig
+from grasp_bench.methods.api import SerialisableConfig
 
 __all__ = ["EGFModelConfig", "EGFFlowConfig", "EGFConfig"]
 

@@ -18,8 +18,7 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
-from grasp_bench.methods.common.point_encoder import knn_indices
-from grasp_bench.methods.common.vn_layers import VNLeakyReLU, VNLinear, vn_relu_ratio
+from grasp_bench.methods.api import VNLeakyReLU, VNLinear, knn_indices, vn_relu_ratio
 
 __all__ = ["VNEdgeConv", "VNDGCNN", "SharedDirectionVNLeakyReLU"]
 

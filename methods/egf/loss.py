@@ -13,8 +13,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from grasp_bench.methods.common.frame import normalise_batch
-from grasp_bench.methods.common.se3 import interpolate, relative_log, sample_prior
+from grasp_bench.methods.api import interpolate, normalise_batch, relative_log, sample_prior
 from grasp_bench.methods.egf.config import EGFConfig
 from grasp_bench.methods.egf.model import EGFNet
 

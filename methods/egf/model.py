@@ -26,9 +26,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from grasp_bench.methods.common.mlp import MLP
-from grasp_bench.methods.common.time_embedding import TimeEmbedding
-from grasp_bench.methods.common.vn_layers import VNLinear, VNLinearLeakyReLU
+from grasp_bench.methods.api import MLP, TimeEmbedding, VNLinear, VNLinearLeakyReLU
 from grasp_bench.methods.egf.config import EGFModelConfig
 from grasp_bench.methods.egf.encoder import VNDGCNN
 

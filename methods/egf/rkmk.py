@@ -21,7 +21,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import so3_exp
+from grasp_bench.methods.api import so3_exp
 
 __all__ = ["SpatialField", "dexp_inv", "rkmk4_step", "rkmk4"]
 

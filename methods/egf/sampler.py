@@ -13,11 +13,15 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.methods.common.frame import ObjectCode, network_cloud, poses_in_metres
-from grasp_bench.methods.common.object_frame import principal_frame
-from grasp_bench.methods.common.se3 import sample_prior
-from grasp_bench.methods.common.torch_sampler import TorchSampler
+from grasp_bench.methods.api import (
+    ObjectCode,
+    ObjectObservation,
+    TorchSampler,
+    network_cloud,
+    poses_in_metres,
+    principal_frame,
+    sample_prior,
+)
 from grasp_bench.methods.egf.config import EGFConfig, EGFModelConfig
 from grasp_bench.methods.egf.loss import FlowMatchingLoss
 from grasp_bench.methods.egf.model import EGFNet

@@ -14,8 +14,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.extensions import CommandExtension
+from grasp_bench.methods.api import CommandExtension, GraspBenchError
 
 
 def _positive_int(text: str) -> int:
@@ -40,7 +39,7 @@ def _run_seam(args: argparse.Namespace) -> int:
     """Runs the seam experiment and prints its table."""
     import torch
 
-    from grasp_bench.bench.atomic import check_out_file, make_out_dir
+    from grasp_bench.methods.api import check_out_file, make_out_dir
     from grasp_bench.methods.graspmf.toy_seam import run_seam_experiment
 
     make_out_dir(args.out)  # before training, not after
@@ -82,11 +81,13 @@ def _run_encoder(args: argparse.Namespace) -> int:
     forward of one cloud without gradients and forward+backward of a batch, median ms."""
     import torch
 
-    from grasp_bench.bench.paths import checkpoint_dir
-    from grasp_bench.bench.threads import pinned_threads
-    from grasp_bench.methods.common.checkpoint import read_checkpoint
-    from grasp_bench.methods.common.point_encoder import VNPointEncoder
-    from grasp_bench.methods.common.vn_reference import reference_encoder
+    from grasp_bench.methods.api import (
+        VNPointEncoder,
+        checkpoint_dir,
+        pinned_threads,
+        read_checkpoint,
+        reference_encoder,
+    )
     from grasp_bench.methods.graspmf.config import ModelConfig
 
     if min(args.points, args.batch, args.repeats, args.threads) < 1:
@@ -157,7 +158,7 @@ def _configure_endpoint(parser: argparse.ArgumentParser) -> None:
 
 def _graspmf_class(name: str) -> type:
     """The registered sampler class `name`, refused unless it is GraspMF or one of its variants."""
-    from grasp_bench.bench import registry
+    from grasp_bench.methods.api import registry
     from grasp_bench.methods.graspmf.sampler import GraspMFSampler
 
     cls = registry.load_class(name)
@@ -171,12 +172,15 @@ def _run_endpoint(args: argparse.Namespace) -> int:
     import csv
     from dataclasses import asdict
 
-    from grasp_bench.bench import registry
-    from grasp_bench.bench.atomic import atomic_path, check_writable
-    from grasp_bench.bench.data.manifest import load_manifest
-    from grasp_bench.bench.interface import ObjectObservation
-    from grasp_bench.bench.threads import pinned_threads
-    from grasp_bench.methods.common.validation import validation_split
+    from grasp_bench.methods.api import (
+        ObjectObservation,
+        atomic_path,
+        check_writable,
+        load_manifest,
+        pinned_threads,
+        registry,
+        validation_split,
+    )
     from grasp_bench.methods.graspmf.endpoint_probe import jump_errors
 
     try:

@@ -24,10 +24,14 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.bench.metrics import nearest_positive_errors
-from grasp_bench.methods.common.frame import poses_in_metres, to_frame
-from grasp_bench.methods.common.se3 import interpolate, sample_prior
+from grasp_bench.methods.api import (
+    ObjectObservation,
+    interpolate,
+    nearest_positive_errors,
+    poses_in_metres,
+    sample_prior,
+    to_frame,
+)
 from grasp_bench.methods.graspmf.sampler import GraspMFSampler
 
 __all__ = ["JumpErrors", "jump_errors"]

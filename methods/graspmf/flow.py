@@ -14,7 +14,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from grasp_bench.methods.common.se3 import lie_euler_step, relative_log
+from grasp_bench.methods.api import lie_euler_step, relative_log
 
 __all__ = ["Predictor", "average_velocity", "flow_map", "sample_flow_map"]
 

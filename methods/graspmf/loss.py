@@ -12,8 +12,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from grasp_bench.methods.common.frame import normalise_batch
-from grasp_bench.methods.common.se3 import interpolate, relative_log, sample_prior
+from grasp_bench.methods.api import interpolate, normalise_batch, relative_log, sample_prior
 from grasp_bench.methods.graspmf.config import GraspMFConfig, LossConfig
 from grasp_bench.methods.graspmf.flow import Predictor, average_velocity, flow_map
 from grasp_bench.methods.graspmf.model import GraspMFNet

@@ -14,20 +14,19 @@ from __future__ import annotations
 
 from torch import Tensor, nn
 
-from grasp_bench.bench.lie import gram_schmidt_6d, project_to_so3
-from grasp_bench.methods.common import (
+from grasp_bench.methods.api import (
     MLP,
     SE3DIF_KEYPOINTS,
     KeypointEmbedding,
     TimeEmbedding,
     VNPointEncoder,
-)
-from grasp_bench.methods.common.keypoint_trunk import trunk_input
-from grasp_bench.methods.common.object_frame import (
     context_dim,
+    gram_schmidt_6d,
     object_context,
     pose_into_frame,
     pose_out_of_frame,
+    project_to_so3,
+    trunk_input,
 )
 from grasp_bench.methods.graspmf.config import ModelConfig
 

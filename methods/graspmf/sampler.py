@@ -7,11 +7,15 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.methods.common.backbone_config import BACKBONE_TEST_SIZES
-from grasp_bench.methods.common.frame import ObjectCode, encode_object, poses_in_metres
-from grasp_bench.methods.common.se3 import sample_prior
-from grasp_bench.methods.common.torch_sampler import TorchSampler
+from grasp_bench.methods.api import (
+    BACKBONE_TEST_SIZES,
+    ObjectCode,
+    ObjectObservation,
+    TorchSampler,
+    encode_object,
+    poses_in_metres,
+    sample_prior,
+)
 from grasp_bench.methods.graspmf.config import GraspMFConfig, LossConfig, ModelConfig
 from grasp_bench.methods.graspmf.flow import sample_flow_map
 from grasp_bench.methods.graspmf.loss import GraspMFLoss

@@ -26,7 +26,7 @@ from pathlib import Path
 import torch
 from torch import Tensor, nn
 
-from grasp_bench.bench.lie import project_to_so3, random_so3, so3_exp, so3_log
+from grasp_bench.methods.api import project_to_so3, random_so3, so3_exp, so3_log
 from grasp_bench.methods.graspmf.config import LossConfig
 from grasp_bench.methods.graspmf.flow import sample_flow_map
 from grasp_bench.methods.graspmf.loss import (

@@ -5,10 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from grasp_bench.methods.common.backbone_config import KeypointBackboneConfig
-from grasp_bench.methods.common.config_io import SerialisableConfig
-from grasp_bench.methods.common.langevin import LangevinConfig
-from grasp_bench.methods.common.score_matching import PERTURBATIONS
+from grasp_bench.methods.api import (
+    PERTURBATIONS,
+    KeypointBackboneConfig,
+    LangevinConfig,
+    SerialisableConfig,
+)
 
 __all__ = ["EnergyModelConfig", "DenoisingLossConfig", "SE3DifConfig"]
 

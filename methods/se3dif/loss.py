@@ -7,10 +7,9 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from grasp_bench.methods.common.frame import normalise_batch
+from grasp_bench.methods.api import denoising_score_loss, normalise_batch
 from grasp_bench.methods.se3dif.config import SE3DifConfig
 from grasp_bench.methods.se3dif.model import EnergyNet
-from grasp_bench.methods.common.score_matching import denoising_score_loss
 
 __all__ = ["DenoisingOutput", "DenoisingLoss"]
 

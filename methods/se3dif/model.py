@@ -9,9 +9,7 @@ from __future__ import annotations
 
 from torch import Tensor, nn
 
-from grasp_bench.methods.common import VNPointEncoder
-from grasp_bench.methods.common.keypoint_energy import KeypointEnergy
-from grasp_bench.methods.common.object_frame import context_dim, object_context
+from grasp_bench.methods.api import KeypointEnergy, VNPointEncoder, context_dim, object_context
 from grasp_bench.methods.se3dif.config import EnergyModelConfig
 
 __all__ = ["EnergyNet"]

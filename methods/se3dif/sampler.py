@@ -5,11 +5,14 @@ from __future__ import annotations
 from typing import ClassVar
 
 
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.methods.common.backbone_config import BACKBONE_TEST_SIZES
-from grasp_bench.methods.common.frame import ObjectCode, encode_object
-from grasp_bench.methods.common.langevin import PUBLIC_FIT_STEPS
-from grasp_bench.methods.common.langevin_sampler import LangevinSampler
+from grasp_bench.methods.api import (
+    BACKBONE_TEST_SIZES,
+    PUBLIC_FIT_STEPS,
+    LangevinSampler,
+    ObjectCode,
+    ObjectObservation,
+    encode_object,
+)
 from grasp_bench.methods.se3dif.config import SE3DifConfig
 from grasp_bench.methods.se3dif.loss import DenoisingLoss
 from grasp_bench.methods.se3dif.model import EnergyNet

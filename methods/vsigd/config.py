@@ -17,11 +17,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from grasp_bench.methods.common.config_io import SerialisableConfig
-from grasp_bench.methods.common.langevin import LangevinConfig
-from grasp_bench.methods.common.backbone_config import check_frame
-from grasp_bench.methods.common.object_frame import FrameMode
-from grasp_bench.methods.common.score_matching import PERTURBATIONS
+from grasp_bench.methods.api import (
+    PERTURBATIONS,
+    FrameMode,
+    LangevinConfig,
+    SerialisableConfig,
+    check_frame,
+)
 
 __all__ = ["ShapeConfig", "EnergySizes", "StageConfig", "VSIGDConfig"]
 

@@ -15,8 +15,7 @@ import math
 import torch
 from torch import Tensor
 
-from grasp_bench.methods.common.frame import normalise_batch
-from grasp_bench.methods.common.score_matching import denoising_score_loss
+from grasp_bench.methods.api import denoising_score_loss, normalise_batch
 from grasp_bench.methods.vsigd.config import VSIGDConfig
 from grasp_bench.methods.vsigd.model import ShapeCode, VSIGDNet
 

@@ -12,9 +12,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from grasp_bench.methods.common.keypoint_energy import KeypointEnergy
-from grasp_bench.methods.common.mlp import MLP
-from grasp_bench.methods.common.object_frame import principal_frame
+from grasp_bench.methods.api import MLP, KeypointEnergy, principal_frame
 from grasp_bench.methods.vsigd.config import VSIGDConfig
 
 __all__ = ["ShapeCode", "VSIGDNet"]

@@ -6,10 +6,13 @@ from typing import ClassVar
 
 import torch
 
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.methods.common.frame import ObjectCode, network_cloud
-from grasp_bench.methods.common.langevin import PUBLIC_FIT_STEPS
-from grasp_bench.methods.common.langevin_sampler import LangevinSampler
+from grasp_bench.methods.api import (
+    PUBLIC_FIT_STEPS,
+    LangevinSampler,
+    ObjectCode,
+    ObjectObservation,
+    network_cloud,
+)
 from grasp_bench.methods.vsigd.config import VSIGDConfig
 from grasp_bench.methods.vsigd.loss import VSIGDLoss
 from grasp_bench.methods.vsigd.model import VSIGDNet
