@@ -20,7 +20,7 @@ from pathlib import Path
 
 from grasp_bench.errors import GraspBenchError
 
-__all__ = ["atomic_path", "check_out_dir", "check_out_file", "make_out_dir"]
+__all__ = ["NAME_MAX", "atomic_path", "check_out_dir", "check_out_file", "make_out_dir", "temp_name"]
 
 
 
@@ -92,6 +92,21 @@ def make_out_dir(path: str | Path) -> Path:
     return path
 
 
+NAME_MAX = 255  # bytes in one file name on Linux's file systems (ext4, xfs, btrfs, tmpfs)
+
+
+def temp_name(name: str, kind: str = "tmp") -> str:
+    """A unique temporary sibling name for `name`: `name.<pid>.<8 hex>.<kind>`, with `name` cut
+    (at a character boundary) where the whole would pass `NAME_MAX` bytes, so that a file whose
+    own name is near the limit can still be written atomically."""
+    tail = f".{os.getpid()}.{uuid.uuid4().hex[:8]}.{kind}"
+    room = NAME_MAX - len(tail)
+    encoded = os.fsencode(name)
+    if len(encoded) > room:
+        name = os.fsdecode(encoded[:room])  # a cut character stays bytes (surrogate escapes)
+    return f"{name}{tail}"
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary sibling of `path` to write; it replaces `path` only if the block succeeds.
@@ -106,7 +121,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     path = Path(path)
     check_out_file(path)
     make_out_dir(path.parent)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    tmp = path.with_name(temp_name(path.name))
     try:
         yield tmp
         check_out_file(path)  # something else may have been put there meanwhile

@@ -17,12 +17,11 @@ import os
 import re
 import shutil
 import tempfile
-import uuid
 from collections.abc import Iterator
 from typing import IO
 from pathlib import Path
 
-from grasp_bench.atomic import atomic_path, check_out_dir, check_out_file, make_out_dir
+from grasp_bench.atomic import atomic_path, check_out_dir, check_out_file, make_out_dir, temp_name
 from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = ["atomic_dir", "atomic_path", "check_out_dir", "check_out_file", "check_writable",
@@ -58,14 +57,14 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
     make_out_dir(path.parent)
     check_out_dir(path)
     _remove_stale(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    tmp = path.with_name(temp_name(f".{path.name}"))
     tmp.mkdir()
     try:
         yield tmp
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.old")
+    old = path.with_name(temp_name(f".{path.name}", "old"))
     if path.exists():
         os.replace(path, old)
     os.replace(tmp, path)

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
+import time
 from pathlib import Path
 
 import h5py
@@ -24,6 +26,7 @@ from grasp_bench.bench.data.acronym import DataFileError, parse_acronym_name
 from grasp_bench.bench.data.manifest import acronym_splits, default_data_dir
 from grasp_bench.bench.data.prepare import PrepareConfig, UnusableObjectError, prepare_dataset
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.sim.objects import SimObject
 
 DATA = Path(__file__).parent / "data"
 MUG = "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
@@ -331,3 +334,101 @@ def test_prepared_manifest_records_what_made_it(prepared) -> None:
     assert m.data["categories"] == {"id": ["Mug"], "ood": ["Knife"]} and m.data["val_meshes"] == 1
     with pytest.raises(GraspBenchError, match="other settings"):
         prepare_dataset(prepared[0], out, PrepareConfig(id_categories=("Mug",), **SMALL, seed=2), progress=False)
+
+
+# -- hostile folders: each object skipped in one line, the rest prepared ---------------------------
+
+def _stl_of_faces(path: Path, n: int) -> None:
+    """A binary STL of `n` thin triangles in a stack 1 mm tall, written in one call (fast at 10^6)."""
+    record = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+    faces = np.zeros(n, record)
+    faces["v"] = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]], np.float32)
+    faces["v"][:, :, 2] += np.linspace(0.0, 0.1, n, dtype=np.float32)[:, None]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as f:
+        f.write(b"\0" * 80 + np.uint32(n).tobytes() + faces.tobytes())
+
+
+def _hostile_folder(src: Path) -> dict[str, str]:
+    """An ACRONYM folder of one good box and one object per way a file can be hostile;
+    file name -> the text its one-line skip message must hold."""
+    _box_file(src, "Box_good_0.01")
+    long_name = "Box_" + "l" * 230 + "_0.01"  # with atomic writes' temporary suffix: over 255 bytes
+    _box_file(src, long_name)
+    loop = src / "grasps" / "Box_loop_0.01.h5"
+    loop.symlink_to("loop.b")
+    (src / "grasps" / "loop.b").symlink_to(loop.name)
+    _box_file(src, "Box_dir_0.01", write_mesh=False)
+    (src / "meshes" / "Box" / "dir.obj").mkdir(parents=True)
+    _box_file(src, "Box_empty_0.01", write_mesh=False)
+    (src / "meshes" / "Box" / "empty.obj").write_text("")
+    box = trimesh.creation.box((0.06, 0.04, 0.10))
+    _box_file(src, "Box_twofold_0.01", mesh=trimesh.Trimesh(box.vertices, np.vstack([box.faces, box.faces[:2]]),
+                                                           process=False))  # fmt: skip
+    big = _box_file(src, "Box_big_0.01", write_mesh=False)
+    _stl_of_faces(src / "meshes" / "Box" / "big.stl", 1_000_000)
+    poses = {"nan": np.nan, "scaled": 2.0}
+    for name, value in poses.items():
+        path = _box_file(src, f"Box_{name}_0.01")
+        with h5py.File(path, "a") as f:
+            f["grasps/transforms"][0, 0, 0] = value
+    for name, key, value in [("nolabel", "grasps/qualities/flex/object_in_gripper", None),
+                             ("shape", "grasps/transforms", np.zeros((6, 3, 4))),
+                             ("latin", "object/file", np.bytes_(b"meshes/Box/caf\xe9.obj"))]:  # fmt: skip
+        path = _box_file(src, f"Box_{name}_0.01")
+        with h5py.File(path, "a") as f:
+            del f[key]
+            if value is not None:
+                f[key] = value
+    with h5py.File(big, "a") as f:
+        del f["object/file"]
+        f["object/file"] = "meshes/Box/big.stl"
+    (src / "grasps" / os.fsdecode(b"Box_caf\xe9_0.01.h5")).write_bytes((src / "grasps" / "Box_good_0.01.h5").read_bytes())
+    return {
+        "Box_loop_0.01.h5": "grasp file is a symbolic-link loop",
+        "Box_dir_0.01.h5": "named by key 'object/file' is a folder, not a file",
+        "Box_empty_0.01.h5": "holds no triangles",
+        "Box_twofold_0.01.h5": "is not watertight",
+        "Box_big_0.01.h5": "1000000 faces exceed pybullet's limit",
+        "Box_nan_0.01.h5": "1 of 6 poses in 'grasps/transforms' are not finite rigid transforms",
+        "Box_scaled_0.01.h5": "1 of 6 poses in 'grasps/transforms' are not finite rigid transforms",
+        "Box_nolabel_0.01.h5": "missing key 'grasps/qualities/{flex,pybullet}/object_in_gripper'",
+        "Box_shape_0.01.h5": "has shape (6, 3, 4), want (n, 4, 4)",
+        "Box_latin_0.01.h5": "key 'object/file' is not UTF-8 text",
+        "Box_caf\\xe9_0.01.h5": "the file name is not UTF-8",
+    }
+
+
+def test_hostile_files_are_each_skipped_in_one_line_and_the_rest_prepared(tmp_path: Path, monkeypatch) -> None:
+    src = tmp_path / "acr"
+    expected = _hostile_folder(src)
+    built: list[str] = []
+    real_from_mesh = SimObject.from_mesh
+    monkeypatch.setattr(SimObject, "from_mesh", lambda mesh, **kw: built.append(kw["name"]) or real_from_mesh(mesh, **kw))
+    messages: list[str] = []
+    started = time.monotonic()
+    result = prepare_dataset(src, tmp_path / "out", PrepareConfig(id_categories=("Box",), ood_categories=(),
+                             val_meshes=0, **SMALL), progress=False, on_skip=messages.append)  # fmt: skip
+    assert time.monotonic() - started < 20
+    assert sorted(Path(rel).name for rel in result.skipped) == sorted(expected)
+    assert len(messages) == len(expected) and all("\n" not in m for m in messages)
+    for name, text in expected.items():
+        assert text in next(m for m in messages if name in m), name
+    assert not any("big.stl" in name for name in built)  # refused before the simulator's checks
+    assert result.skipped["grasps/Box_big_0.01.h5"][0] == "simulator limits"
+    m = load_manifest(tmp_path / "out")  # JSON, UTF-8, with the two usable objects
+    listed = sorted(Path(f).stem[:8] for v in m.data["splits"].values() for f in v)
+    assert listed == ["Box_good", "Box_llll"] and "grasps/Box_caf\\xe9_0.01.h5" in m.data["skipped"]
+    assert not [p for p in (tmp_path / "out").rglob("*") if p.name.endswith(".tmp")]  # nothing half-written
+
+
+def test_an_out_folder_inside_the_source_prepares_and_resumes(tmp_path: Path) -> None:
+    src = tmp_path / "acr"
+    _box_file(src, "Box_a_0.01")
+    config = PrepareConfig(id_categories=("Box",), ood_categories=(), val_meshes=0, **SMALL)
+    for out in (src / "prepared", src / "grasps" / "prepared", src / "meshes"):
+        first = prepare_dataset(src, out, config, progress=False)
+        again = prepare_dataset(src, out, config, progress=False)
+        assert (first.prepared, again.prepared, again.reused) == (1, 0, 1)
+        assert again.manifest.hash == first.manifest.hash
+    assert sorted(p.name for p in (src / "grasps").iterdir()) == ["Box_a_0.01.h5", "prepared"]

@@ -14,6 +14,9 @@ Extra per-object arrays written by `grasp-bench data build` (`cloud/points`, `sd
 
 from __future__ import annotations
 
+import errno
+import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +29,7 @@ from grasp_bench.bench.errors import GraspBenchError
 __all__ = [
     "DataFileError",
     "MeshNotFoundError",
+    "MeshTooLargeError",
     "LABEL_SOURCES",
     "AcronymName",
     "parse_acronym_name",
@@ -45,6 +49,10 @@ class DataFileError(GraspBenchError):
 
 class MeshNotFoundError(DataFileError):
     """The mesh a grasp file names (`object/file`) does not exist under the mesh root."""
+
+
+class MeshTooLargeError(DataFileError):
+    """A mesh with more triangles than its reader allows (`load_mesh(max_faces=...)`)."""
 
 
 _SCALE_RTOL = 1e-3  # a stored `object/scale` within this of the name's is that number, rounded
@@ -147,9 +155,9 @@ class GraspFile:
         """(q, 4, 4) failed grasps."""
         return self.transforms[~self.success]
 
-    def mesh(self) -> trimesh.Trimesh:
-        """The object mesh in metres, in the frame of `transforms`."""
-        return load_mesh(self.mesh_file, self.scale, h5_path=self.path)
+    def mesh(self, max_faces: int | None = None) -> trimesh.Trimesh:
+        """The object mesh in metres, in the frame of `transforms` (`load_mesh`'s `max_faces`)."""
+        return load_mesh(self.mesh_file, self.scale, h5_path=self.path, max_faces=max_faces)
 
 
 _EXTRA_GROUPS = ("cloud", "sdf", "views")
@@ -202,8 +210,41 @@ def _transforms(raw: object, path: Path) -> np.ndarray:
     return transforms
 
 
-def _text(value: object) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
+def _text(value: object, key: str, path: Path) -> str:
+    """A string key's value; bytes must be UTF-8 (a mesh path in another encoding names no file
+    that a manifest, which is JSON, could list).
+
+    Raises:
+        DataFileError: the bytes are not UTF-8.
+    """
+    if not isinstance(value, bytes):
+        return str(value)
+    try:
+        return value.decode()
+    except UnicodeDecodeError:
+        raise DataFileError(f"{path}: key '{key}' is not UTF-8 text ({value[:60]!r}); rename the mesh "
+                            "and rewrite the key in UTF-8") from None
+
+
+def _check_file(path: Path, where: str, missing: type[DataFileError]) -> None:
+    """Refuse a path that is not a readable regular file, saying what it is instead (`where`
+    starts the message: the file and what it is for).
+
+    Raises:
+        DataFileError: a symbolic-link loop, a folder or another non-file; `missing` (a
+            `MeshNotFoundError` for meshes) when nothing is there.
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise missing(f"{where} not found") from None
+    except OSError as exc:
+        reason = "is a symbolic-link loop" if exc.errno == errno.ELOOP else f"cannot be read ({exc.strerror})"
+        raise DataFileError(f"{where} {reason}") from None
+    if stat.S_ISDIR(mode):
+        raise DataFileError(f"{where} is a folder, not a file")
+    if not stat.S_ISREG(mode):
+        raise DataFileError(f"{where} is not a regular file")
 
 
 def read_grasp_file(
@@ -223,8 +264,7 @@ def read_grasp_file(
     """
     path = Path(path)
     root = Path(mesh_root) if mesh_root is not None else path.parent.parent
-    if not path.is_file():
-        raise DataFileError(f"{path}: grasp file not found")
+    _check_file(path, f"{path}: grasp file", DataFileError)
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
@@ -245,12 +285,12 @@ def read_grasp_file(
                 f"{path}: key '{key}' has {success.shape[0]} labels for "
                 f"{transforms.shape[0]} transforms"
             )
-        mesh_rel = _text(_get(f, "object/file", path))
+        mesh_rel = _text(_get(f, "object/file", path), "object/file", path)
         scale = _scale(float(_get(f, "object/scale", path)), path)
         mass = _optional_float(f, "object/mass", path)
         friction = _optional_float(f, "object/friction", path)
         category = (
-            _text(_get(f, "object/category", path))
+            _text(_get(f, "object/category", path), "object/category", path)
             if "object/category" in f
             else parse_acronym_name(path).category
         )
@@ -261,10 +301,11 @@ def read_grasp_file(
                     for name in f[group]:
                         extras[f"{group}/{name}"] = _get(f, f"{group}/{name}", path)
     mesh_file = root / mesh_rel
-    if not mesh_file.is_file():
+    if not mesh_file.exists() and not mesh_file.is_symlink():
         raise MeshNotFoundError(
             f"{path}: mesh named by key 'object/file' not found: {mesh_file} (mesh root {root})"
         )
+    _check_file(mesh_file, f"{path}: mesh {mesh_file} named by key 'object/file'", MeshNotFoundError)
     return GraspFile(
         path=path,
         mesh_file=mesh_file,
@@ -280,26 +321,42 @@ def read_grasp_file(
 
 
 def load_mesh(
-    mesh_file: str | Path, scale: float = 1.0, *, h5_path: Path | None = None
+    mesh_file: str | Path, scale: float = 1.0, *, h5_path: Path | None = None,
+    max_faces: int | None = None,
 ) -> trimesh.Trimesh:
     """Load a mesh as one Trimesh and scale it to metres.
 
+    `max_faces` refuses a larger mesh right after parsing, before the watertightness test and
+    the vertex merge, which take seconds and gigabytes on a mesh of millions of faces.
+
     Raises:
-        DataFileError: the file is missing, unreadable or holds no triangles.
+        MeshNotFoundError: nothing at `mesh_file`.
+        MeshTooLargeError: more than `max_faces` triangles.
+        DataFileError: a folder, a link loop, unreadable, or no triangles.
     """
     mesh_file = Path(mesh_file)
     where = f"{h5_path}: mesh {mesh_file}" if h5_path else f"{mesh_file}"
-    if not mesh_file.is_file():
-        raise MeshNotFoundError(f"{where}: not found")
+    _check_file(mesh_file, f"{where}:", MeshNotFoundError)
     try:
         # process=False keeps the file's topology: merging near-coincident vertices can break
         # a boolean result's watertightness; files with split seams are merged below instead.
         mesh = trimesh.load(mesh_file, force="mesh", process=False)
-        if isinstance(mesh, trimesh.Trimesh) and not mesh.is_watertight:
-            mesh.merge_vertices()
+        if isinstance(mesh, trimesh.Trimesh):
+            _check_faces(mesh, max_faces, where)
+            if not mesh.is_watertight:
+                mesh.merge_vertices()
+    except MeshTooLargeError:
+        raise
     except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
         raise DataFileError(f"{where}: cannot be read ({exc})") from exc
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise DataFileError(f"{where}: holds no triangles")
     mesh.apply_scale(scale)
     return mesh
+
+
+def _check_faces(mesh: trimesh.Trimesh, max_faces: int | None, where: str) -> None:
+    """Raise `MeshTooLargeError` when `mesh` has more than `max_faces` triangles (None: no limit)."""
+    if max_faces is not None and len(mesh.faces) > max_faces:
+        raise MeshTooLargeError(f"{where}: {len(mesh.faces)} faces exceed pybullet's limit for a mesh "
+                                f"collision shape ({max_faces} faces); simplify the mesh")

@@ -26,6 +26,7 @@ add objects to `id` and `ood` only, sharing no mesh with the training folder.
 
 from __future__ import annotations
 
+import os
 import shutil
 import zlib
 from collections import Counter
@@ -43,6 +44,7 @@ from grasp_bench.bench.data.acronym import (
     DataFileError,
     GraspFile,
     MeshNotFoundError,
+    MeshTooLargeError,
     parse_acronym_name,
     read_grasp_file,
 )
@@ -59,7 +61,7 @@ from grasp_bench.bench.data.views import sdf_samples, single_views, surface_clou
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.errors import InvalidMeshError, WorkerCrashedError
-from grasp_bench.sim.inputs import check_mesh_limits
+from grasp_bench.sim import inputs as sim_inputs
 from grasp_bench.sim.objects import SimObject
 
 __all__ = [
@@ -148,7 +150,10 @@ def check_object(g: GraspFile) -> trimesh.Trimesh:
             `sim.inputs.check_mesh_limits`), or it is not watertight (signed distances, and so
             the SDF samples, need a closed surface).
     """
-    mesh = g.mesh()
+    try:
+        mesh = g.mesh(max_faces=sim_inputs.PYBULLET_MAX_INDICES // 3)
+    except MeshTooLargeError as exc:  # refused before the seconds a huge mesh's checks take
+        raise UnusableObjectError(str(exc), "simulator limits") from None
     extent = float(mesh.extents.max())
     if not MIN_EXTENT <= extent <= MAX_EXTENT:
         raise UnusableObjectError(
@@ -156,7 +161,7 @@ def check_object(g: GraspFile) -> trimesh.Trimesh:
             f"{MIN_EXTENT * 100:g} cm - {MAX_EXTENT:g} m; wrong scale in the file name?", "size")
     try:
         obj = SimObject.from_mesh(mesh, mass=g.mass, friction=g.friction, name=str(g.mesh_file))
-        check_mesh_limits(obj, SimConfig(), remedy="simplify the mesh")
+        sim_inputs.check_mesh_limits(obj, SimConfig(), remedy="simplify the mesh")
     except InvalidMeshError as exc:
         raise UnusableObjectError(f"{g.path}: {exc}", "simulator limits") from None
     if not mesh.is_watertight:
@@ -268,7 +273,29 @@ def _check_source_out(source: Path, out: Path) -> None:
 
 
 def _grasp_files(folder: Path) -> list[str]:
-    return sorted(f"grasps/{p.name}" for p in (folder / "grasps").glob("*.h5"))
+    """The `grasps/*.h5` files of `folder` whose names are UTF-8 (`_unnamed_files` has the rest)."""
+    return sorted(f"grasps/{p.name}" for p in (folder / "grasps").glob("*.h5") if _utf8(p.name))
+
+
+def _utf8(name: str) -> bool:
+    """Whether a file name read from the disk is UTF-8 (Python maps other bytes to surrogates)."""
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def _unnamed_files(folder: Path) -> dict[str, tuple[str, str]]:
+    """rel (non-UTF-8 bytes escaped) -> (reason, message) of each `grasps/*.h5` whose name is not
+    UTF-8: a manifest (JSON) cannot list it, so it is skipped, not prepared."""
+    skipped = {}
+    for p in (folder / "grasps").glob("*.h5"):
+        if not _utf8(p.name):
+            shown = os.fsencode(p.name).decode("utf-8", "backslashreplace")
+            skipped[f"grasps/{shown}"] = ("name not UTF-8", f"{folder / 'grasps'}/{shown}: the file name is "
+                                          "not UTF-8, which a manifest cannot list; rename it")
+    return skipped
 
 
 def prepare_dataset(
@@ -320,6 +347,11 @@ def prepare_dataset(
     unlisted = Counter(parse_acronym_name(f).category for f in root_of if f not in in_splits)
     objects: dict[str, dict[str, object]] = {}
     skipped: dict[str, tuple[str, str]] = {}
+    for folder in [source, *tests]:
+        for rel, (reason, message) in _unnamed_files(folder).items():
+            skipped[rel] = (reason, message)
+            if on_skip is not None:
+                on_skip(message)
     todo = []
     for rel in listed:
         summary = _prepared(rel, out)
