@@ -104,7 +104,8 @@ class TrainOptions:
         progress: show a progress bar with the losses.
         steps, lr, objects_per_batch, grasps_per_object, threads, budget_minutes,
         validate_every: overrides of the method's shipped training settings (None: keep it).
-        partial_views: True trains on single-view clouds (`TrainConfig.partial_views`); None
+        observation: what each training item shows the network, as `--observation` names it:
+            "full" (surface clouds) or "partial" (single views); `TrainConfig.observation`. None
             keeps the method's shipped setting (full clouds).
         device: torch device to train on (`bench.devices.resolve_device` output). Resuming
             is exact on the CPU; on a GPU the random draws of the loss come from the CUDA
@@ -124,7 +125,7 @@ class TrainOptions:
     threads: int | None = None
     budget_minutes: float | None = None
     validate_every: int | None = None
-    partial_views: bool | None = None
+    observation: str | None = None
     device: str = "cpu"
 
 

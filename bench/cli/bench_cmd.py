@@ -17,6 +17,7 @@ from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.cli.extend import method_targets
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.paths import PACKAGE_ROOT
+from grasp_bench.bench.renamed_options import add_renamed
 
 _DATA = PACKAGE_ROOT / "tests" / "data" / "acronym"  # present in a clone, not in a wheel
 _MUG_H5 = _DATA / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"

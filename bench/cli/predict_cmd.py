@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench.interface import ObjectObservation
 
     if args.n < 1 or (args.T is not None and args.T < 1) or args.seed < 0:
-        raise GraspBenchError("--n and --T must be positive and --seed >= 0")
+        raise GraspBenchError("--grasps and --T must be positive and --seed >= 0")
     if args.out.suffix != ".npy":
         raise GraspBenchError(f"--out must name a .npy file, got {args.out}")
     check_writable(args.out)  # before sampling, not after

@@ -39,6 +39,7 @@ __all__ = [
     "load_torch_file",
     "save_checkpoint",
     "read_checkpoint",
+    "weights_mismatch",
 ]
 
 CHECKPOINT_FORMAT = "grasp-bench-checkpoint/1"
@@ -119,6 +120,53 @@ def save_checkpoint(
     })  # fmt: skip
 
 
+def _format_version(value: object) -> int | None:
+    """N of a `grasp-bench-checkpoint/N` format string, None for anything else."""
+    prefix = CHECKPOINT_FORMAT.rsplit("/", 1)[0] + "/"
+    if isinstance(value, str) and value.startswith(prefix) and value[len(prefix):].isdigit():
+        return int(value[len(prefix):])
+    return None
+
+
+def _check_format(data: Any, path: Path | str) -> None:
+    """Refuse a torch file that is not a checkpoint of this format, saying which it is.
+
+    Raises:
+        TorchFileError: a checkpoint of a newer format (upgrade grasp-bench), or another file.
+    """
+    found = data.get("format") if isinstance(data, dict) else None
+    version = _format_version(found)
+    if version is not None and version > _format_version(CHECKPOINT_FORMAT):  # type: ignore[operator]
+        raise TorchFileError(f"checkpoint {path} has format {found!r}, newer than the {CHECKPOINT_FORMAT!r} "
+                             "this grasp-bench reads; upgrade grasp-bench, or retrain it with "
+                             "`grasp-bench train METHOD`")  # fmt: skip
+    if found == CHECKPOINT_FORMAT and set(data) == _KEYS:
+        return
+    what = f"format {found!r}, keys {sorted(data)}" if isinstance(data, dict) else f"a {type(data).__name__}"
+    raise TorchFileError(f"{path} is not a grasp-bench checkpoint (expected format {CHECKPOINT_FORMAT!r} "
+                         f"with keys {sorted(_KEYS)}, found {what}); retrain it with `grasp-bench train METHOD`")
+
+
+def weights_mismatch(expected: dict[str, Tensor], found: dict[str, Tensor]) -> str | None:
+    """What keeps `found` (a checkpoint's weights) from loading into a network whose state dict
+    is `expected`, in a few words, or None when every name and shape agrees.
+
+    Names the first missing, unexpected or differently shaped tensor and how many differ, so a
+    checkpoint of another architecture (other sizes in its config) is refused by name.
+    """
+    missing = [k for k in expected if k not in found]
+    unexpected = [k for k in found if k not in expected]
+    shapes = [k for k in expected if k in found and tuple(found[k].shape) != tuple(expected[k].shape)]
+    if shapes:
+        k = shapes[0]
+        return (f"tensor {k!r} has shape {tuple(found[k].shape)} in the file, {tuple(expected[k].shape)} in "
+                f"the network; {len(shapes)} of {len(expected)} tensors differ in shape")
+    if missing or unexpected:
+        first = f"lacks {missing[0]!r}" if missing else f"has an unexpected {unexpected[0]!r}"
+        return f"the file {first} ({len(missing)} tensors missing, {len(unexpected)} unexpected)"
+    return None
+
+
 def read_checkpoint(path: Path | str, device: str = "cpu") -> Checkpoint:
     """Load and check a checkpoint file (any method's).
 
@@ -126,12 +174,7 @@ def read_checkpoint(path: Path | str, device: str = "cpu") -> Checkpoint:
         TorchFileError: unreadable (see `load_torch_file`) or not in the checkpoint format.
     """
     data = load_torch_file(path, "checkpoint", device)
-    if not isinstance(data, dict) or data.get("format") != CHECKPOINT_FORMAT or set(data) != _KEYS:
-        keys = sorted(data) if isinstance(data, dict) else type(data).__name__
-        raise TorchFileError(
-            f"{path} is not a grasp-bench checkpoint (expected format {CHECKPOINT_FORMAT!r} with "
-            f"keys {sorted(_KEYS)}, found {keys}); retrain it with `grasp-bench train METHOD`"
-        )
+    _check_format(data, path)
     weights = data["weights"]
     if not isinstance(weights, dict) or not all(isinstance(v, Tensor) for v in weights.values()):
         raise TorchFileError(f"checkpoint {path}: `weights` is not a state dict of tensors")

@@ -17,7 +17,7 @@ from torch import nn
 
 from grasp_bench.bench.errors import CheckpointMissingError, GraspBenchError
 from grasp_bench.bench.interface import GraspSampler, TrainOptions
-from grasp_bench.methods.common.checkpoint import read_checkpoint
+from grasp_bench.methods.common.checkpoint import read_checkpoint, weights_mismatch
 from grasp_bench.methods.common.trainer import LossFn, TrainConfig, TrainingRun
 from grasp_bench.methods.common.trainer import train as run_training
 from grasp_bench.methods.common.validation import sampler_validation
@@ -91,7 +91,12 @@ class TorchSampler(GraspSampler):
         try:
             config = cls._with_sampling_changes(type(cls.default_config).from_dict(ckpt.config))
             net = cls.build_network(config)
+            if (mismatch := weights_mismatch(net.state_dict(), ckpt.weights)) is not None:
+                raise GraspBenchError(f"{checkpoint} does not fit {cls.name}'s network built from its "
+                                      f"config: {mismatch}; is it another architecture's checkpoint?")
             net.load_state_dict(ckpt.weights)
+        except GraspBenchError:
+            raise
         except (TypeError, ValueError, KeyError, RuntimeError) as exc:
             message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise GraspBenchError(f"{checkpoint} does not fit {cls.name}'s config and network ({message})") from None

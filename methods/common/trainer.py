@@ -29,6 +29,7 @@ from torch import Tensor, nn
 from grasp_bench.bench.atomic import atomic_path
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.interface import TrainOptions
+from grasp_bench.bench.observation import OBSERVATIONS
 from grasp_bench.bench.threads import pinned_threads
 from grasp_bench.methods.common.checkpoint import load_torch_file, save_checkpoint, save_torch_file
 
@@ -65,11 +66,12 @@ class TrainConfig:
         validate_every: steps between validation rows (0: no validation).
         budget_minutes: stop after this much training time, counted across resumes (None: no
             limit); the checkpoint records the step reached.
-        partial_views: train on single views (the GraspMF paper's partial-observation
-            protocol): each object's cloud is one of its stored single-view clouds, drawn per
-            step, and its target grasps are the positives that view observed. False (the
-            shipped recipe): the full surface cloud. Left out of `identity` while False, so the
-            full-cloud runs keep the identity (and resumable state) they had before it existed.
+        observation: what each item shows the network, as `--observation` names it. "partial"
+            trains on single views (the GraspMF paper's partial-observation protocol): each
+            object's cloud is a fresh single view, drawn per step, and its target grasps are the
+            positives that view observed. "full" (the shipped recipe): the surface cloud. Left
+            out of `identity` while "full", so the full-cloud runs keep the identity (and
+            resumable state) they had before it existed.
     """
 
     steps: int = 10_000
@@ -85,7 +87,7 @@ class TrainConfig:
     threads: int = 1
     validate_every: int = 0
     budget_minutes: float | None = None
-    partial_views: bool = False
+    observation: str = "full"
 
     def __post_init__(self) -> None:
         for name in ("steps", "objects_per_batch", "grasps_per_object", "cloud_points", "sdf_points",
@@ -101,11 +103,13 @@ class TrainConfig:
             raise GraspBenchError(f"grad_clip must be > 0 (or None), got {self.grad_clip}")
         if self.budget_minutes is not None and not self.budget_minutes > 0:
             raise GraspBenchError(f"the budget must be > 0 minutes, got {self.budget_minutes}")
+        if self.observation not in OBSERVATIONS:
+            raise GraspBenchError(f"observation must be one of {', '.join(OBSERVATIONS)}, got {self.observation!r}")
 
     def with_options(self, options: TrainOptions) -> TrainConfig:
         """This config with every override `options` sets (fields left None keep their value)."""
         names = ("steps", "lr", "objects_per_batch", "grasps_per_object", "threads", "budget_minutes",
-                 "validate_every", "partial_views")  # fmt: skip
+                 "validate_every", "observation")  # fmt: skip
         return replace(self, **{k: getattr(options, k) for k in names if getattr(options, k) is not None})
 
     def lr_at(self, step: int) -> float:
@@ -121,8 +125,8 @@ class TrainConfig:
         """The settings that change the weights (validation and the time budget do not)."""
         out = asdict(self)
         del out["validate_every"], out["budget_minutes"]
-        if not self.partial_views:
-            del out["partial_views"]
+        if self.observation == "full":
+            del out["observation"]
         return out
 
 
@@ -172,12 +176,24 @@ LR_SCHEDULES = ("constant", "cosine")
 _STATE_KEYS = frozenset({"identity", "weights", "optimizer", "rng", "step", "train_seconds"})
 
 
+def _current_identity(identity: Any) -> Any:
+    """A stored run identity in today's spelling: states saved before `observation` replaced
+    the flag `partial_views` (True: single views) resume as the same run."""
+    train = identity.get("train") if isinstance(identity, dict) else None
+    if not isinstance(train, dict) or "partial_views" not in train:
+        return identity
+    train = {k: v for k, v in train.items() if k != "partial_views"}
+    if identity["train"]["partial_views"] is True:
+        train["observation"] = "partial"
+    return {**identity, "train": train}
+
+
 def _load_state(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
     state = load_torch_file(path, "training state")
     if not isinstance(state, dict) or set(state) != _STATE_KEYS:
         raise GraspBenchError(f"{path} is not a grasp-bench training state; train with --fresh to "
                               "start over, or choose another --out")  # fmt: skip
-    if state["identity"] != identity:
+    if _current_identity(state["identity"]) != identity:
         # A schedule may depend on the total steps, so even a longer run of the same model is a
         # different run: never resume it silently, never overwrite it silently.
         raise GraspBenchError(
@@ -242,7 +258,7 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
     with pinned_threads(config.threads):
         dataset = GraspDataset(options.data, "train", n_grasps=config.grasps_per_object,
                                n_points=config.cloud_points, n_sdf=config.sdf_points, rotate=True,
-                               partial=config.partial_views, seed=options.seed)  # fmt: skip
+                               observation=config.observation, seed=options.seed)  # fmt: skip
         if len(dataset) == 0:
             raise GraspBenchError("the train split has no object with a successful grasp")
         identity = {"method": run.method, "config": run.config.to_dict(), "train": config.identity(),

@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from grasp_bench.methods.api import CommandExtension, GraspBenchError
+from grasp_bench.methods.api import CommandExtension, GraspBenchError, add_renamed
 
 
 def _positive_int(text: str) -> int:
@@ -147,8 +147,9 @@ def _configure_endpoint(parser: argparse.ArgumentParser) -> None:
                         help="split of the probed objects (default: the validation curve's, val or real)")
     parser.add_argument("--objects", type=_positive_int, default=3,
                         help="first K objects of the split with a positive (default 3)")
-    parser.add_argument("--positives", type=_positive_int, default=100,
-                        help="positives probed per object (default 100)")
+    grasps = parser.add_argument("--grasps", type=_positive_int, default=100, metavar="N",
+                                 help="grasps drawn per object from its positives and probed (default 100)")
+    add_renamed(parser, "--positives", grasps)
     parser.add_argument("--times", default="0,0.5,0.8,0.9,0.95,0.99",
                         help="comma-separated start times in [0, 1] (default 0,0.5,0.8,0.9,0.95,0.99)")
     parser.add_argument("--seed", type=int, default=0, help="draws the positives and the prior poses")
@@ -205,9 +206,9 @@ def _run_endpoint(args: argparse.Namespace) -> int:
     with pinned_threads(args.threads):
         for g in files:
             observation = ObjectObservation(g.object_id, g.extras["cloud/points"])
-            for row in jump_errors(sampler, observation, g.positives, times, args.positives, args.seed):
+            for row in jump_errors(sampler, observation, g.positives, times, args.grasps, args.seed):
                 rows.append({"object": g.object_id, **asdict(row)})
-    print(f"{args.method} ({checkpoint}): {len(files)} {split} objects x {args.positives} positives; "
+    print(f"{args.method} ({checkpoint}): {len(files)} {split} objects x {args.grasps} positives; "
           "nearest-positive errors of the start H_t, the jump X(H_t, t, 1) and the anchor's endpoint X(H_t, t, t)")
     groups = ("start", "jump", "anchor")
     print(f"{'':>5} | " + " | ".join(f"{g:<23}" for g in groups))
