@@ -14,18 +14,38 @@ import numpy as np
 
 from grasp_bench.bench.errors import GraspBenchError
 
-__all__ = ["CLOUD_SUFFIXES", "MAX_COORDINATE", "MIN_EXTENT", "MIN_POINTS", "read_cloud", "units_warning"]
+__all__ = ["CLOUD_SUFFIXES", "MAX_COORDINATE", "MAX_POINTS", "MIN_EXTENT", "MIN_POINTS", "read_cloud",
+           "units_warning"]
 
 CLOUD_SUFFIXES = (".npy", ".ply", ".xyz")
 MIN_POINTS = 32  # fewer cannot describe a graspable surface (and defeat normal estimation)
+MAX_POINTS = 10_000_000  # more is refused: 240 MB as float64, and the methods read 1024-2048 points
 MAX_COORDINATE = 1e4  # metres; beyond it float32 (the samplers' precision) loses the millimetres
 MIN_EXTENT = 1e-6  # metres; points closer than this together are one point, not a surface
 _METRES = (0.005, 2.0)  # an object's extent outside this range is probably not in metres
 
 
+def _check_count(path: Path, n: int) -> None:
+    """Refuse a cloud of more than `MAX_POINTS` points (its size in memory is bounded)."""
+    if n > MAX_POINTS:
+        raise GraspBenchError(f"{path}: the cloud has {n} points, more than the {MAX_POINTS} grasp-bench reads "
+                              "(each method samples 1024-2048 of them); subsample it first")  # fmt: skip
+
+
+def _npy_rows(path: Path) -> int:
+    """The length of the first axis of a `.npy` file's array, read from its header alone."""
+    from numpy.lib import format as npy
+
+    with open(path, "rb") as f:
+        major, _ = npy.read_magic(f)
+        shape, _, _ = (npy.read_array_header_1_0 if major == 1 else npy.read_array_header_2_0)(f)
+    return int(shape[0]) if shape else 1
+
+
 def _read_array(path: Path) -> np.ndarray:
     suffix = path.suffix.lower()
     if suffix == ".npy":
+        _check_count(path, _npy_rows(path))  # from the header, before any data is read
         return np.load(path, allow_pickle=False)
     if suffix == ".xyz":
         return np.loadtxt(path, dtype=np.float64, comments="#", ndmin=2)
@@ -45,7 +65,7 @@ def read_cloud(path: str | Path) -> np.ndarray:
 
     Raises:
         GraspBenchError: missing or unreadable file, unsupported suffix, not a numeric (N, k >= 3)
-            array, fewer than `MIN_POINTS` points, a non-finite coordinate, one farther than
+            array, fewer than `MIN_POINTS` or more than `MAX_POINTS` points, a non-finite coordinate, one farther than
             `MAX_COORDINATE` from the origin, or all points within `MIN_EXTENT` of each other.
     """
     path = Path(path)
@@ -65,6 +85,7 @@ def read_cloud(path: str | Path) -> np.ndarray:
         raise GraspBenchError(f"{path}: expected an (N, 3) array of points, got shape {points.shape}")
     if len(points) == 0:
         raise GraspBenchError(f"{path}: the cloud is empty")
+    _check_count(path, len(points))
     if len(points) < MIN_POINTS:
         raise GraspBenchError(f"{path}: the cloud has {len(points)} points; at least {MIN_POINTS} are needed")
     points = points[:, :3].astype(np.float64)
@@ -85,10 +106,19 @@ def read_cloud(path: str | Path) -> np.ndarray:
 
 
 def units_warning(cloud: np.ndarray) -> str | None:
-    """A warning when the cloud's extent suggests it is not in metres (e.g. millimetres)."""
+    """A one-line warning (without the `grasp-bench: warning:` prefix) when the cloud's extent
+    suggests it is not in metres: its extent, the expected range and the likely factor, in metres.
+
+    A millimetre cloud is 1000x too large, one in kilometres (or scaled down by mistake) 1000x too
+    small; both still sample, so this warns rather than refuses.
+    """
     extent = float(np.ptp(cloud, axis=0).max())
-    if _METRES[0] <= extent <= _METRES[1]:
+    low, high = _METRES
+    if low <= extent <= high:
         return None
-    return (f"warning: the cloud spans {extent:.4g} along its longest axis; grasp-bench expects "
-            "metres and objects of a few centimetres to a metre (a cloud in millimetres needs "
-            "dividing by 1000)")  # fmt: skip
+    if extent > high:
+        hint = f"in millimetres? divide by 1000 ({extent / 1000:.4g} m)"
+    else:
+        hint = f"scaled down by mistake? multiply by 1000 ({extent * 1000:.4g} m)"
+    return (f"the cloud spans {extent:.4g} m along its longest axis; grasp-bench expects metres and an "
+            f"object of {low:g} m to {high:g} m ({hint})")  # fmt: skip

@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     cls = registry.load_class(args.method)
     cloud = read_cloud(args.cloud)
     if (warning := units_warning(cloud)) is not None:
-        print(warning, file=sys.stderr)
+        print(f"grasp-bench: warning: {warning}", file=sys.stderr)
     checkpoint = registry.checkpoint_for(cls, args.checkpoint)
     device = resolve_device(args.device)
     sampler = cls.load(checkpoint, device=device)
