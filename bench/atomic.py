@@ -1,11 +1,7 @@
 """Write a file or a folder so that readers only ever see the old or the complete new version.
 
-`atomic_path` (one file) and the output-path checks are defined at the package root,
-`grasp_bench.atomic`, where `sim/` uses them too; they are importable from here with the folder,
-space-reservation and writability helpers. Every command that writes a file or a folder goes
-through them, so they share one rule for an existing output path: a regular file (or, for a
-folder output, a folder) is replaced; anything else (a device node, a FIFO, a socket, a
-symbolic-link loop) is refused with one line and left as it was, never renamed over.
+Re-exports the package root's file primitives (`grasp_bench.atomic`) with the folder, space and
+writability helpers; the rule they share: docs/store.md, "Writing files and folders".
 """
 
 from __future__ import annotations

@@ -10,7 +10,8 @@ first thing). `numerics_record` says what the running process actually uses, for
 run record.
 
 The pin (`PINNED_ENV`): ATen's `default` kernels and MKL's `COMPATIBLE` branch, the only MKL
-branch that MKL accepts on Intel and AMD processors alike. Both run on every x86-64 CPU.
+branch that MKL accepts on Intel and AMD processors alike. Both run on every x86-64 CPU. A sweep
+also samples with one torch thread (`SAMPLING_THREADS`), whatever the machine's core count.
 `GRASP_BENCH_NUMERICS=native` leaves torch's own choices (faster on some CPUs; results then
 depend on the CPU, and jobs are keyed apart).
 """
@@ -26,7 +27,7 @@ from collections.abc import MutableMapping
 from functools import cache
 from typing import Any
 
-__all__ = ["MODES", "PINNED_ENV", "PINNED_KEY", "numerics_mode", "pin_cpu_numerics", "numerics_record",
+__all__ = ["MODES", "PINNED_ENV", "PINNED_KEY", "COST_VARIANTS", "SAMPLING_THREADS", "numerics_mode", "pin_cpu_numerics", "numerics_record",
            "numerics_key", "pinned_in_effect"]
 
 MODES = ("pinned", "native")
@@ -39,8 +40,19 @@ _MKL_BRANCHES = {0: "OFF", 1: "BRANCH_OFF", 2: "AUTO", 3: "COMPATIBLE", 4: "SSE2
                  8: "SSE4_2", 9: "AVX", 10: "AVX2", 11: "AVX512_MIC", 12: "AVX512", 13: "AVX512_MIC_E1",
                  14: "AVX512_E1"}
 _MKL_CBWR_BRANCH, _MKL_CBWR_STRICT = 1, 0x10000
+# The environments `bench latency --numerics-cost` times side by side: torch's own choice, each
+# half of the pin alone, and the pin (what each choice costs).
+COST_VARIANTS: dict[str, dict[str, str]] = {
+    "native": {MODE_VARIABLE: "native"},
+    "aten_default": {MODE_VARIABLE: "native", "ATEN_CPU_CAPABILITY": PINNED_ENV["ATEN_CPU_CAPABILITY"]},
+    "mkl_compatible": {MODE_VARIABLE: "native", "MKL_CBWR": PINNED_ENV["MKL_CBWR"]},
+    "pinned": {MODE_VARIABLE: "pinned"},
+}
+# torch threads a sweep samples with: some ATen reductions split their work by the thread count,
+# so the count is part of what decides a job's bits, the same on every machine.
+SAMPLING_THREADS = 1
 # A job key's `numerics` under the pin: the same on every CPU (bump it when PINNED_ENV changes).
-PINNED_KEY = "pinned-1"
+PINNED_KEY = "pinned-1"  # with SAMPLING_THREADS = 1
 
 
 def numerics_mode(environ: MutableMapping[str, str] = os.environ) -> str:
@@ -92,7 +104,7 @@ def numerics_record() -> dict[str, Any]:
     """What decides this process's float results: the CPU, torch's build, the kernels in use.
 
     Keys: mode, machine, cpu, cpu_capability (ATen's), blas, mkl (version), mkl_branch (MKL's
-    CNR branch in use, None without MKL), mkl_strict, torch, torch_git.
+    CNR branch in use, None without MKL), mkl_strict, torch, torch_git, sampling_threads.
     """
     import torch
 
@@ -112,6 +124,7 @@ def numerics_record() -> dict[str, Any]:
         "mkl_strict": strict,
         "torch": torch.__version__,
         "torch_git": getattr(torch.version, "git_version", None),
+        "sampling_threads": SAMPLING_THREADS,
     }
 
 

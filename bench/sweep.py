@@ -1,21 +1,7 @@
 """The sweep: methods x budgets x objects x seeds, every trial stored, resumable at any moment.
 
-Each (object, seed) is shown to every method in one orientation (`--orientation`, see
-`bench.orientation`): under `random` the method sees the cloud rotated by a seeded R, and the
-grasps it returns are mapped back to the object frame before they are simulated and scored.
-
-Sampling runs in this process (each presented object encoded once per method), simulation in
-worker processes (or Ray tasks), in alternating phases: the sweep samples a batch of jobs while
-the workers are idle, then hands all their chunks to the workers and waits for them (writing
-each job to the store, in one transaction, as soon as its chunks are back) before sampling the
-next batch. So torch in this process and the simulation workers never compete for the cores:
-the default is one worker per core, and sampling gets every core while the workers wait. The
-overlap this gives up costs little, because sampling a job takes a few percent of the time
-its simulation does; overlapping instead would have needed a core kept back for sampling (half
-the simulation throughput of a 2-core machine), or would oversubscribe. Latency is timed
-before the first chunk is submitted, so before the worker processes even start, with torch
-pinned to `latency_threads` (default 1) and the machine's other load recorded beside it
-(`bench.machine_load`).
+Sampling here, simulation in workers, in alternating phases; latency timed before the workers
+start. Why it runs this way: docs/store.md, "How a sweep runs".
 """
 
 from __future__ import annotations
@@ -44,7 +30,7 @@ from grasp_bench.bench.executors import Executor, make_executor
 from grasp_bench.bench.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.limits import MAX_SWEEP_GRASPS
 from grasp_bench.bench.machine_load import busy_warning
-from grasp_bench.bench.numerics import numerics_key, numerics_record
+from grasp_bench.bench.numerics import SAMPLING_THREADS, numerics_key, numerics_record
 from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
 from grasp_bench.bench.observation import (
     CLOUD_VERSION,
@@ -60,6 +46,7 @@ from grasp_bench.bench.orientation import (
     rotate_observation,
 )
 from grasp_bench.bench.paths import PACKAGE_ROOT
+from grasp_bench.bench.threads import pinned_threads
 from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key, one_sweep_at_a_time
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.evaluate import evaluate_grasps
@@ -507,7 +494,9 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
             # too; only a canonical single view is the same for every seed.
             same_every_seed = job.orientation == "canonical" and job.view is not None
             ekey = (job.method, job.split, job.object, None if same_every_seed else job.seed, job.view)
-            with sampler.grad_mode():  # the mode `bench latency` times it under too
+            # One thread: torch splits some reductions by its thread count, so a job sampled with
+            # another count (another machine's cores) would round otherwise (bench.numerics).
+            with sampler.grad_mode(), pinned_threads(SAMPLING_THREADS):  # grad: as `bench latency` times it
                 if ekey not in encodings:
                     encodings[ekey] = sampler.encode(observation)
                 poses, sample = _sample_job(sampler, encodings[ekey], objects[(job.split, job.object)],

@@ -16,6 +16,7 @@ from grasp_bench.bench.atomic import atomic_path, check_writable
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.cli.extend import method_targets
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.limits import positive_int
 from grasp_bench.bench.paths import PACKAGE_ROOT
 from grasp_bench.bench.renamed_options import add_renamed
 
@@ -33,7 +34,9 @@ class BenchTarget:
 
 
 def _configure_sim(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--n", type=int, default=40, help="grasps per measurement (default 40)")
+    grasps = parser.add_argument("--grasps", type=int, default=40, metavar="N",
+                                 help="grasps simulated per measurement (default 40)")
+    add_renamed(parser, "--n", grasps)
     parser.add_argument("--workers", type=int, default=None,
                         help="the 'all workers' count (default: os.cpu_count())")
     parser.add_argument("--h5", type=Path, default=_MUG_H5, help="ACRONYM file (default: Mug)")
@@ -65,15 +68,15 @@ def _run_sim(args: argparse.Namespace) -> int:
     from grasp_bench.sim.engine import full_trial_steps
     from grasp_bench.sim.procedural import cylinder_with_grasps
 
-    if args.n < 1:
+    if args.grasps < 1:
         raise GraspBenchError("--n must be >= 1")
     workers = args.workers or os.cpu_count() or 1
     mug, mug_grasps, _ = read_h5_input(args.h5, args.mesh_root)
-    mesh, cyl_grasps = cylinder_with_grasps(args.n)
+    mesh, cyl_grasps = cylinder_with_grasps(args.grasps)
     # Half of the cylinder grasps are shifted 15 cm sideways: the pre-check rejects those
     # without simulating, which is what the with/without pre-check ratio measures.
     cyl_grasps[1::2, :3, 3] += cyl_grasps[1::2, :3, 1] * 0.15
-    objects = [(mug.name, mug, mug_grasps[: args.n]),
+    objects = [(mug.name, mug, mug_grasps[: args.grasps]),
                ("cylinder", SimObject.from_mesh(mesh, name="cylinder"), cyl_grasps)]
     default = SimConfig().replace(**parse_options(args.sim))
     without = default.replace(precheck=False)
@@ -81,7 +84,7 @@ def _run_sim(args: argparse.Namespace) -> int:
     others = {name: default.replace(object_collision=name, vhacd_resolution=resolution)
               for name in ("mesh", "decimated", "vhacd") if name != default.object_collision}
     steps = full_trial_steps(default)
-    print(f"trials/s, {args.n} grasps per cell, {workers} workers = all, pool start included, "
+    print(f"trials/s, {args.grasps} grasps per cell, {workers} workers = all, pool start included, "
           f"default config {default.fingerprint()[:12]} (object as {default.object_collision!r})")
     header = f"{'object':<40} {'1 worker':>9} {'all':>9} {'all/1':>6} {'no check':>9} {'check/no':>8}"
     for name in others:
@@ -111,7 +114,7 @@ def _run_sim(args: argparse.Namespace) -> int:
 def _configure_labels(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded)")
     parser.add_argument("--split", default="id", help="split whose objects are simulated (default id)")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
+    parser.add_argument("--workers", type=positive_int, default=None, help="processes (default: all CPUs)")
 
 
 def _run_labels(args: argparse.Namespace) -> int:
@@ -153,12 +156,12 @@ def _configure_tolerance(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded)")
     parser.add_argument("--split", default="id", help="split whose positives are perturbed (default id)")
-    parser.add_argument("--objects", type=int, default=None, help="first K objects of the split (default: all)")
-    parser.add_argument("--grasps", type=int, default=24, help="positives per object, the same at every level (default 24)")
+    parser.add_argument("--objects", type=positive_int, default=None, help="first K objects of the split (default: all)")
+    parser.add_argument("--grasps", type=positive_int, default=24, help="grasps drawn per object from its positives, the same at every level (default 24)")
     parser.add_argument("--levels", default=DEFAULT_LEVELS,
                         help=f"comma-separated CM:DEG RMS centre and rotation errors (default {DEFAULT_LEVELS})")
     parser.add_argument("--seed", type=int, default=0, help="seed of the positives drawn and their perturbations")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: all CPUs)")
+    parser.add_argument("--workers", type=positive_int, default=None, help="processes (default: all CPUs)")
     parser.add_argument("--out", type=Path, default=None, help="also write the table as CSV")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -193,12 +196,59 @@ def _run_tolerance(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_numerics_cost(args: argparse.Namespace) -> int:
+    """`bench latency --numerics-cost`: the same timings in one child process per variant of
+    `bench.numerics.COST_VARIANTS` (torch picks its kernels when it starts, so a variant needs a
+    process of its own), then each latency over the native one."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    import pandas as pd
+
+    from grasp_bench.bench.numerics import COST_VARIANTS
+
+    if args.out:
+        check_writable(args.out)
+    argv = ["bench", "latency", "--T", args.budgets, "--grasps", str(args.grasps), "--repeats", str(args.repeats),
+            "--latency-threads", str(args.threads), "--device", args.device]
+    for flag, value in (("--methods", args.methods), ("--data", args.data), ("--checkpoints", args.checkpoints)):
+        if value is not None:
+            argv += [flag, str(value)]
+    frames = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, env in COST_VARIANTS.items():
+            print(f"timing under {name} numerics ...", flush=True)
+            csv = Path(tmp) / f"{name}.csv"
+            child = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR")}
+            done = subprocess.run([sys.executable, "-m", "grasp_bench.bench", *argv, "--out", str(csv)],
+                                  env={**child, **env}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            if done.returncode != 0:
+                last = (done.stderr.strip().splitlines() or ["no message"])[-1]
+                raise GraspBenchError(f"timing under {name} numerics failed: {last}")
+            frames.append(pd.read_csv(csv)[["method", "T", "latency_ms_median"]].rename(
+                columns={"latency_ms_median": name}))
+    table = frames[0]
+    for frame in frames[1:]:
+        table = table.merge(frame, on=["method", "T"])
+    for name in list(COST_VARIANTS)[1:]:
+        table[f"x_{name}"] = (table[name] / table["native"]).round(3)
+    print(table.to_string(index=False))
+    ratios = table[[f"x_{n}" for n in list(COST_VARIANTS)[1:]]]
+    print("median ratio to native: " + ", ".join(f"{c[2:]} {ratios[c].median():.2f}x" for c in ratios))
+    if args.out:
+        with atomic_path(args.out) as tmp_csv:
+            table.to_csv(tmp_csv, index=False)
+    return 0
+
+
 def _configure_latency(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--methods", default=None,
                         help="comma-separated methods, or all (default: every method with a checkpoint "
                              "except variants such as GraspMF's ablations)")
     parser.add_argument("--T", dest="budgets", default="1,5", help="comma-separated budgets (default 1,5)")
-    parser.add_argument("--grasps", type=int, default=100, help="grasps per call (default 100)")
+    parser.add_argument("--grasps", type=int, default=100, help="grasps sampled per call (default 100)")
     parser.add_argument("--repeats", type=int, default=20, help="timed calls after 10 warm-ups (default 20)")
     parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded); its first id object")
     parser.add_argument("--checkpoints", type=Path, default=None, help="checkpoint folder (default: shipped)")
@@ -211,12 +261,19 @@ def _configure_latency(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="CSV: method,T,nfe,latency_ms_median,latency_ms_iqr,torch_threads,"
                              "encoder_ms,sample_ms,encoder_share,other_load,busy[,x_against]")
+    parser.add_argument("--numerics-cost", action="store_true",
+                        help="time every call under torch's own CPU kernels, under each half of the numerics "
+                             "pin alone and under the pin (one process each, in one run) and print the "
+                             "latencies and their ratios to the native ones (docs/determinism.md)")
 
 
 def _run_latency(args: argparse.Namespace) -> int:
     """Median latency of one batch per (method, T), native T included, with the encoder's share
     and ratios from this run, and a warning when the machine was busy while timing."""
     import sys
+
+    if args.numerics_cost:
+        return _run_numerics_cost(args)
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
     from grasp_bench.bench.devices import resolve_device
@@ -282,10 +339,10 @@ def _configure_memorisation(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded)")
     parser.add_argument("--objects", default=None,
                         help="comma-separated train object ids or prefixes (default: all)")
-    parser.add_argument("--samples", type=int, default=3, help="fresh samples per object (default 3)")
-    parser.add_argument("--T", type=int, default=None, help="budget (default: the native one)")
-    parser.add_argument("--grasps", type=int, default=100, help="samples per cloud (default 100)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--samples", type=positive_int, default=3, help="fresh samples per object (default 3)")
+    parser.add_argument("--T", type=positive_int, default=None, help="budget (default: the native one)")
+    parser.add_argument("--grasps", type=positive_int, default=100, help="grasps sampled per cloud (default 100)")
+    parser.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
     parser.add_argument("--out", type=Path, default=None, help="CSV of the table")
 
 

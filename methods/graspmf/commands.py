@@ -70,10 +70,10 @@ def _interleaved_medians(calls: list[Callable[[], object]], warmup: int, repeats
 
 
 def _configure_encoder(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--points", type=int, default=1024, help="points per cloud (default 1024)")
-    parser.add_argument("--batch", type=int, default=2, help="clouds in the forward+backward batch (default 2)")
-    parser.add_argument("--repeats", type=int, default=20, help="timed calls after 3 warm-ups (default 20)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads, pinned (default 1)")
+    parser.add_argument("--points", type=_positive_int, default=1024, help="points per cloud (default 1024)")
+    parser.add_argument("--batch", type=_positive_int, default=2, help="clouds in the forward+backward batch (default 2)")
+    parser.add_argument("--repeats", type=_positive_int, default=20, help="timed calls after 3 warm-ups (default 20)")
+    parser.add_argument("--threads", type=_positive_int, default=1, help="torch threads, pinned (default 1)")
 
 
 def _run_encoder(args: argparse.Namespace) -> int:
