@@ -69,6 +69,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "grasp_bench.bench.data.antipodal": ("chord_grasps",),
     # A method's own commands (`grasp_bench.commands`): files, data, metrics, threads, registry.
     "grasp_bench.bench.extensions": ("CommandExtension",),
+    "grasp_bench.bench.renamed_options": ("add_renamed",),
     "grasp_bench.bench.atomic": ("atomic_path", "check_out_file", "check_writable", "make_out_dir"),
     "grasp_bench.bench.paths": ("checkpoint_dir",),
     "grasp_bench.bench.data.manifest": ("load_manifest",),

@@ -80,7 +80,7 @@ def test_torch_dataset_recentres_and_rotates(built: Path) -> None:
     assert not torch.equal(ds[0]["rotation"], item["rotation"])
     batch = next(iter(make_loader(ds, batch_size=2)))
     assert batch["cloud"].shape == (1, 256, 3) and batch["object_id"] == ["CellPhone_00_1.0"]
-    partial = GraspDataset(built, "ood", n_grasps=3, n_points=64, partial=True)[0]
+    partial = GraspDataset(built, "ood", n_grasps=3, n_points=64, observation="partial")[0]
     assert partial["cloud"].shape == (64, 3)
 
 

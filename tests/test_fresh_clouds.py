@@ -53,7 +53,7 @@ def test_an_item_is_a_function_of_seed_epoch_and_index(dataset):
 
 def test_partial_items_are_fresh_single_views():
     partial = GraspDataset(None, "train", n_grasps=4, n_points=1024, n_sdf=16, rotate=False,
-                           partial=True, seed=0)
+                           observation="partial", seed=0)
     index = next(i for i, g in enumerate(partial.files) if g.object_id.startswith("Book_00"))
     views = []
     for epoch in range(2):

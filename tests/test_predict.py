@@ -75,7 +75,7 @@ def test_predict_returns_grasps_in_the_clouds_frame(tmp_path, capsys, method):
     cloud = _box_cloud() @ R.T + offset
     np.save(tmp_path / "cloud.npy", cloud)
     out, rrd = tmp_path / "g.npy", tmp_path / "g.rrd"
-    args = ["predict", "--method", method, "--cloud", str(tmp_path / "cloud.npy"), "--n", "16", "--T", "1",
+    args = ["predict", "--method", method, "--cloud", str(tmp_path / "cloud.npy"), "--grasps", "16", "--T", "1",
             "--out", str(out), "--rrd", str(rrd), "--device", "auto"]  # fmt: skip
     assert cli.main(args) == 0
     printed = capsys.readouterr().out
@@ -96,7 +96,7 @@ def test_predict_refuses_the_oracle_and_bad_options(tmp_path, capsys):
     np.save(tmp_path / "c.npy", _box_cloud())
     base = ["predict", "--cloud", str(tmp_path / "c.npy")]
     assert cli.main([*base, "--method", "oracle"]) == 2
-    assert cli.main([*base, "--method", "prior", "--n", "0"]) == 2
+    assert cli.main([*base, "--method", "prior", "--grasps", "0"]) == 2
     assert cli.main([*base, "--method", "prior", "--out", str(tmp_path / "g.txt")]) == 2
     assert cli.main([*base, "--method", "prior", "--device", "tpu"]) == 2
     err = capsys.readouterr().err.splitlines()
@@ -118,9 +118,9 @@ def test_predict_refuses_more_grasps_than_fit_when_parsing(tmp_path, capsys, mon
     monkeypatch.setattr("grasp_bench.bench.registry.load_class", never)
     np.save(tmp_path / "c.npy", _box_cloud())
     with pytest.raises(SystemExit) as info:
-        cli.main(["predict", "--method", "prior", "--cloud", str(tmp_path / "c.npy"), "--n", "10000000"])
+        cli.main(["predict", "--method", "prior", "--cloud", str(tmp_path / "c.npy"), "--grasps", "10000000"])
     err = capsys.readouterr().err
-    assert info.value.code == 2 and "argument --n: at most 10000" in err and "10000000" in err
+    assert info.value.code == 2 and "argument --grasps: at most 10000" in err and "10000000" in err
 
 
 def test_predict_refuses_an_out_that_is_not_a_regular_file_before_sampling(tmp_path, capsys):

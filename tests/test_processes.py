@@ -135,7 +135,7 @@ def test_evaluate_stops_at_once_and_leaves_no_process(tmp_path, tiny_data, signu
     grasps = np.load(tiny_data / "box_grasps.npy")
     np.save(tmp_path / "many.npy", np.repeat(grasps, 200, axis=0))  # 2400 trials: minutes of work
     argv = [sys.executable, "-m", "grasp_bench.bench", "evaluate", "--mesh",
-            str(tiny_data / "meshes" / "box.obj"), "--grasps", str(tmp_path / "many.npy"),
+            str(tiny_data / "meshes" / "box.obj"), "--poses", str(tmp_path / "many.npy"),
             "--workers", "2"]
     proc = start(argv)
     children = _wait_for_workers(proc)

@@ -253,11 +253,13 @@ def test_a_busy_machine_is_flagged_in_the_store_the_report_and_one_warning_line(
     assert latency.splitlines()[0].endswith("threads,busy") and latency.splitlines()[1].endswith(",1,yes")
 
 
-def test_bad_orientation_and_gravity_are_refused_in_one_line(tiny_data, tmp_path, capsys):
-    code = cli.main(["sweep", "--orientation", "upright", "--data", str(tiny_data), "--out", str(tmp_path)])
+def test_bad_orientation_and_gravity_are_refused_before_any_work(tiny_data, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:  # argparse's choices
+        cli.main(["sweep", "--orientation", "upright", "--data", str(tiny_data), "--out", str(tmp_path)])
     err = capsys.readouterr().err
-    assert code == 2 and err.count("\n") == 1
-    assert "--orientation must be one of random, canonical, got 'upright'" in err
+    assert stop.value.code == 2 and "argument --orientation: invalid choice: 'upright'" in err
+    with pytest.raises(Exception, match="--orientation must be one of random, canonical, got 'upright'"):
+        SweepConfig(orientation="upright")  # the library checks it as well
     falling = SweepConfig().sim.replace(gravity=(0.0, 0.0, -9.81))
     with pytest.raises(Exception, match="gravity-free"):
         SweepConfig(sim=falling)
@@ -337,8 +339,12 @@ def test_partial_observation_without_stored_views_fails_each_job_with_the_reason
                                observation="partial", views=3), progress=False)
     assert result.done == 2 and len(result.failed) == 1  # views 0 and 1 exist, view 2 does not
     assert "view 2 asked for, but the dataset stores 2 views per object; use --views 2" in result.failed[0][1]
-    code = cli.main(["sweep", "--observation", "sideways", "--data", str(tiny_data), "--out", str(tmp_path)])
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as stop:  # argparse's choices
+        cli.main(["sweep", "--observation", "sideways", "--data", str(tiny_data), "--out", str(tmp_path)])
     err = capsys.readouterr().err
-    assert code == 2 and err.count("\n") == 1 and "--observation must be one of full, partial" in err
+    assert stop.value.code == 2 and "argument --observation: invalid choice: 'sideways'" in err
+    with pytest.raises(Exception, match="--observation must be one of full, partial"):
+        SweepConfig(observation="sideways")
     with pytest.raises(Exception, match="--views must be an integer >= 1"):
         SweepConfig(observation="partial", views=0)

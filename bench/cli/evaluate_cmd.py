@@ -11,6 +11,7 @@ import numpy as np
 
 from grasp_bench.bench.atomic import atomic_path, check_out_dir, check_writable, reserve_space
 from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.renamed_options import add_renamed
 from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig, parse_options
 from grasp_bench.bench.flex.agreement import POOLS
 
@@ -27,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "(--h5 with --mesh-root; its FleX labels, if any, are compared with the simulated "
             "outcomes), whole ACRONYM folders (--acronym: agreement per object, per category "
             "and pooled), or any mesh with an (n, 4, 4) .npy array of hand poses in the mesh "
-            "frame (--mesh with --grasps). The last line reports agreement with the labels when "
+            "frame (--mesh with --poses). The last line reports agreement with the labels when "
             "known: 'agreement: accuracy=... balanced=...'."
         ),
     )
@@ -38,7 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     source.add_argument("--mesh-root", type=Path, help="folder that the h5's object/file is under")
     source.add_argument("--mesh", type=Path, help="mesh file (any format trimesh reads)")
     source.add_argument("--scale", type=float, default=1.0, help="mesh scale to metres")
-    source.add_argument("--grasps", type=Path, help=".npy file with (n, 4, 4) grasp poses")
+    poses = source.add_argument("--poses", type=Path, metavar="FILE",
+                                help=".npy file with (n, 4, 4) grasp poses (with --mesh)")
+    add_renamed(source, "--grasps", poses)
     parser.add_argument("--limit", type=int, default=None, help="simulate the first N grasps")
     folder = parser.add_argument_group("with --acronym")
     folder.add_argument("--per-object", type=int, default=100,
@@ -76,7 +79,8 @@ def add_sim_option(parser: argparse.ArgumentParser) -> None:
 def read_h5_input(h5: Path, mesh_root: Path):  # noqa: ANN201 - (SimObject, grasps, labels)
     """ACRONYM file -> (SimObject, (n, 4, 4) grasps, (n,) bool labels or None).
 
-    The one place that reads grasp files; swap it for the dataset loader when it exists.
+    Reads the file with the dataset's own reader (`bench.data.acronym.read_grasp_file`), so an
+    ACRONYM download and a dataset's h5 files are checked the same way.
     """
     from grasp_bench.bench.flex.acronym_h5 import read_acronym_h5
 
@@ -120,19 +124,19 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise GraspBenchError("--workers must be >= 1")
     if args.acronym is not None:
-        if args.h5 is not None or args.mesh is not None or args.grasps is not None:
-            raise GraspBenchError("give --acronym alone, without --h5, --mesh or --grasps")
+        if args.h5 is not None or args.mesh is not None or args.poses is not None:
+            raise GraspBenchError("give --acronym alone, without --h5, --mesh or --poses")
         return _run_folders(args, config)
     if args.h5 is not None:
-        if args.mesh is not None or args.grasps is not None:
-            raise GraspBenchError("give either --h5/--mesh-root or --mesh/--grasps, not both")
+        if args.mesh is not None or args.poses is not None:
+            raise GraspBenchError("give either --h5/--mesh-root or --mesh/--poses, not both")
         if args.mesh_root is None:
             raise GraspBenchError("--h5 needs --mesh-root (the folder object/file is relative to)")
         obj, grasps, labels = read_h5_input(args.h5, args.mesh_root)
-    elif args.mesh is not None and args.grasps is not None:
-        obj, grasps, labels = _read_npy_input(args.mesh, args.scale, args.grasps)
+    elif args.mesh is not None and args.poses is not None:
+        obj, grasps, labels = _read_npy_input(args.mesh, args.scale, args.poses)
     else:
-        raise GraspBenchError("give --h5 FILE --mesh-root DIR, or --mesh FILE --grasps FILE.npy")
+        raise GraspBenchError("give --h5 FILE --mesh-root DIR, or --mesh FILE --poses FILE.npy")
     if args.limit is not None:
         if args.limit < 1:
             raise GraspBenchError("--limit must be >= 1")

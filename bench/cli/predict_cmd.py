@@ -15,6 +15,7 @@ from pathlib import Path
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.limits import MAX_PREDICT_GRASPS, bounded_int
+from grasp_bench.bench.renamed_options import add_renamed
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -28,9 +29,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--method", required=True, help="registered method name, e.g. graspmf")
     parser.add_argument("--cloud", type=Path, required=True, help="point cloud file (.npy, .ply, .xyz)")
-    parser.add_argument("--n", type=bounded_int(MAX_PREDICT_GRASPS, "sampled in one batch; run several "
-                                                "--seed values for more"), default=100,
-                        help=f"grasps to sample, at most {MAX_PREDICT_GRASPS} (default: 100)")
+    grasps = parser.add_argument("--grasps", type=bounded_int(MAX_PREDICT_GRASPS, "sampled in one batch; "
+                                                           "run several --seed values for more"),
+                                 default=100, metavar="N",
+                                 help=f"grasps to sample, at most {MAX_PREDICT_GRASPS} (default: 100)")
+    add_renamed(parser, "--n", grasps)
     parser.add_argument("--T", type=int, default=None, help="step budget (default: the method's native T)")
     parser.add_argument("--seed", type=int, default=0, help="sampling seed (default: 0)")
     parser.add_argument("--out", type=Path, default=Path("grasps.npy"), help="output .npy (default: grasps.npy)")
@@ -50,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench.devices import resolve_device, synchronize
     from grasp_bench.bench.interface import ObjectObservation
 
-    if args.n < 1 or (args.T is not None and args.T < 1) or args.seed < 0:
+    if args.grasps < 1 or (args.T is not None and args.T < 1) or args.seed < 0:
         raise GraspBenchError("--grasps and --T must be positive and --seed >= 0")
     if args.out.suffix != ".npy":
         raise GraspBenchError(f"--out must name a .npy file, got {args.out}")
@@ -67,18 +70,18 @@ def run(args: argparse.Namespace) -> int:
     T = args.T or cls.native_T
     started = time.perf_counter()
     with sampler.grad_mode():
-        result = sampler.sample(sampler.encode(ObjectObservation(args.cloud.stem, cloud)), n=args.n, T=T,
+        result = sampler.sample(sampler.encode(ObjectObservation(args.cloud.stem, cloud)), n=args.grasps, T=T,
                                 seed=args.seed)  # fmt: skip
     synchronize()
     elapsed_ms = (time.perf_counter() - started) * 1e3
     poses = result.poses
-    if poses.shape != (args.n, 4, 4):
-        raise GraspBenchError(f"{args.method} returned poses of shape {poses.shape}, expected ({args.n}, 4, 4)")
+    if poses.shape != (args.grasps, 4, 4):
+        raise GraspBenchError(f"{args.method} returned poses of shape {poses.shape}, expected ({args.grasps}, 4, 4)")
     with atomic_path(args.out) as tmp, open(tmp, "wb") as f:
         np.save(f, poses)
     finite = int(np.isfinite(poses).all(axis=(1, 2)).sum())
-    print(f"{args.method}: {args.n} grasps at T={T} (NFE {result.nfe}) from {len(cloud)} points in "
-          f"{elapsed_ms:.0f} ms on {device}{'' if finite == args.n else f', {args.n - finite} not finite'}"
+    print(f"{args.method}: {args.grasps} grasps at T={T} (NFE {result.nfe}) from {len(cloud)} points in "
+          f"{elapsed_ms:.0f} ms on {device}{'' if finite == args.grasps else f', {args.grasps - finite} not finite'}"
           f" -> {args.out}")  # fmt: skip
     if args.rrd is not None:
         from grasp_bench.reports.recording import UNSCORED_RGB, log_cloud, log_grasp_markers, open_recording

@@ -10,13 +10,15 @@ from typing import TYPE_CHECKING
 from grasp_bench.bench.devices import add_device_argument
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.limits import MAX_SWEEP_GRASPS, bounded_int
-from grasp_bench.bench.observation import DEFAULT_VIEWS
+from grasp_bench.bench.observation import DEFAULT_VIEWS, OBSERVATIONS
+from grasp_bench.bench.orientation import ORIENTATIONS
 
 if TYPE_CHECKING:
     from grasp_bench.bench.sweep import SweepConfig
 
 # The main job (`grasp-bench sweep` with no options) on 2 cores: every object of `id` and `ood`,
-# every method at T = 1, 2, 5, 10 and its native budget, in about 10 minutes (README).
+# every method at T = 1, 2, 5, 10 and its native budget, 594 jobs in 7 min 20 s with its report
+# (docs/experiments/run-times.md).
 DEFAULT_GRASPS = 25
 
 
@@ -69,11 +71,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="timed sampler calls per (method, T) after 10 warm-up calls, >= 1 (default: 5)")
     parser.add_argument("--latency-threads", type=int, default=1,
                         help="torch threads while latency is timed, >= 1 (default: 1)")
-    parser.add_argument("--orientation", default="random", metavar="{random,canonical}",
+    parser.add_argument("--orientation", choices=ORIENTATIONS, default="random",
                         help="random: each (object, seed) is shown to every method in one seeded "
                              "random rotation and the grasps are mapped back before simulation; "
                              "canonical: objects as stored (default: random)")
-    parser.add_argument("--observation", default="full", metavar="{full,partial}",
+    parser.add_argument("--observation", choices=OBSERVATIONS, default="full",
                         help="full: every method sees the object's surface cloud; partial: it sees "
                              "each of the first --views stored single-view clouds, one job per view "
                              "(default: full)")

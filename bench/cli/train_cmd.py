@@ -40,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="stop after this much training time (resumes count what was spent)")
     parser.add_argument("--validate-every", type=int, default=None,
                         help="steps between rows of CHECKPOINT.validation.csv (0: none)")
-    parser.add_argument("--observation", default="full", metavar="{full,partial}",
+    parser.add_argument("--observation", choices=OBSERVATIONS, default="full",
                         help="full: train on each object's surface cloud (the shipped recipe); partial: "
                              "on one stored single view per object and step, with the positives it "
                              "observed as targets (default: full)")
@@ -70,8 +70,6 @@ def run(args: argparse.Namespace) -> int:
         raise GraspBenchError("--lr and --budget-minutes must be positive")
     if args.validate_every is not None and args.validate_every < 0:
         raise GraspBenchError("--validate-every must be >= 0")
-    if args.observation not in OBSERVATIONS:
-        raise GraspBenchError(f"--observation must be one of {', '.join(OBSERVATIONS)}, got {args.observation!r}")
     partial = args.observation == "partial"
     device = resolve_device(args.device)
     data = train_data_dir(args.train_set, args.data)  # a missing large set: one line, no work
@@ -85,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress, lr=args.lr, objects_per_batch=args.objects_per_batch,
         grasps_per_object=args.grasps_per_object, threads=args.threads,
         budget_minutes=args.budget_minutes, validate_every=args.validate_every,
-        partial_views=True if partial else None, device=device,
+        observation="partial" if partial else None, device=device,  # None: the shipped full clouds
     )  # fmt: skip
     print(f"training {cls.name} on {data or 'the embedded dataset'} into {out}", flush=True)
     # One training per output at a time, as one sweep per store: two would write the same

@@ -5,7 +5,7 @@ its generator is seeded with `[seed, e, i]`. With R = one `random_so3` draw and 
 of the cloud (object frame), every quantity is mapped by x -> R (x - c):
 
 * cloud (N, 3): a fresh area-uniform sample of the object's mesh, drawn for this item (or, with
-  `partial=True`, a fresh single view: the points of a fresh `PARTIAL_SURFACE_POINTS`-point
+  `observation="partial"`, a fresh single view: the points of a fresh `PARTIAL_SURFACE_POINTS`-point
   surface sample that a camera in a random direction sees, `bench.data.views.visible_points`).
   Never one stored point set again and again: a network shown the same points at every step
   learns those points, not the shape, and grasps the object only through them.
@@ -44,7 +44,8 @@ class GraspDataset(Dataset):
         n_points: N, cloud points per item (sampled without replacement when possible).
         n_sdf: S, SDF samples per item.
         rotate: apply a random SO(3) rotation (else R = I).
-        partial: use a fresh single-view partial cloud instead of a full surface sample.
+        observation: "full" (a fresh surface sample) or "partial" (a fresh single view), as
+            `--observation` names it.
         seed: base seed.
     Raises:
         DataFileError: a file lacks the `sdf/` arrays (e.g. raw ACRONYM files).
@@ -58,9 +59,11 @@ class GraspDataset(Dataset):
         n_points: int = 1024,
         n_sdf: int = 1024,
         rotate: bool = True,
-        partial: bool = False,
+        observation: str = "full",
         seed: int = 0,
     ) -> None:
+        if observation not in OBSERVATIONS:
+            raise DataFileError(f"observation must be one of {', '.join(OBSERVATIONS)}, got {observation!r}")
         manifest = load_manifest(data_dir)
         self.manifest_hash = manifest.hash
         files: list[GraspFile] = [g for g in manifest.open(split) if g.success.any()]
@@ -71,7 +74,7 @@ class GraspDataset(Dataset):
         self.files = files
         self.meshes = [g.mesh() for g in files]  # in metres: every item's cloud is drawn afresh
         self.n_grasps, self.n_points, self.n_sdf = n_grasps, n_points, n_sdf
-        self.rotate, self.partial, self.seed = rotate, partial, seed
+        self.rotate, self.observation, self.seed = rotate, observation, seed
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
@@ -85,7 +88,7 @@ class GraspDataset(Dataset):
         g, mesh = self.files[i], self.meshes[i]
         rng = np.random.default_rng([self.seed, self.epoch, i])
         pos = g.success
-        if self.partial:
+        if self.observation == "partial":
             surface = surface_cloud(mesh, PARTIAL_SURFACE_POINTS, rng)
             direction = rng.normal(size=3)
             view = surface[visible_points(surface, direction / np.linalg.norm(direction))]

@@ -72,7 +72,7 @@ def test_bad_inputs_are_refused():
 
 def test_the_command_probes_the_shipped_checkpoint_and_writes_its_rows(tmp_path, capsys):
     out = tmp_path / "endpoint.csv"
-    code = main(["bench", "endpoint", "--objects", "1", "--positives", "20", "--times", "0,0.9", "--out", str(out)])
+    code = main(["bench", "endpoint", "--objects", "1", "--grasps", "20", "--times", "0,0.9", "--out", str(out)])
     assert code == 0
     assert "jump" in capsys.readouterr().out
     with open(out) as f:

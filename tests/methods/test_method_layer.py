@@ -195,9 +195,11 @@ def test_train_config_overrides_and_identity():
     config = TrainConfig().with_options(TrainOptions(out=Path("x"), lr=3e-4, threads=2, budget_minutes=5))
     assert (config.lr, config.threads, config.budget_minutes, config.steps) == (3e-4, 2, 5, TrainConfig().steps)
     assert "budget_minutes" not in config.identity() and config.identity()["lr"] == 3e-4
-    assert "partial_views" not in config.identity()  # full-cloud runs keep their old identity
-    partial = config.with_options(TrainOptions(out=Path("x"), partial_views=True))
-    assert partial.partial_views and partial.identity()["partial_views"] is True
+    assert "observation" not in config.identity()  # full-cloud runs keep their old identity
+    partial = config.with_options(TrainOptions(out=Path("x"), observation="partial"))
+    assert partial.observation == "partial" and partial.identity()["observation"] == "partial"
+    with pytest.raises(GraspBenchError, match="observation must be one of full, partial"):
+        TrainConfig(observation="sideways")
     with pytest.raises(GraspBenchError, match="steps"):
         TrainConfig(steps=0)
     for bad in (dict(lr_schedule="step"), dict(warmup_fraction=1.0), dict(grad_clip=0.0)):
@@ -312,7 +314,7 @@ def test_a_pickle_payload_is_refused_and_never_runs(train_data, tmp_path, capsys
 
 
 def test_single_view_training_needs_no_stored_views(train_data, tmp_path):
-    """`partial_views` reaches the dataset, which cuts a fresh single view from the mesh for
+    """`observation="partial"` reaches the dataset, which cuts a fresh single view from the mesh for
     every item: a copy without stored views trains on single views all the same."""
     import shutil
 
@@ -323,9 +325,19 @@ def test_single_view_training_needs_no_stored_views(train_data, tmp_path):
     for h5 in (data / "grasps").glob("*.h5"):
         with h5py.File(h5, "a") as f:
             del f["views"]
-    out = TinyFlow.train(_options(tmp_path / "p.pt", data, partial_views=True))
+    out = TinyFlow.train(_options(tmp_path / "p.pt", data, observation="partial"))
     state = load_torch_file(state_path(out))
-    assert state["identity"]["train"]["partial_views"] is True  # a full-cloud state never resumes it
+    assert state["identity"]["train"]["observation"] == "partial"  # a full-cloud state never resumes it
+
+
+def test_a_state_saved_under_the_old_single_view_flag_keeps_its_identity():
+    from grasp_bench.methods.common.trainer import _current_identity
+
+    old = {"method": "m", "train": {"steps": 3, "partial_views": True}}
+    assert _current_identity(old) == {"method": "m", "train": {"steps": 3, "observation": "partial"}}
+    assert _current_identity({"train": {"steps": 3, "partial_views": False}}) == {"train": {"steps": 3}}
+    today = {"train": {"steps": 3}}
+    assert _current_identity(today) is today
 
 
 def test_train_observation_partial_writes_beside_not_over_the_shipped_checkpoints(train_data, tmp_path,
@@ -339,6 +351,6 @@ def test_train_observation_partial_writes_beside_not_over_the_shipped_checkpoint
     assert (tmp_path / "runs" / "train" / "partial" / "graspmf.pt").is_file()
     assert not (tmp_path / "checkpoints").exists() and not (tmp_path / "runs" / "train" / "graspmf.pt").exists()
     capsys.readouterr()
-    assert cli.main(["train", "graspmf", "--observation", "sideways", "--no-progress"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--observation must be one of full, partial" in err
+    with pytest.raises(SystemExit) as stop:  # argparse's choices
+        cli.main(["train", "graspmf", "--observation", "sideways", "--no-progress"])
+    assert stop.value.code == 2 and "argument --observation: invalid choice: 'sideways'" in capsys.readouterr().err

@@ -34,7 +34,7 @@ def test_evaluate_mesh_and_npy(tmp_path, capsys, monkeypatch, collision):
     trimesh.creation.box((0.04, 0.04, 0.04)).export(mesh_path)
     np.save(grasps_path, np.stack([centred_grasp(), centred_grasp((0.15, 0.0, 0.0))]))
     out = tmp_path / "v.csv"
-    assert main(["evaluate", "--mesh", str(mesh_path), "--grasps", str(grasps_path),
+    assert main(["evaluate", "--mesh", str(mesh_path), "--poses", str(grasps_path),
                  "--workers", "1", "--out", str(out), "--object-collision", collision]) == 0
     printed = capsys.readouterr().out
     assert "success rate: 0.500 (1/2)" in printed
@@ -60,7 +60,7 @@ def test_evaluate_sim_options_set_config_fields(capsys):
     [
         (["evaluate"], "give --h5"),
         (["evaluate", "--h5", "missing.h5", "--mesh-root", "."], "missing.h5"),
-        (["evaluate", "--mesh", "missing.obj", "--grasps", "missing.npy"], "missing.npy"),
+        (["evaluate", "--mesh", "missing.obj", "--poses", "missing.npy"], "missing.npy"),
         (["evaluate", "--h5", "x.h5", "--object-collision", "vhacd", "--vhacd-resolution", "5"],
          "vhacd_resolution"),
         (["evaluate", "--h5", "x.h5", "--sim", "no_such_field=1"], "no_such_field"),
@@ -75,7 +75,7 @@ def test_evaluate_user_errors_are_one_line(argv, message, capsys):
 
 def test_bench_sim_small(capsys, tmp_path, monkeypatch):
     monkeypatch.setenv("GRASP_BENCH_CACHE", str(tmp_path))
-    assert main(["bench", "sim", "--n", "2", "--workers", "1"]) == 0
+    assert main(["bench", "sim", "--grasps", "2", "--workers", "1"]) == 0
     out = capsys.readouterr().out
     assert "cylinder" in out and "check/no" in out and "us/step" in out and "vhacd/dflt" in out
     assert "decimated" in out
@@ -85,5 +85,5 @@ def test_bench_sim_small(capsys, tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_bench_sim_all_workers(capsys, tmp_path, monkeypatch):
     monkeypatch.setenv("GRASP_BENCH_CACHE", str(tmp_path))
-    assert main(["bench", "sim", "--n", "20"]) == 0
+    assert main(["bench", "sim", "--grasps", "20"]) == 0
     assert "all/1" in capsys.readouterr().out

@@ -108,7 +108,7 @@ def test_evaluate_refuses_one_setting_given_twice(tmp_path, capsys):
     mesh_path, grasps_path = tmp_path / "box.obj", tmp_path / "grasps.npy"
     trimesh.creation.box((0.04, 0.04, 0.04)).export(mesh_path)
     np.save(grasps_path, np.stack([centred_grasp()]))
-    code = main(["evaluate", "--mesh", str(mesh_path), "--grasps", str(grasps_path),
+    code = main(["evaluate", "--mesh", str(mesh_path), "--poses", str(grasps_path),
                  "--object-collision", "vhacd", "--sim", "object_collision=decimated"])
     assert code != 0
     assert "object_collision" in capsys.readouterr().err

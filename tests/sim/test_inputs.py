@@ -58,7 +58,7 @@ def test_evaluate_checks_out_before_simulating(tmp_path, capsys, monkeypatch):
         raise AssertionError("simulated before checking --out")
 
     monkeypatch.setattr(sim, "evaluate_grasps", never)
-    code = main(["evaluate", "--mesh", str(mesh_path), "--grasps", str(grasps_path), "--workers", "1",
+    code = main(["evaluate", "--mesh", str(mesh_path), "--poses", str(grasps_path), "--workers", "1",
                  "--out", str(tmp_path / "a_file" / "v.csv")])
     err = capsys.readouterr().err
     assert code == 2 and "v.csv: cannot write there" in err and err.count("\n") == 1
@@ -68,7 +68,7 @@ def test_float16_grasps_from_the_command_line_are_one_line(tmp_path, capsys):
     mesh_path, grasps_path = tmp_path / "box.obj", tmp_path / "grasps.npy"
     trimesh.creation.box((0.04, 0.04, 0.04)).export(mesh_path)
     np.save(grasps_path, np.stack([centred_grasp()] * 3).astype(np.float16))
-    assert main(["evaluate", "--mesh", str(mesh_path), "--grasps", str(grasps_path), "--workers", "1"]) == 2
+    assert main(["evaluate", "--mesh", str(mesh_path), "--poses", str(grasps_path), "--workers", "1"]) == 2
     err = capsys.readouterr().err
     assert "float16" in err and err.count("\n") == 1
 
@@ -85,7 +85,7 @@ def _evaluate_argv(tmp_path, out):
     mesh_path, grasps_path = tmp_path / "box.obj", tmp_path / "grasps.npy"
     trimesh.creation.box((0.04, 0.04, 0.04)).export(mesh_path)
     np.save(grasps_path, np.stack([centred_grasp()]))
-    return ["evaluate", "--mesh", str(mesh_path), "--grasps", str(grasps_path), "--workers", "1", "--out", str(out)]
+    return ["evaluate", "--mesh", str(mesh_path), "--poses", str(grasps_path), "--workers", "1", "--out", str(out)]
 
 
 def _never(*args, **kwargs):
