@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-__all__ = ["MAX_PREDICT_GRASPS", "MAX_SWEEP_GRASPS", "bounded_int"]
+__all__ = ["MAX_PREDICT_GRASPS", "MAX_SWEEP_GRASPS", "bounded_int", "positive_int"]
 
 # A sweep job's EMD is an exact transport between its grasps and as many positives: memory and
 # time grow with the square of the count (1000 grasps: about 0.6 GB and 2 s per job; 2000:
@@ -34,3 +34,15 @@ def bounded_int(high: int, why: str) -> Callable[[str], int]:
         return value
 
     return parse
+
+
+def positive_int(text: str) -> int:
+    """An argparse `type` for a count, a budget or a number of workers: an integer >= 1, so that
+    zero and negative values are refused by name when the arguments are parsed, before any work."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
