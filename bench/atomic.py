@@ -21,7 +21,7 @@ from grasp_bench.atomic import atomic_path, check_out_dir, check_out_file, make_
 from grasp_bench.bench.errors import GraspBenchError
 
 __all__ = ["atomic_dir", "atomic_path", "check_out_dir", "check_out_file", "check_writable",
-           "copy_if_changed", "make_out_dir", "reserve_space"]
+           "copy_if_changed", "make_out_dir", "remove_stale_files", "reserve_space"]
 
 
 def _remove_stale(path: Path) -> None:
@@ -38,6 +38,35 @@ def _remove_stale(path: Path) -> None:
             shutil.rmtree(sibling, ignore_errors=True)
         except (OSError, OverflowError):
             continue  # alive (another user's), or no such pid: leave it
+
+
+_TEMP_FILE = re.compile(r".+\.(\d+)\.[0-9a-f]{8}\.tmp")  # `grasp_bench.atomic.temp_name`'s files
+
+
+def remove_stale_files(folder: str | Path, recursive: bool = False) -> int:
+    """Remove the temporary files (`atomic_path`'s `NAME.<pid>.<8 hex>.tmp`) that writers killed
+    outright (`kill -9`, a power cut) left in `folder` (and its subfolders with `recursive`);
+    a file whose writer is still running, or another user's, is left alone. The number removed.
+
+    Called once per run by the commands that resume into a folder (`data build`, `data prepare`,
+    `train`), so a killed run leaves no partial file behind once it is rerun.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return 0
+    removed = 0
+    for path in folder.rglob("*.tmp") if recursive else folder.glob("*.tmp"):
+        match = _TEMP_FILE.fullmatch(path.name)
+        if match is None or path.is_symlink() or not path.is_file():
+            continue
+        try:
+            os.kill(int(match.group(1)), 0)
+        except ProcessLookupError:
+            path.unlink(missing_ok=True)
+            removed += 1
+        except (OSError, OverflowError):
+            continue  # alive (another user's), or no such pid: leave it
+    return removed
 
 
 @contextlib.contextmanager

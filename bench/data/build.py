@@ -25,7 +25,7 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from grasp_bench.bench.atomic import atomic_path, copy_if_changed
+from grasp_bench.bench.atomic import atomic_path, copy_if_changed, remove_stale_files
 from grasp_bench.bench.data.acronym import DataFileError, load_mesh, read_grasp_file
 from grasp_bench.bench.data.antipodal import antipodal_candidates
 from grasp_bench.bench.data.label import label_grasps, simulator_fingerprint
@@ -283,6 +283,8 @@ def build_dataset(
     if source is not None:
         stamp["embedded"] = source.hash  # a relabelled embedded dataset is another build
     check_build_stamp(out, stamp)
+    for folder in ("grasps", "meshes"):  # the partial files of a run killed outright
+        remove_stale_files(out / folder, recursive=True)
     specs = plan_objects(config) if specs is None else specs
     objects: dict[str, dict[str, object]] = {}  # the manifest sorts its keys
     todo: list[ObjectSpec] = []

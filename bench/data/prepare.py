@@ -39,7 +39,7 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from grasp_bench.bench.atomic import atomic_path, copy_if_changed, make_out_dir
+from grasp_bench.bench.atomic import atomic_path, copy_if_changed, make_out_dir, remove_stale_files
 from grasp_bench.bench.data.acronym import (
     DataFileError,
     GraspFile,
@@ -343,6 +343,8 @@ def prepare_dataset(
                             f"{', '.join(config.ood_categories) or 'none'})")
     stamp = config.stamp()
     check_build_stamp(make_out_dir(out), stamp, name=PREPARE_STAMP, command="prepare")
+    for folder in ("grasps", "meshes"):  # the partial files of a run killed outright
+        remove_stale_files(out / folder, recursive=True)
     in_splits = set(listed)
     unlisted = Counter(parse_acronym_name(f).category for f in root_of if f not in in_splits)
     objects: dict[str, dict[str, object]] = {}

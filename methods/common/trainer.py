@@ -26,7 +26,7 @@ from typing import Any, Protocol
 import torch
 from torch import Tensor, nn
 
-from grasp_bench.bench.atomic import atomic_path
+from grasp_bench.bench.atomic import atomic_path, remove_stale_files
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.bench.interface import TrainOptions
 from grasp_bench.bench.observation import OBSERVATIONS
@@ -271,6 +271,7 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
         step, seconds = 0, 0.0
         state_file = state_path(out)
         state_file.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_files(state_file.parent)  # the partial state of a run killed mid-save
         if options.resume and state_file.is_file():
             state = _load_state(state_file, identity)
             net.load_state_dict(state["weights"])

@@ -1,0 +1,197 @@
+"""`kill -9` in the middle of `train`, `data build` and `data prepare`, then the same command
+again: it resumes, nothing is corrupt, nothing is made twice, and no partial file is left.
+
+Each command runs at tiny sizes in a subprocess that is killed outright once it has written
+part of its output; the rerun (in this process) must finish it and match a run never killed.
+`train` and `data build` run through their Python entry points with the CLI's settings shrunk
+(`train` saves its state every 2 steps, `data build` makes 4 small objects), `data prepare`
+through the command line itself.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from grasp_bench.bench import cli
+from grasp_bench.bench.data import load_manifest, read_grasp_file
+from grasp_bench.bench.data.build import BuildConfig, ObjectSpec, build_dataset
+from grasp_bench.methods.common.checkpoint import load_torch_file, read_checkpoint
+from grasp_bench.methods.common.trainer import state_path
+
+pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="kills with SIGKILL and reads /proc")
+
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
+
+
+def _kill_when(argv: list[str], ready, timeout: float = 60) -> None:
+    """Run `argv`, wait until `ready()` holds, then SIGKILL it (it must not have finished)."""
+    proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + timeout
+        while not ready():
+            assert proc.poll() is None, f"it ended first: {proc.communicate()[1]}"
+            assert time.monotonic() < deadline, "it never got there"
+            time.sleep(0.02)
+        proc.kill()
+        proc.wait(timeout=30)
+        assert proc.returncode == -9
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
+def _planted_temp(folder: Path, name: str) -> Path:
+    """A partial file such as a writer killed mid-write leaves (`NAME.<dead pid>.<hex>.tmp`)."""
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True, check=True).stdout.strip()  # fmt: skip
+    path = folder / f"{name}.{dead}.0badf00d.tmp"
+    path.write_bytes(b"half a file")
+    return path
+
+
+# -- train ------------------------------------------------------------------------------------
+
+_TRAIN_SCRIPT = """
+import dataclasses, sys
+from grasp_bench.bench import cli
+from grasp_bench.methods.common import VNEncoderConfig
+from grasp_bench.methods.graspmf.sampler import GraspMFSampler
+
+GraspMFSampler.default_config = GraspMFSampler.default_config.with_changes(
+    num_points=128, encoder=VNEncoderConfig(hidden_channels=8, out_channels=8, k=8, num_blocks=1),
+    embed_dim=16, fourier_dim=8, trunk_dims=(32,), feature_dim=4, head_dims=(64,))
+GraspMFSampler.train_config = dataclasses.replace(GraspMFSampler.train_config, cloud_points=128,
+                                                  sdf_points=64, save_every=2)
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def _train_argv(data: Path, out: Path) -> list[str]:
+    return ["train", "graspmf", "--data", str(data), "--out", str(out), "--steps", "24", "--objects-per-batch",
+            "1", "--grasps-per-object", "4", "--threads", "1", "--validate-every", "0", "--no-progress"]  # fmt: skip
+
+
+def _train_here(argv: list[str]) -> None:
+    """The same shrunk `train` command, in this process."""
+    namespace: dict[str, object] = {}
+    exec(compile(_TRAIN_SCRIPT.replace("sys.exit(cli.main(sys.argv[1:]))", ""), "train", "exec"), namespace)
+    assert cli.main(argv) == 0
+
+
+def test_train_killed_with_sigkill_resumes_to_the_weights_of_a_run_never_killed(train_data, tmp_path, monkeypatch):
+    from grasp_bench.methods.graspmf.sampler import GraspMFSampler
+
+    for name in ("default_config", "train_config"):  # `_train_here` shrinks them; put them back after
+        monkeypatch.setattr(GraspMFSampler, name, getattr(GraspMFSampler, name))
+    out = tmp_path / "killed" / "graspmf.pt"
+    state = state_path(out)
+    _kill_when([sys.executable, "-c", _TRAIN_SCRIPT, *_train_argv(train_data, out)],
+               lambda: state.is_file() and state.stat().st_size > 0 and time.sleep(0.5) is None)
+    assert not out.exists()  # killed before its checkpoint
+    saved = load_torch_file(state, "training state")  # whole: written atomically
+    assert 2 <= saved["step"] < 24
+    stale = _planted_temp(state.parent, state.name)
+
+    updates: list[int] = []
+    adam_step = torch.optim.Adam.step
+    monkeypatch.setattr(torch.optim.Adam, "step", lambda self, *a, **k: updates.append(1) or adam_step(self, *a, **k))
+    _train_here(_train_argv(train_data, out))  # the lock died with the process: no "in use"
+    assert len(updates) == 24 - saved["step"]  # resumed: the steps before the kill are not trained again
+    _train_here(_train_argv(train_data, tmp_path / "straight" / "graspmf.pt"))
+    resumed, straight = read_checkpoint(out), read_checkpoint(tmp_path / "straight" / "graspmf.pt")
+    assert resumed.step == straight.step == 24
+    assert all(np.array_equal(resumed.weights[k], straight.weights[k]) for k in straight.weights)
+    assert not stale.exists() and not list(out.parent.glob("*.tmp"))
+
+
+# -- data build -------------------------------------------------------------------------------
+
+_BUILD = BuildConfig(seed=3, candidates=16, sdf_points=128, views=1, view_points=32)
+_SPECS = [ObjectSpec("CellPhone", 0, "train"), ObjectSpec("Book", 0, "train"), ObjectSpec("Mug", 0, "id"),
+          ObjectSpec("Bowl", 0, "train")]  # fmt: skip
+def _build_in_subprocess(out: Path) -> list[str]:
+    specs = ", ".join(f"ObjectSpec({s.category!r}, {s.index}, {s.split!r})" for s in _SPECS)
+    script = ("import sys\nfrom grasp_bench.bench.data.build import BuildConfig, ObjectSpec, build_dataset\n"
+              f"build_dataset(sys.argv[1], BuildConfig(seed=3, candidates=16, sdf_points=128, views=1, "
+              f"view_points=32), progress=False, specs=[{specs}])\n")  # fmt: skip
+    return [sys.executable, "-c", script, str(out)]
+
+
+def _arrays(path: Path) -> dict[str, np.ndarray]:
+    with h5py.File(path, "r") as f:
+        out: dict[str, np.ndarray] = {}
+        f.visititems(lambda name, item: out.__setitem__(name, item[()]) if isinstance(item, h5py.Dataset) else None)
+    return out
+
+
+def test_data_build_killed_with_sigkill_resumes_to_the_dataset_of_a_build_never_killed(tmp_path):
+    out = tmp_path / "killed"
+    _kill_when(_build_in_subprocess(out), lambda: len(list((out / "grasps").glob("*.h5"))) >= 1)
+    made = sorted(p.name for p in (out / "grasps").glob("*.h5"))
+    assert 1 <= len(made) < len(_SPECS) and not (out / "manifest.json").exists()
+    stale = _planted_temp(out / "grasps", "Bowl_00_1.0.h5")
+
+    resumed = build_dataset(out, _BUILD, progress=False, specs=_SPECS)
+    straight = build_dataset(tmp_path / "straight", _BUILD, progress=False, specs=_SPECS)
+    assert resumed.hash == straight.hash
+    assert sorted(p.name for p in (out / "grasps").iterdir()) == sorted(f"{s.stem}.h5" for s in _SPECS)
+    for spec in _SPECS:  # each object made once, whole, with the bytes of its arrays unchanged
+        a, b = _arrays(out / "grasps" / f"{spec.stem}.h5"), _arrays(tmp_path / "straight" / "grasps" / f"{spec.stem}.h5")
+        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a), spec.stem
+    assert not stale.exists()
+
+
+# -- data prepare -----------------------------------------------------------------------------
+
+def _box_file(root: Path, name: str) -> None:
+    """`root/grasps/<name>.h5` and its mesh in ACRONYM's layout: a 6 x 4 x 10 cm box, six grasps."""
+    category, mesh_id, scale = name.split("_")
+    rel = f"meshes/{category}/{mesh_id}.obj"
+    (root / rel).parent.mkdir(parents=True, exist_ok=True)
+    box = trimesh.creation.box((0.06, 0.04, 0.10))
+    box.apply_scale(1.0 / float(scale))
+    box.export(root / rel)
+    poses = np.tile(np.eye(4), (6, 1, 1))
+    poses[:, 2, 3] = np.linspace(-0.03, 0.03, 6)
+    (root / "grasps").mkdir(parents=True, exist_ok=True)
+    with h5py.File(root / "grasps" / f"{name}.h5", "w") as f:
+        f["object/file"], f["object/scale"] = rel, float(scale)
+        f["grasps/transforms"] = poses
+        f["grasps/qualities/flex/object_in_gripper"] = np.r_[np.ones(4), np.zeros(2)].astype(np.int64)
+
+
+def test_data_prepare_killed_with_sigkill_resumes_and_prepares_each_object_once(tmp_path, capsys):
+    src = tmp_path / "acr"
+    names = [f"Box_b{i}_0.01" for i in range(8)]
+    for name in names:
+        _box_file(src, name)
+    argv = ["data", "prepare", str(src), "--id-categories", "Box", "--ood-categories", "", "--val-meshes", "0",
+            "--workers", "1", "--no-progress"]  # fmt: skip
+    out = tmp_path / "killed"
+    _kill_when([sys.executable, "-m", "grasp_bench.bench", *argv, "--out", str(out)],
+               lambda: len(list((out / "grasps").glob("*.h5"))) >= 2)
+    made = len(list((out / "grasps").glob("*.h5")))
+    assert made < len(names) and not (out / "manifest.json").exists()
+    for g in (out / "grasps").glob("*.h5"):
+        read_grasp_file(g, out)  # whole: each renamed into place only when complete
+    stale = _planted_temp(out / "grasps", f"{names[-1]}.h5")
+
+    assert cli.main([*argv, "--out", str(out)]) == 0
+    summary = capsys.readouterr().out
+    assert f"{len(names) - made} prepared now, {made} already there" in summary
+    assert cli.main([*argv, "--out", str(tmp_path / "straight")]) == 0
+    capsys.readouterr()
+    assert load_manifest(out).hash == load_manifest(tmp_path / "straight").hash
+    assert sorted(p.name for p in (out / "grasps").iterdir()) == sorted(f"{n}.h5" for n in names)
+    assert not stale.exists()
