@@ -172,10 +172,13 @@ class StoreBusyError(GraspBenchError):
 
 def _access_error(path: Path, exc: sqlite3.OperationalError) -> StoreAccessError:
     """One line for an SQLite failure that is about the medium, not the file's contents."""
-    text = str(exc)
+    text, hint = str(exc), ""
     if "readonly" in text or "read-only" in text:
         text = "read-only media or file; a sweep must write its store: give a writable --out"
-    return StoreAccessError(f"{path}: cannot use the results store ({text})")
+    elif "disk" in text:  # "database or disk is full", "disk I/O error" (also a file-size limit)
+        hint = ("; the store keeps every job written before it (one transaction each): free space and "
+                "rerun the same command to resume")
+    return StoreAccessError(f"{path}: cannot use the results store ({text}){hint}")
 
 
 def one_sweep_at_a_time(store_path: str | Path) -> contextlib.AbstractContextManager[None]:
