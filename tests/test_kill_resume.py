@@ -195,3 +195,67 @@ def test_data_prepare_killed_with_sigkill_resumes_and_prepares_each_object_once(
     assert load_manifest(out).hash == load_manifest(tmp_path / "straight").hash
     assert sorted(p.name for p in (out / "grasps").iterdir()) == sorted(f"{n}.h5" for n in names)
     assert not stale.exists()
+
+
+# -- no worker outlives its parent ------------------------------------------------------------
+
+def _children(pid: int) -> list[int]:
+    """The live processes whose parent is `pid`."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                found.append(int(entry))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _worker_argv(command: str, tmp_path: Path, tiny_data: Path) -> list[str]:
+    """`command` at a size that keeps two workers busy for a minute."""
+    if command == "data prepare":
+        for i in range(40):
+            _box_file(tmp_path / "acr", f"Box_w{i}_0.01")
+        return ["-m", "grasp_bench.bench", "data", "prepare", str(tmp_path / "acr"), "--out", str(tmp_path / "out"),
+                "--id-categories", "Box", "--ood-categories", "", "--workers", "2", "--no-progress"]  # fmt: skip
+    if command == "data build":
+        specs = ", ".join(f"ObjectSpec('Mug', {i}, 'train')" for i in range(20))
+        return ["-c", "import sys\nfrom grasp_bench.bench.data.build import BuildConfig, ObjectSpec, build_dataset\n"
+                f"build_dataset(sys.argv[1], BuildConfig(), workers=2, progress=False, specs=[{specs}])\n",
+                str(tmp_path / "out")]  # fmt: skip
+    grasps = np.load(tiny_data / "box_grasps.npy")  # simulated, not refused by the pre-check
+    np.save(tmp_path / "many.npy", np.repeat(grasps, 200, axis=0))
+    return ["-m", "grasp_bench.bench", "evaluate", "--mesh", str(tiny_data / "meshes" / "box.obj"), "--poses",
+            str(tmp_path / "many.npy"),
+            "--workers", "2"]  # fmt: skip
+
+
+@pytest.mark.parametrize("command", ["evaluate", "data build", "data prepare"])
+def test_the_workers_exit_when_their_parent_is_killed_with_sigkill(command, tmp_path, tiny_data):
+    proc = subprocess.Popen([sys.executable, *_worker_argv(command, tmp_path, tiny_data)], env=ENV,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while len(workers := _children(proc.pid)) < 2:
+            assert proc.poll() is None and time.monotonic() < deadline, "the workers never started"
+            time.sleep(0.05)
+        time.sleep(0.5)
+        proc.kill()
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 10
+        while any(_alive(p) for p in workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not [p for p in workers if _alive(p)]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
