@@ -38,9 +38,19 @@ def _check_store(path: Path) -> set[str]:
     return done
 
 
-def _resumes(tiny_data: Path, run: Path, capsys, kept: int) -> None:
-    assert cli.main(_argv(tiny_data, run)) == 0
-    assert f"6 planned, {kept} already done, {6 - kept} run now, 0 failed" in capsys.readouterr().out
+def _resumes(tiny_data: Path, run: Path, capsys, kept: int, subprocess_: bool = False) -> None:
+    """The same sweep again completes the store; in a subprocess where the first run was one, so
+    that both key their jobs alike (a process that imported torch before the numerics pin keys
+    its jobs to its CPU)."""
+    if subprocess_:
+        proc = subprocess.run([sys.executable, "-m", "grasp_bench.bench", *_argv(tiny_data, run)], env=ENV,
+                              capture_output=True, text=True, timeout=120)  # fmt: skip
+        code, out, err = proc.returncode, proc.stdout, proc.stderr
+    else:
+        code = cli.main(_argv(tiny_data, run))
+        out, err = capsys.readouterr()
+    assert code == 0, err
+    assert f"6 planned, {kept} already done, {6 - kept} run now, 0 failed" in out
     assert len(_check_store(run / "results.sqlite")) == 6
 
 
@@ -58,7 +68,7 @@ def test_a_file_size_limit_mid_sweep_is_one_line_and_the_rerun_completes(tiny_da
     assert "rerun the same command to resume" in proc.stderr and "Traceback" not in proc.stderr
     kept = len(_check_store(run / "results.sqlite"))
     assert kept < 6
-    _resumes(tiny_data, run, capsys, kept)
+    _resumes(tiny_data, run, capsys, kept, subprocess_=True)
 
 
 def test_a_full_disk_on_the_third_job_keeps_two_and_the_rerun_completes(tiny_data, tmp_path, capsys, monkeypatch):
