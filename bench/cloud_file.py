@@ -117,8 +117,8 @@ def units_warning(cloud: np.ndarray) -> str | None:
     if low <= extent <= high:
         return None
     if extent > high:
-        hint = f"in millimetres? divide by 1000 ({extent / 1000:.4g} m)"
+        hint = f"in millimetres? divide by 1000: {extent / 1000:.4g} m"
     else:
-        hint = f"scaled down by mistake? multiply by 1000 ({extent * 1000:.4g} m)"
+        hint = f"scaled down by mistake? multiply by 1000: {extent * 1000:.4g} m"
     return (f"the cloud spans {extent:.4g} m along its longest axis; grasp-bench expects metres and an "
             f"object of {low:g} m to {high:g} m ({hint})")  # fmt: skip

@@ -69,8 +69,8 @@ def test_the_point_bound_holds_for_text_clouds_too(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize(("factor", "hint"), [
-    (1000.0, "in millimetres? divide by 1000 (0.1 m)"),
-    (0.001, "scaled down by mistake? multiply by 1000 (0.1 m)"),
+    (1000.0, "in millimetres? divide by 1000: 0.1 m)"),
+    (0.001, "scaled down by mistake? multiply by 1000: 0.1 m)"),
 ])  # fmt: skip
 def test_a_cloud_1000x_off_samples_with_a_one_line_warning_in_metres(tmp_path, capsys, factor, hint):
     cloud = _write(tmp_path / "c.npy", _box() * np.float32(factor))
