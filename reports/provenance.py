@@ -16,7 +16,13 @@ import pandas as pd
 
 from grasp_bench.hashing import sha256_json
 
-__all__ = ["sweep_command", "provenance_lines"]
+__all__ = ["sweep_command", "provenance_lines", "numerics_line", "CROSS_CPU_SPREAD"]
+
+# The noise floor of results made without the CPU numerics pin: the largest change of a
+# (method, T, split)'s SR, in points, and the share of verdicts flipped, between the main job on
+# torch's own kernels of one CPU and on another choice of kernels (docs/determinism.md, measured
+# with `grasp-bench report --compare` on two such stores).
+CROSS_CPU_SPREAD = {"sr_points": 1.0, "flipped_share": "0.3 %"}
 
 
 def _joined(values) -> str:
@@ -93,3 +99,20 @@ def provenance_lines(runs: pd.DataFrame, planned: pd.DataFrame, jobs: pd.DataFra
     versions = _json(used.versions.iloc[-1])
     lines.append("- versions: " + ", ".join(f"{k} {v}" for k, v in sorted(versions.items())))
     return lines
+
+
+def numerics_line(runs: pd.DataFrame) -> str:
+    """One line on the CPU kernels behind a store's trials (`bench.numerics`): pinned, the same
+    on every x86-64 CPU; else the machine's own, with the measured cross-CPU noise floor."""
+    records = [_json(c).get("numerics") or {} for c in runs.config] if len(runs) else []
+    if records and all(r.get("mode") == "pinned" and r.get("cpu_capability") == "DEFAULT" for r in records):
+        return ("Numerics: pinned (ATen `default` kernels, MKL `COMPATIBLE`, one sampling thread): the same "
+                "trials on every x86-64 CPU for this torch build, so the bootstrap intervals are the only "
+                "noise ([determinism](docs/determinism.md)).")
+    cpus = sorted({f"{r.get('cpu')} ({r.get('cpu_capability')}, {r.get('blas')} {r.get('mkl_branch')})"
+                   for r in records if r}) or ["not recorded"]
+    floor = CROSS_CPU_SPREAD
+    return (f"Numerics: this CPU's own kernels ({'; '.join(cpus)}): trials depend on the CPU. Noise floor "
+            f"beside the bootstrap intervals: other kernels moved a (method, T, split)'s SR by up to "
+            f"{floor['sr_points']} points and flipped {floor['flipped_share']} of the main job's verdicts "
+            "([determinism](docs/determinism.md)).")

@@ -13,7 +13,7 @@ from grasp_bench.bench.atomic import atomic_dir
 from grasp_bench.bench.errors import GraspBenchError
 from grasp_bench.reports import plots, tables
 from grasp_bench.reports.paper_results import PAPER_SOURCE, paper_table
-from grasp_bench.reports.provenance import provenance_lines
+from grasp_bench.reports.provenance import numerics_line, provenance_lines
 from grasp_bench.reports.completeness import (
     completeness_notes,
     failed_jobs,
@@ -161,7 +161,8 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     result.notes += completeness_notes(missing, failed)
     modes = orientations(every["runs"], every["planned"])
     sections = _MarkdownSections(variants, against_paper, provenance_lines(every["runs"], every["planned"], every["jobs"]))
-    _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial, sections)
+    _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial, sections,
+                    numerics=numerics_line(every["runs"]))
     result.files.append(folder / "report.md")
     return result
 
@@ -233,7 +234,7 @@ def data_label(data_dir: str) -> str:
 
 
 def _write_markdown(folder: Path, main, latency, failures, figures, notes, config, modes,
-                    partial=None, sections: _MarkdownSections | None = None) -> None:
+                    partial=None, sections: _MarkdownSections | None = None, numerics: str | None = None) -> None:
     lines = ["# grasp-bench report", ""]
     if notes:
         lines += ["**Incomplete:**", "", *[f"- {n.strip()}" for n in notes], ""]
@@ -243,6 +244,7 @@ def _write_markdown(folder: Path, main, latency, failures, figures, notes, confi
         "",
         orientation_line(modes),
         "",
+        *([numerics, ""] if numerics else []),
         f"## Main table (SR over sampled grasps per object, mean ± std across objects; orientation: "
         f"{'/'.join(modes) or '-'})",
         "",
