@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
 
 __all__ = ["CONTRACT_CHECKS", "Factory", "contract_observation", "run_contract"]
 
@@ -139,7 +139,7 @@ def run_contract(method: type[GraspSampler] | str, make: Factory | None = None) 
     """Run every contract check on a sampler class or a registered method name (instances from
     `make()` when given, else `for_tests()`)."""
     if isinstance(method, str):
-        from grasp_bench.bench.registry import load_class
+        from grasp_bench.bench.core.registry import load_class
 
         method = load_class(method)
     for check in CONTRACT_CHECKS:

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any, Protocol
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.sim.pool import WorkerPool
 
 __all__ = ["Executor", "LocalExecutor", "RayExecutor", "make_executor"]

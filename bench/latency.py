@@ -16,8 +16,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from grasp_bench.bench import metrics, registry
-from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench import metrics
+from grasp_bench.bench.core import registry
+from grasp_bench.bench.core.interface import ObjectObservation
 
 __all__ = ["LatencyRow", "CSV_COLUMNS", "measure_methods", "latency_frame", "format_ratios", "format_shares",
            "parse_against", "against_column", "cpu_description"]

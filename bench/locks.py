@@ -17,7 +17,7 @@ import stat
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 __all__ = ["LockFileError", "exclusive_lock"]
 

@@ -2,7 +2,7 @@
 
 For each training object, the checkpoint samples grasps for the object's stored cloud (the
 points a training loop that reuses one cloud would show at every step) and for fresh surface
-samples of the same mesh (`bench.observation.surface_observation`, as a sweep draws them), the
+samples of the same mesh (`bench.core.observation.surface_observation`, as a sweep draws them), the
 object in its stored pose, and each set is scored by the share of samples within 20 degrees and
 2 cm of a stored positive (`bench.metrics.nearest_positive_errors`). A network that
 learnt the shape scores about the same on both (ratio fresh / stored near 1); one that learnt
@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from grasp_bench.bench.data.manifest import load_manifest
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
-from grasp_bench.bench.observation import surface_observation
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.core.observation import surface_observation
 from grasp_bench.bench.metrics import nearest_positive_errors
 
 __all__ = ["MemorisationRow", "memorisation_rows"]

@@ -16,12 +16,12 @@ import numpy as np
 import ot
 import torch
 
-from grasp_bench.bench.devices import synchronize
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
-from grasp_bench.bench.lie import pose_distance
+from grasp_bench.bench.core.devices import synchronize
+from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.core.lie import pose_distance
 from grasp_bench.bench.machine_load import LoadMonitor, LoadReading, is_busy
-from grasp_bench.bench.success import SuccessSummary, summarize_success
-from grasp_bench.bench.threads import pinned_threads
+from grasp_bench.bench.core.success import SuccessSummary, summarize_success
+from grasp_bench.bench.core.threads import pinned_threads
 
 __all__ = [
     "CENTRE_DEPTH",

@@ -10,7 +10,7 @@ import numpy as np
 import trimesh
 
 from grasp_bench.bench.data.acronym import GraspFile
-from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench.core.interface import ObjectObservation
 from grasp_bench.sim.objects import SimObject
 
 __all__ = ["BenchObject", "load_bench_object", "file_sha256"]
@@ -39,7 +39,7 @@ class BenchObject:
         sim_object: mesh and mass properties for the simulator.
         positives: (p, 4, 4) ground-truth successful grasps, mesh frame.
         views: (V, P, 3) the dataset's single-view partial clouds (mesh frame), or None when
-            the grasp file stores none (`bench.observation`).
+            the grasp file stores none (`bench.core.observation`).
         observed: (V, p) bool, which positives each view observed (`bench.data.views.
             observed_grasps`: enough of the view's points inside the grasp's centre region), or
             None when the file stores no such mask.

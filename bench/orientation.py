@@ -23,7 +23,7 @@ import hashlib
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench.core.interface import ObjectObservation
 
 __all__ = ["ORIENTATIONS", "object_rotation", "rotate_observation", "grasps_to_object_frame",
            "presentation_rotation"]

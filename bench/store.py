@@ -36,9 +36,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.locks import exclusive_lock
-from grasp_bench.hashing import canonical_json, sha256_json
+from grasp_bench.bench.core.hashing import canonical_json, sha256_json
 
 __all__ = [
     "APPLICATION_ID",

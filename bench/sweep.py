@@ -21,18 +21,19 @@ from typing import Any
 import numpy as np
 
 from grasp_bench import __version__
-from grasp_bench.bench import metrics, registry
-from grasp_bench.bench.atomic import make_out_dir
+from grasp_bench.bench import metrics
+from grasp_bench.bench.core import registry
+from grasp_bench.bench.core.atomic import make_out_dir
 from grasp_bench.bench.data.acronym import read_grasp_file
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.executors import Executor, make_executor
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
-from grasp_bench.bench.limits import MAX_SWEEP_GRASPS
+from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.core.limits import MAX_SWEEP_GRASPS
 from grasp_bench.bench.machine_load import busy_warning
-from grasp_bench.bench.numerics import SAMPLING_THREADS, numerics_key, numerics_record
+from grasp_bench.bench.core.numerics import SAMPLING_THREADS, numerics_key, numerics_record
 from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
-from grasp_bench.bench.observation import (
+from grasp_bench.bench.core.observation import (
     CLOUD_VERSION,
     DEFAULT_VIEWS,
     OBSERVATIONS,
@@ -45,8 +46,8 @@ from grasp_bench.bench.orientation import (
     presentation_rotation,
     rotate_observation,
 )
-from grasp_bench.bench.paths import PACKAGE_ROOT
-from grasp_bench.bench.threads import pinned_threads
+from grasp_bench.bench.core.paths import PACKAGE_ROOT
+from grasp_bench.bench.core.threads import pinned_threads
 from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key, one_sweep_at_a_time
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.evaluate import evaluate_grasps
@@ -80,9 +81,9 @@ class SweepConfig:
     latency_repeats: int = 5
     latency_threads: int = 1  # torch threads while latency is timed
     orientation: str = "random"  # how each (object, seed) is presented: bench.orientation
-    observation: str = "full"  # the full cloud, or each of `views` single views: bench.observation
+    observation: str = "full"  # the full cloud, or each of `views` single views: bench.core.observation
     views: int = DEFAULT_VIEWS  # single views per object under observation="partial"
-    device: str = "cpu"  # torch device of the samplers (a `bench.devices.resolve_device` result)
+    device: str = "cpu"  # torch device of the samplers (a `bench.core.devices.resolve_device` result)
     chunk: int = 25  # grasps per simulation task
     sim: SimConfig = field(default_factory=SimConfig)
 
@@ -218,8 +219,8 @@ def plan_jobs(
     it is not `canonical`; the device likewise only when it is not the CPU, so GPU jobs never
     mix with CPU ones. Under `observation="partial"` every (method, T, split, object, seed)
     becomes one job per view, keyed with the observation and the view; a full-cloud job is keyed
-    with `CLOUD_VERSION`, the seeded surface sample it shows (`bench.observation`). Every key
-    holds the numerics (`bench.numerics.numerics_key`): pinned kernels give one key on every
+    with `CLOUD_VERSION`, the seeded surface sample it shows (`bench.core.observation`). Every key
+    holds the numerics (`bench.core.numerics.numerics_key`): pinned kernels give one key on every
     CPU, a process without the pin keys its jobs to its own CPU's kernels.
 
     Args:
@@ -495,7 +496,7 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
             same_every_seed = job.orientation == "canonical" and job.view is not None
             ekey = (job.method, job.split, job.object, None if same_every_seed else job.seed, job.view)
             # One thread: torch splits some reductions by its thread count, so a job sampled with
-            # another count (another machine's cores) would round otherwise (bench.numerics).
+            # another count (another machine's cores) would round otherwise (bench.core.numerics).
             with sampler.grad_mode(), pinned_threads(SAMPLING_THREADS):  # grad: as `bench latency` times it
                 if ekey not in encodings:
                     encodings[ekey] = sampler.encode(observation)

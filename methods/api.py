@@ -23,8 +23,8 @@ from typing import Any
 # home module -> the names this module exports from it.
 _EXPORTS: dict[str, tuple[str, ...]] = {
     # The sampler interface, its errors and the contract a method's tests run.
-    "grasp_bench.bench.interface": ("GraspSampler", "ObjectObservation", "TrainOptions"),
-    "grasp_bench.bench.errors": ("CheckpointMissingError", "GraspBenchError"),
+    "grasp_bench.bench.core.interface": ("GraspSampler", "ObjectObservation", "TrainOptions"),
+    "grasp_bench.bench.core.errors": ("CheckpointMissingError", "GraspBenchError"),
     "grasp_bench.bench.contract": ("CONTRACT_CHECKS", "contract_observation", "run_contract"),
     # Learned methods: the base class, its config base, checkpoints and the validation split.
     "grasp_bench.methods.common.torch_sampler": ("TorchSampler",),
@@ -61,21 +61,21 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
         "poses_in_metres", "resample_cloud", "to_frame",
     ),
     "grasp_bench.methods.common.se3": ("interpolate", "lie_euler_step", "relative_log", "sample_prior"),
-    "grasp_bench.bench.lie": (
+    "grasp_bench.bench.core.lie": (
         "gram_schmidt_6d", "pose_to_matrix", "project_to_so3", "random_so3", "so3_exp", "so3_log",
     ),
     # The hand and grasp candidates (geometric methods).
     "grasp_bench.sim.gripper": ("GRASP_CENTER_Z", "MAX_OPENING", "gripper_meshes"),
     "grasp_bench.bench.data.antipodal": ("chord_grasps",),
     # A method's own commands (`grasp_bench.commands`): files, data, metrics, threads, registry.
-    "grasp_bench.bench.extensions": ("CommandExtension",),
-    "grasp_bench.bench.renamed_options": ("add_renamed",),
-    "grasp_bench.bench.atomic": ("atomic_path", "check_out_file", "check_writable", "make_out_dir"),
-    "grasp_bench.bench.paths": ("checkpoint_dir",),
+    "grasp_bench.bench.core.extensions": ("CommandExtension",),
+    "grasp_bench.bench.core.renamed_options": ("add_renamed",),
+    "grasp_bench.bench.core.atomic": ("atomic_path", "check_out_file", "check_writable", "make_out_dir"),
+    "grasp_bench.bench.core.paths": ("checkpoint_dir",),
     "grasp_bench.bench.data.manifest": ("load_manifest",),
     "grasp_bench.bench.metrics": ("nearest_positive_errors",),
-    "grasp_bench.bench.threads": ("pinned_threads",),
-    "grasp_bench.bench": ("registry",),
+    "grasp_bench.bench.core.threads": ("pinned_threads",),
+    "grasp_bench.bench.core": ("registry",),
 }  # fmt: skip
 
 

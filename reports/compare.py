@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.store import ResultsStore, StoreUpgradeNeeded
 from grasp_bench.reports.summary import current_keys
 
@@ -215,7 +215,7 @@ def _same_dataset(a: Path, runs_a: pd.DataFrame, b: Path, runs_b: pd.DataFrame) 
 
 
 def _machines(runs: pd.DataFrame) -> list[dict]:
-    """The numerics record of each run (`bench.numerics.numerics_record`), {} for runs made
+    """The numerics record of each run (`bench.core.numerics.numerics_record`), {} for runs made
     before the record existed."""
     return [json.loads(c).get("numerics", {}) for c in runs.sort_values("run_id").config]
 

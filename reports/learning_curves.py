@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from grasp_bench.bench.atomic import atomic_path  # noqa: E402
+from grasp_bench.bench.core.atomic import atomic_path  # noqa: E402
 
 __all__ = ["plot_validation_curve"]
 

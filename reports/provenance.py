@@ -14,7 +14,7 @@ from datetime import datetime, timezone
 
 import pandas as pd
 
-from grasp_bench.hashing import sha256_json
+from grasp_bench.bench.core.hashing import sha256_json
 
 __all__ = ["sweep_command", "provenance_lines", "numerics_line", "CROSS_CPU_SPREAD"]
 
@@ -102,7 +102,7 @@ def provenance_lines(runs: pd.DataFrame, planned: pd.DataFrame, jobs: pd.DataFra
 
 
 def numerics_line(runs: pd.DataFrame) -> str:
-    """One line on the CPU kernels behind a store's trials (`bench.numerics`): pinned, the same
+    """One line on the CPU kernels behind a store's trials (`bench.core.numerics`): pinned, the same
     on every x86-64 CPU; else the machine's own, with the measured cross-CPU noise floor."""
     records = [_json(c).get("numerics") or {} for c in runs.config] if len(runs) else []
     if records and all(r.get("mode") == "pinned" and r.get("cpu_capability") == "DEFAULT" for r in records):

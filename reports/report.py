@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from grasp_bench.bench.atomic import atomic_dir
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.atomic import atomic_dir
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.reports import plots, tables
 from grasp_bench.reports.paper_results import PAPER_SOURCE, paper_table
 from grasp_bench.reports.provenance import numerics_line, provenance_lines

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from grasp_bench.bench.observation import OBSERVATIONS
+from grasp_bench.bench.core.observation import OBSERVATIONS
 from grasp_bench.bench.store import ResultsStore, StoreUpgradeNeeded
-from grasp_bench.bench.success import summarize_success
+from grasp_bench.bench.core.success import summarize_success
 
 __all__ = ["method_info", "store_method_info", "is_variant", "is_main_row", "reference_methods", "load_frames",
            "current_keys", "per_object", "per_budget", "orientations", "select_observation", "summary_table"]
@@ -89,7 +89,7 @@ def current_keys(planned: pd.DataFrame) -> set[str]:
 
 def select_observation(frames: dict[str, pd.DataFrame], observation: str) -> dict[str, pd.DataFrame]:
     """`frames` with `trials`, `samples`, `jobs` and `planned` kept to one observation mode:
-    "full" (rows whose `view` is NULL) or "partial" (single-view jobs, `bench.observation`)."""
+    "full" (rows whose `view` is NULL) or "partial" (single-view jobs, `bench.core.observation`)."""
     if observation not in OBSERVATIONS:
         raise ValueError(f"observation must be one of {OBSERVATIONS}, got {observation!r}")
     out = dict(frames)

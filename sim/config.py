@@ -6,7 +6,7 @@ import dataclasses
 import json
 from dataclasses import dataclass
 
-from grasp_bench.hashing import sha256_json
+from grasp_bench.bench.core.hashing import sha256_json
 from grasp_bench.sim.errors import SimConfigError
 
 

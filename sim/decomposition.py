@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from grasp_bench.atomic import atomic_path
+from grasp_bench.bench.core.atomic import atomic_path
 from grasp_bench.sim.errors import InvalidMeshError
 from grasp_bench.sim.quiet import native_output_silenced
 

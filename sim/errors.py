@@ -1,6 +1,7 @@
-"""Errors raised by the simulator for bad user input."""
+"""Errors raised by the simulator for bad user input: the simulator's own subclasses of the
+project's one base error (`grasp_bench.bench.core.errors`)."""
 
-from grasp_bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 
 class InvalidMeshError(GraspBenchError):

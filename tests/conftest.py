@@ -22,7 +22,7 @@ FAKE_METHOD = '''
 """A third-party method: Euler steps of a tiny fixed "network" towards the cloud centroid."""
 import numpy as np
 from scipy.spatial.transform import Rotation
-from grasp_bench.bench.interface import GraspSampler
+from grasp_bench.bench.core.interface import GraspSampler
 
 
 class TowardsCentroid(GraspSampler):

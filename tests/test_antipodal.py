@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench.core.interface import ObjectObservation
 from scipy.spatial import Delaunay
 
 from grasp_bench.methods.antipodal.geometry import FRICTION_DEG, estimate_normals

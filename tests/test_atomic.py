@@ -9,8 +9,8 @@ import sys
 
 import pytest
 
-from grasp_bench.bench.atomic import atomic_dir, atomic_path, check_writable, make_out_dir, reserve_space
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.atomic import atomic_dir, atomic_path, check_writable, make_out_dir, reserve_space
+from grasp_bench.bench.core.errors import GraspBenchError
 
 
 def test_replaces_the_file_on_success_and_keeps_it_on_failure(tmp_path):

@@ -7,7 +7,7 @@ import pytest
 
 from grasp_bench.bench import cli
 from grasp_bench.bench.cli import methods_cmd
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 
 def test_help_lists_methods_subcommand(capsys):

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from grasp_bench.bench import cli
-from grasp_bench.bench.renamed_options import deprecation_message
+from grasp_bench.bench.core.renamed_options import deprecation_message
 
 
 def _parsers(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):

@@ -18,7 +18,7 @@ from grasp_bench.bench.data import (
     read_grasp_file,
     write_manifest,
 )
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 ROOT = Path(__file__).parent / "data" / "acronym"
 MUG = ROOT / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"

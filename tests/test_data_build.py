@@ -96,7 +96,7 @@ def test_cli_info_and_show(built: Path, tmp_path: Path, capsys: pytest.CaptureFi
 
 
 def test_resuming_with_other_settings_is_refused(built: Path) -> None:
-    from grasp_bench.bench.errors import GraspBenchError
+    from grasp_bench.bench.core.errors import GraspBenchError
 
     other = BuildConfig(seed=8, candidates=16, sdf_points=256, views=2, view_points=64)
     with pytest.raises(GraspBenchError, match="seed"):

@@ -25,7 +25,7 @@ from grasp_bench.bench.data import build_acronym_manifest, load_manifest, read_g
 from grasp_bench.bench.data.acronym import DataFileError, parse_acronym_name
 from grasp_bench.bench.data.manifest import acronym_splits, default_data_dir
 from grasp_bench.bench.data.prepare import PrepareConfig, UnusableObjectError, prepare_dataset
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.sim.objects import SimObject
 
 DATA = Path(__file__).parent / "data"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from grasp_bench.bench.numerics import PINNED_KEY, numerics_key, numerics_record
+from grasp_bench.bench.core.numerics import PINNED_KEY, numerics_key, numerics_record
 from grasp_bench.reports.compare import compare_stores
 
 pytestmark = pytest.mark.skipif(numerics_record()["machine"].lower() not in ("x86_64", "amd64"),

@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from grasp_bench.bench import cli, registry
-from grasp_bench.bench.devices import resolve_device
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench import cli
+from grasp_bench.bench.core import registry
+from grasp_bench.bench.core.devices import resolve_device
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
 from grasp_bench.methods.prior import PriorSampler
 
 

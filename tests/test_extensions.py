@@ -7,11 +7,11 @@ from importlib import metadata
 
 import pytest
 
-from grasp_bench.bench import extensions
+from grasp_bench.bench.core import extensions
 from grasp_bench.bench.cli import main
 from grasp_bench.bench.cli.extend import method_targets
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.extensions import CommandExtension
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.extensions import CommandExtension
 
 
 def _noop(*_):

@@ -4,7 +4,7 @@ import hashlib
 import json
 
 from grasp_bench.bench.data.manifest import manifest_hash
-from grasp_bench.hashing import canonical_json, sha256_json
+from grasp_bench.bench.core.hashing import canonical_json, sha256_json
 from grasp_bench.bench.store import job_key
 from grasp_bench.sim.config import SimConfig
 

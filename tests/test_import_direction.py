@@ -34,6 +34,8 @@ def room(module: str) -> str:
         return "base"
     if parts[0] == "bench" and len(parts) > 1 and parts[1] in ("cli", "__main__"):
         return "cli"
+    if parts[0] == "bench" and len(parts) > 1 and parts[1] == "core":
+        return "bench.core"
     if parts[0] == "methods" and len(parts) > 1:
         return "methods.common" if parts[1] in SHARED_METHOD_MODULES else f"methods.{parts[1]}"
     return parts[0]
@@ -43,13 +45,14 @@ def allowed(src: str, dst: str) -> bool:
     """Whether a module of room `src` may import one of room `dst`."""
     if src == dst or dst == "base":
         return True
-    lower = {"base": set(), "sim": set(), "bench": {"sim"}, "reports": {"sim", "bench"}}
+    lower = {"base": set(), "bench.core": set(), "sim": {"bench.core"}, "bench": {"bench.core", "sim"},
+             "reports": {"bench.core", "sim", "bench"}}
     if src in lower:
         return dst in lower[src]
     if src == "cli":
-        return dst in ("sim", "bench", "reports", "methods", "methods.common")
+        return dst in ("bench.core", "sim", "bench", "reports", "methods", "methods.common")
     if src.startswith("methods."):
-        return dst in ("sim", "bench", "methods") or (dst == "methods.common" and src != dst)
+        return dst in ("bench.core", "sim", "bench", "methods") or (dst == "methods.common" and src != dst)
     return False
 
 
@@ -105,8 +108,8 @@ def test_the_rooms_are_where_the_check_looks():
 @pytest.mark.parametrize(
     ("path", "source", "expected"),
     [
-        ("sim/x.py", "from grasp_bench.bench.errors import GraspBenchError",
-         "grasp_bench.sim.x -> grasp_bench.bench.errors (sim -> bench)"),
+        ("sim/x.py", "from grasp_bench.bench.data.acronym import GraspFile",
+         "grasp_bench.sim.x -> grasp_bench.bench.data.acronym (sim -> bench)"),
         ("sim/x.py", "def f():\n    from ..bench import store",
          "grasp_bench.sim.x -> grasp_bench.bench.store (sim -> bench)"),
         ("bench/cli/toy_cmd.py", "import grasp_bench.methods.graspmf.toy_seam",
@@ -119,8 +122,8 @@ def test_the_rooms_are_where_the_check_looks():
          "grasp_bench.reports.x -> grasp_bench.methods.common (reports -> methods.common)"),
         ("bench/sweep.py", "from grasp_bench.reports.summary import summary_table",
          "grasp_bench.bench.sweep -> grasp_bench.reports.summary (bench -> reports)"),
-        ("errors.py", "from grasp_bench.sim import SimConfig",
-         "grasp_bench.errors -> grasp_bench.sim (base -> sim)"),
+        ("bench/core/errors.py", "from grasp_bench.sim import SimConfig",
+         "grasp_bench.bench.core.errors -> grasp_bench.sim (bench.core -> sim)"),
     ],
 )
 def test_an_import_against_the_direction_is_reported(tmp_path, path, source, expected):
@@ -134,10 +137,10 @@ def test_an_import_against_the_direction_is_reported(tmp_path, path, source, exp
 
 def test_allowed_imports_are_not_reported(tmp_path):
     sources = {
-        "sim/x.py": "from grasp_bench.errors import GraspBenchError\nfrom . import y",
+        "sim/x.py": "from grasp_bench.bench.core.errors import GraspBenchError\nfrom . import y",
         "bench/x.py": "from grasp_bench.sim import SimConfig",
         "bench/cli/x.py": "from grasp_bench.reports import report\nfrom grasp_bench.methods.common import trainer",
-        "methods/egf/x.py": "from grasp_bench.bench.interface import GraspSampler\nfrom ..common import mlp",
+        "methods/egf/x.py": "from grasp_bench.bench.core.interface import GraspSampler\nfrom ..common import mlp",
         "methods/template/x.py": "from grasp_bench.methods.api import TorchSampler",
         "reports/x.py": "from grasp_bench.bench.store import ResultsStore",
     }
@@ -195,8 +198,8 @@ def test_every_built_in_method_is_held_to_the_api_rule():
     [
         ("methods/egf/x.py", "from grasp_bench.methods.common.mlp import MLP",
          "grasp_bench.methods.egf.x -> grasp_bench.methods.common.mlp"),
-        ("methods/oracle.py", "from grasp_bench.bench.interface import GraspSampler",
-         "grasp_bench.methods.oracle -> grasp_bench.bench.interface"),
+        ("methods/oracle.py", "from grasp_bench.bench.core.interface import GraspSampler",
+         "grasp_bench.methods.oracle -> grasp_bench.bench.core.interface"),
         ("methods/template/x.py", "def f():\n    from grasp_bench.sim.gripper import MAX_OPENING",
          "grasp_bench.methods.template.x -> grasp_bench.sim.gripper"),
         ("methods/common/x.py", "from grasp_bench.methods.api import MLP",

@@ -6,7 +6,7 @@ import torch
 from scipy import stats
 from scipy.spatial.transform import Rotation
 
-from grasp_bench.bench import lie
+from grasp_bench.bench.core import lie
 
 RNG = np.random.default_rng(0)
 

@@ -6,7 +6,7 @@ import platform
 
 import pytest
 
-from grasp_bench.bench.numerics import PINNED_ENV, numerics_mode, pin_cpu_numerics
+from grasp_bench.bench.core.numerics import PINNED_ENV, numerics_mode, pin_cpu_numerics
 
 x86 = pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="x86-64 kernels")
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench.core.interface import ObjectObservation
 from grasp_bench.bench.orientation import (
     grasps_to_object_frame,
     object_rotation,

@@ -9,8 +9,8 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from grasp_bench.bench import cli
-from grasp_bench.bench.cloud_file import MIN_POINTS, read_cloud, units_warning
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.cloud_file import MIN_POINTS, read_cloud, units_warning
+from grasp_bench.bench.core.errors import GraspBenchError
 
 
 def _box_cloud(n: int = 600, seed: int = 0) -> np.ndarray:
@@ -115,7 +115,7 @@ def test_predict_refuses_more_grasps_than_fit_when_parsing(tmp_path, capsys, mon
     def never(name):  # what took the memory: sampling 10 million grasps in one batch
         raise AssertionError("a sampler was loaded")
 
-    monkeypatch.setattr("grasp_bench.bench.registry.load_class", never)
+    monkeypatch.setattr("grasp_bench.bench.core.registry.load_class", never)
     np.save(tmp_path / "c.npy", _box_cloud())
     with pytest.raises(SystemExit) as info:
         cli.main(["predict", "--method", "prior", "--cloud", str(tmp_path / "c.npy"), "--grasps", "10000000"])

@@ -11,8 +11,8 @@ import pytest
 import trimesh
 
 from grasp_bench.bench import cli
-from grasp_bench.bench.cloud_file import MAX_POINTS, read_cloud
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.cloud_file import MAX_POINTS, read_cloud
+from grasp_bench.bench.core.errors import GraspBenchError
 
 _EMPTY_PLY = "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n"
 
@@ -61,7 +61,7 @@ def test_a_cloud_of_more_than_max_points_is_refused_from_its_header(tmp_path, ca
 
 
 def test_the_point_bound_holds_for_text_clouds_too(tmp_path, monkeypatch):
-    monkeypatch.setattr("grasp_bench.bench.cloud_file.MAX_POINTS", 100)
+    monkeypatch.setattr("grasp_bench.bench.core.cloud_file.MAX_POINTS", 100)
     path = tmp_path / "c.xyz"
     np.savetxt(path, _box(101))
     with pytest.raises(GraspBenchError, match="the cloud has 101 points, more than the 100"):

@@ -6,8 +6,8 @@ from scipy import stats
 from scipy.spatial.transform import Rotation
 
 from grasp_bench.bench.contract import contract_observation
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.interface import ObjectObservation
 from grasp_bench.methods.oracle import OracleSampler
 from grasp_bench.methods.prior import TRANSLATION_STD_M, PriorSampler
 

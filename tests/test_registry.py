@@ -6,9 +6,9 @@ import sys
 
 import pytest
 
-from grasp_bench.bench import registry
+from grasp_bench.bench.core import registry
 from grasp_bench.bench.contract import run_contract
-from grasp_bench.bench.errors import DuplicateMethodError, UnknownMethodError
+from grasp_bench.bench.core.errors import DuplicateMethodError, UnknownMethodError
 
 
 def test_builtin_reference_methods_are_registered():

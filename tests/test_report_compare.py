@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from grasp_bench.bench.cli import main
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
 from grasp_bench.reports.compare import compare_stores
 

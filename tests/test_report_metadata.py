@@ -2,7 +2,7 @@
 
 import pandas as pd
 
-from grasp_bench.bench import registry
+from grasp_bench.bench.core import registry
 from grasp_bench.reports.summary import method_info, reference_methods
 from grasp_bench.reports.tables import main_table
 
@@ -56,7 +56,7 @@ def test_the_report_says_which_orientation_the_current_jobs_used():
 
 
 def test_the_main_table_carries_the_bootstrap_interval_of_each_success_rate():
-    from grasp_bench.bench.success import summarize_success
+    from grasp_bench.bench.core.success import summarize_success
     from grasp_bench.reports.summary import per_budget
 
     srs = [0.2, 0.4, 0.9, 1.0]

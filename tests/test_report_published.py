@@ -110,7 +110,7 @@ def test_the_sweep_command_plans_the_jobs_the_run_planned(tiny_data, tmp_path, s
     """The replayed command, parsed by the real CLI, plans the very jobs (same keys) the run did."""
     import shlex
 
-    from grasp_bench.bench import registry
+    from grasp_bench.bench.core import registry
     from grasp_bench.bench.cli import build_parser
     from grasp_bench.bench.cli.sweep_cmd import sweep_config
     from grasp_bench.bench.sweep import SweepConfig, planned_jobs
@@ -168,6 +168,6 @@ def test_report_out_must_not_replace_what_is_not_a_report(tmp_path):
 
 @pytest.mark.parametrize("table", ["main", "ablation"])
 def test_every_paper_row_names_a_registered_method(table):
-    from grasp_bench.bench import registry
+    from grasp_bench.bench.core import registry
 
     assert {r.method for r in PAPER_ROWS if r.table == table} <= set(registry.names())

@@ -5,7 +5,7 @@ import sqlite3
 import pytest
 
 from grasp_bench.bench import cli
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.store import ResultsStore
 from grasp_bench.bench.sweep import SweepConfig, run_sweep
 

@@ -8,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from grasp_bench.bench.cli import main
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.tolerance import CENTRE_DEPTH, PoseError, parse_levels, perturb_grasps
 
 

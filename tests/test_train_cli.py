@@ -11,9 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from grasp_bench.bench import cli, registry
+from grasp_bench.bench import cli
+from grasp_bench.bench.core import registry
 from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES, MANIFEST_NAME
-from grasp_bench.bench.paths import checkpoint_dir
+from grasp_bench.bench.core.paths import checkpoint_dir
 
 ROOT = Path(__file__).resolve().parent.parent
 

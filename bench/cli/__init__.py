@@ -11,7 +11,7 @@ SIGTERM and SIGHUP are handled like Ctrl-C (exit status 143, 129 and 130, each w
 that no command turned into its own line (a full disk, read-only media) is printed as the file
 and the system's reason. Warnings are one line too (`grasp-bench: warning: …`), without the
 source line Python would print; `--debug` keeps Python's format. Before anything imports torch,
-its CPU kernels are pinned (`bench.numerics`), so that a job's result is the same on any CPU.
+its CPU kernels are pinned (`bench.core.numerics`), so that a job's result is the same on any CPU.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ import warnings
 from collections.abc import Sequence
 
 from grasp_bench import __version__
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.interrupts import Terminated, sigterm_as_interrupt
-from grasp_bench.bench.numerics import pin_cpu_numerics
+from grasp_bench.bench.core.numerics import pin_cpu_numerics
 
 # Subcommand modules and their one-line summaries, in the order `--help` lists them (a test
 # checks that each module registers its command with this summary).

@@ -1,6 +1,6 @@
 """`grasp-bench bench TARGET`: benchmarks of the harness itself (throughput, the simulator's
 tolerance to pose error); each target is one entry in TARGETS, and methods add their own
-(`bench encoder` is GraspMF's) through `grasp_bench.bench.extensions`."""
+(`bench encoder` is GraspMF's) through `grasp_bench.bench.core.extensions`."""
 
 from __future__ import annotations
 
@@ -12,13 +12,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
-from grasp_bench.bench.atomic import atomic_path, check_writable
-from grasp_bench.bench.devices import add_device_argument
+from grasp_bench.bench.core.atomic import atomic_path, check_writable
+from grasp_bench.bench.core.devices import add_device_argument
 from grasp_bench.bench.cli.extend import method_targets
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.limits import positive_int
-from grasp_bench.bench.paths import PACKAGE_ROOT
-from grasp_bench.bench.renamed_options import add_renamed
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.limits import positive_int
+from grasp_bench.bench.core.paths import PACKAGE_ROOT
+from grasp_bench.bench.core.renamed_options import add_renamed
 
 _DATA = PACKAGE_ROOT / "tests" / "data" / "acronym"  # present in a clone, not in a wheel
 _MUG_H5 = _DATA / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
@@ -198,7 +198,7 @@ def _run_tolerance(args: argparse.Namespace) -> int:
 
 def _run_numerics_cost(args: argparse.Namespace) -> int:
     """`bench latency --numerics-cost`: the same timings in one child process per variant of
-    `bench.numerics.COST_VARIANTS` (torch picks its kernels when it starts, so a variant needs a
+    `bench.core.numerics.COST_VARIANTS` (torch picks its kernels when it starts, so a variant needs a
     process of its own), then each latency over the native one."""
     import os
     import subprocess
@@ -207,7 +207,7 @@ def _run_numerics_cost(args: argparse.Namespace) -> int:
 
     import pandas as pd
 
-    from grasp_bench.bench.numerics import COST_VARIANTS
+    from grasp_bench.bench.core.numerics import COST_VARIANTS
 
     if args.out:
         check_writable(args.out)
@@ -276,7 +276,7 @@ def _run_latency(args: argparse.Namespace) -> int:
         return _run_numerics_cost(args)
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
-    from grasp_bench.bench.devices import resolve_device
+    from grasp_bench.bench.core.devices import resolve_device
     from grasp_bench.bench.latency import (
         against_column,
         cpu_description,
@@ -350,10 +350,10 @@ def _run_memorisation(args: argparse.Namespace) -> int:
     """Per training object: the within share on its stored cloud, on fresh samples, the ratio."""
     import csv
 
-    from grasp_bench.bench import registry
-    from grasp_bench.bench.atomic import atomic_path, check_writable
+    from grasp_bench.bench.core import registry
+    from grasp_bench.bench.core.atomic import atomic_path, check_writable
     from grasp_bench.bench.memorisation import memorisation_rows
-    from grasp_bench.bench.threads import pinned_threads
+    from grasp_bench.bench.core.threads import pinned_threads
 
     if args.samples < 1 or args.grasps < 1 or args.threads < 1 or (args.T is not None and args.T < 1):
         raise GraspBenchError("--samples, --grasps, --threads and --T must be >= 1")

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 from grasp_bench.bench.data.build import LARGE_TRAIN_CANDIDATES, LARGE_TRAIN_INSTANCES, BuildConfig
 from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES
 from grasp_bench.bench.data.prepare import HELD_OUT_FRACTION, PrepareConfig
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 if TYPE_CHECKING:
     from grasp_bench.bench.data.manifest import Manifest
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from grasp_bench.bench.atomic import make_out_dir
+    from grasp_bench.bench.core.atomic import make_out_dir
     from grasp_bench.bench.data.build import build_dataset
 
     config = _build_config(args)
@@ -218,7 +218,7 @@ def _info(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     from grasp_bench.bench.data.acronym import read_grasp_file
-    from grasp_bench.bench.atomic import check_out_file, make_out_dir
+    from grasp_bench.bench.core.atomic import check_out_file, make_out_dir
     from grasp_bench.bench.data.show import write_png, write_rerun
 
     m = _manifest(args)
@@ -234,7 +234,7 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _subset(args: argparse.Namespace) -> int:
-    from grasp_bench.bench.atomic import make_out_dir
+    from grasp_bench.bench.core.atomic import make_out_dir
     from grasp_bench.bench.data.manifest import load_manifest, subset_manifest, write_manifest
 
     splits = [s for s in args.splits.split(",") if s]
@@ -255,7 +255,7 @@ def _check_subset_out(out: Path, source: Manifest) -> None:
     Raises:
         GraspBenchError: naming --out and what it holds.
     """
-    from grasp_bench.bench.atomic import check_out_dir
+    from grasp_bench.bench.core.atomic import check_out_dir
     from grasp_bench.bench.data.acronym import DataFileError
     from grasp_bench.bench.data.manifest import MANIFEST_NAME, is_subset, load_manifest
 

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_bench.bench.atomic import atomic_path, check_out_dir, check_writable, reserve_space
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.renamed_options import add_renamed
+from grasp_bench.bench.core.atomic import atomic_path, check_out_dir, check_writable, reserve_space
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.renamed_options import add_renamed
 from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig, parse_options
 from grasp_bench.bench.flex.agreement import POOLS
 

@@ -1,12 +1,12 @@
-"""The CLI side of method-declared commands (`grasp_bench.bench.extensions`): the extensions of
+"""The CLI side of method-declared commands (`grasp_bench.bench.core.extensions`): the extensions of
 one host command, checked against the targets the host defines itself."""
 
 from __future__ import annotations
 
 from collections.abc import Collection
 
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.extensions import CommandExtension, command_extensions
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.extensions import CommandExtension, command_extensions
 
 
 def method_targets(host: str, own: Collection[str] = ()) -> dict[str, CommandExtension]:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from grasp_bench.bench import registry
-from grasp_bench.bench.paths import checkpoint_dir
+from grasp_bench.bench.core import registry
+from grasp_bench.bench.core.paths import checkpoint_dir
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -12,10 +12,10 @@ import sys
 import time
 from pathlib import Path
 
-from grasp_bench.bench.devices import add_device_argument
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.limits import MAX_PREDICT_GRASPS, bounded_int
-from grasp_bench.bench.renamed_options import add_renamed
+from grasp_bench.bench.core.devices import add_device_argument
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.limits import MAX_PREDICT_GRASPS, bounded_int
+from grasp_bench.bench.core.renamed_options import add_renamed
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -47,11 +47,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from grasp_bench.bench import registry
-    from grasp_bench.bench.atomic import atomic_path, check_out_file, check_writable
-    from grasp_bench.bench.cloud_file import read_cloud, units_warning
-    from grasp_bench.bench.devices import resolve_device, synchronize
-    from grasp_bench.bench.interface import ObjectObservation
+    from grasp_bench.bench.core import registry
+    from grasp_bench.bench.core.atomic import atomic_path, check_out_file, check_writable
+    from grasp_bench.bench.core.cloud_file import read_cloud, units_warning
+    from grasp_bench.bench.core.devices import resolve_device, synchronize
+    from grasp_bench.bench.core.interface import ObjectObservation
 
     if args.grasps < 1 or (args.T is not None and args.T < 1) or args.seed < 0:
         raise GraspBenchError("--grasps and --T must be positive and --seed >= 0")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from grasp_bench.bench.atomic import check_out_dir
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.atomic import check_out_dir
+from grasp_bench.bench.core.errors import GraspBenchError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -7,10 +7,10 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from grasp_bench.bench.devices import add_device_argument
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.limits import MAX_SWEEP_GRASPS, bounded_int
-from grasp_bench.bench.observation import DEFAULT_VIEWS, OBSERVATIONS
+from grasp_bench.bench.core.devices import add_device_argument
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.limits import MAX_SWEEP_GRASPS, bounded_int
+from grasp_bench.bench.core.observation import DEFAULT_VIEWS, OBSERVATIONS
 from grasp_bench.bench.orientation import ORIENTATIONS
 
 if TYPE_CHECKING:
@@ -88,7 +88,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def sweep_config(args: argparse.Namespace) -> SweepConfig:
     """The `SweepConfig` of parsed `grasp-bench sweep` arguments (bad values are one-line errors)."""
-    from grasp_bench.bench.devices import resolve_device
+    from grasp_bench.bench.core.devices import resolve_device
     from grasp_bench.bench.sweep import SweepConfig
 
     if args.grasps < 1 or (args.objects is not None and args.objects < 1):
@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _why_skipped(config: SweepConfig) -> str:
     """Why the learned methods of a default sweep found no checkpoint (a mistyped folder above all)."""
-    from grasp_bench.bench.paths import checkpoint_dir
+    from grasp_bench.bench.core.paths import checkpoint_dir
 
     where = config.checkpoints if config.checkpoints is not None else checkpoint_dir()
     if not where.is_dir():

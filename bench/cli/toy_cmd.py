@@ -1,5 +1,5 @@
 """`grasp-bench toy NAME`: small self-contained experiments, each declared by the method it
-belongs to (`toy seam` is GraspMF's) through `grasp_bench.bench.extensions`."""
+belongs to (`toy seam` is GraspMF's) through `grasp_bench.bench.core.extensions`."""
 
 from __future__ import annotations
 

@@ -6,9 +6,9 @@ import argparse
 from pathlib import Path
 
 from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES
-from grasp_bench.bench.devices import add_device_argument
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.observation import OBSERVATIONS
+from grasp_bench.bench.core.devices import add_device_argument
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.observation import OBSERVATIONS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -52,13 +52,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from grasp_bench.bench import registry
-    from grasp_bench.bench.atomic import check_writable
-    from grasp_bench.bench.devices import resolve_device
+    from grasp_bench.bench.core import registry
+    from grasp_bench.bench.core.atomic import check_writable
+    from grasp_bench.bench.core.devices import resolve_device
     from grasp_bench.bench.data.manifest import train_data_dir
     from grasp_bench.bench.locks import exclusive_lock
-    from grasp_bench.bench.interface import TrainOptions
-    from grasp_bench.bench.paths import default_train_out
+    from grasp_bench.bench.core.interface import TrainOptions
+    from grasp_bench.bench.core.paths import default_train_out
     from grasp_bench.methods.common.trainer import validation_path
 
     cls = registry.load_class(args.method)

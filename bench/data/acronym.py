@@ -24,7 +24,7 @@ import h5py
 import numpy as np
 import trimesh
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 __all__ = [
     "DataFileError",

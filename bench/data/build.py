@@ -25,7 +25,7 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from grasp_bench.bench.atomic import atomic_path, copy_if_changed, remove_stale_files
+from grasp_bench.bench.core.atomic import atomic_path, copy_if_changed, remove_stale_files
 from grasp_bench.bench.data.acronym import DataFileError, load_mesh, read_grasp_file
 from grasp_bench.bench.data.antipodal import antipodal_candidates
 from grasp_bench.bench.data.label import label_grasps, simulator_fingerprint
@@ -42,7 +42,7 @@ from grasp_bench.bench.data.manifest import (
 from grasp_bench.bench.data.real import REAL_OBJECTS, load_real_mesh
 from grasp_bench.bench.data.shapes import make_object
 from grasp_bench.bench.data.views import sdf_samples, single_views, surface_cloud, write_training_arrays
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 __all__ = [
     "BuildConfig", "ObjectSpec", "LARGE_TRAIN_INSTANCES", "LARGE_TRAIN_CANDIDATES", "plan_objects",

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_bench.bench.atomic import atomic_path
-from grasp_bench.hashing import sha256_json
+from grasp_bench.bench.core.atomic import atomic_path
+from grasp_bench.bench.core.hashing import sha256_json
 from grasp_bench.bench.data.acronym import DataFileError, GraspFile, parse_acronym_name, read_grasp_file
 
 __all__ = [

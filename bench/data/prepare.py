@@ -39,7 +39,7 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from grasp_bench.bench.atomic import atomic_path, copy_if_changed, make_out_dir, remove_stale_files
+from grasp_bench.bench.core.atomic import atomic_path, copy_if_changed, make_out_dir, remove_stale_files
 from grasp_bench.bench.data.acronym import (
     DataFileError,
     GraspFile,
@@ -58,7 +58,7 @@ from grasp_bench.bench.data.manifest import (
     write_manifest,
 )
 from grasp_bench.bench.data.views import sdf_samples, single_views, surface_cloud, write_training_arrays
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.errors import InvalidMeshError, WorkerCrashedError
 from grasp_bench.sim import inputs as sim_inputs

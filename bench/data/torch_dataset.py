@@ -26,8 +26,8 @@ from torch.utils.data import DataLoader, Dataset
 from grasp_bench.bench.data.acronym import DataFileError, GraspFile
 from grasp_bench.bench.data.manifest import load_manifest
 from grasp_bench.bench.data.views import observed_grasps, surface_cloud, visible_points
-from grasp_bench.bench.lie import random_so3
-from grasp_bench.bench.observation import OBSERVATIONS
+from grasp_bench.bench.core.lie import random_so3
+from grasp_bench.bench.core.observation import OBSERVATIONS
 
 __all__ = ["GraspDataset", "make_loader", "PARTIAL_SURFACE_POINTS"]
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.flex.acronym_h5 import AcronymGrasps, read_acronym_h5
 from grasp_bench.sim.agreement import Agreement, stratified_subset
 from grasp_bench.sim.config import SimConfig

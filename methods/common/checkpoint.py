@@ -29,8 +29,8 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from grasp_bench.bench.atomic import atomic_path
-from grasp_bench.bench.errors import TorchFileError
+from grasp_bench.bench.core.atomic import atomic_path
+from grasp_bench.bench.core.errors import TorchFileError
 
 __all__ = [
     "CHECKPOINT_FORMAT",

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import pose_to_matrix, project_to_so3
+from grasp_bench.bench.core.lie import pose_to_matrix, project_to_so3
 
 __all__ = ["cloud_centroid", "to_frame", "from_frame", "normalise_batch", "resample_cloud", "ObjectCode", "encode_object",
            "network_cloud", "poses_in_metres"]  # fmt: skip

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import so3_exp, so3_log
+from grasp_bench.bench.core.lie import so3_exp, so3_log
 from grasp_bench.methods.common.noise_schedule import noise_std
 
 __all__ = ["PUBLIC_FIT_STEPS", "LangevinConfig", "Energy", "energy_gradient", "annealed_langevin"]

@@ -18,7 +18,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import so3_exp, so3_log
+from grasp_bench.bench.core.lie import so3_exp, so3_log
 from grasp_bench.methods.common.noise_schedule import noise_std
 
 __all__ = ["PERTURBATIONS", "perturbed_score_residual", "denoising_score_loss"]

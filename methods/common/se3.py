@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from grasp_bench.bench.lie import random_so3, so3_exp, so3_log
+from grasp_bench.bench.core.lie import random_so3, so3_exp, so3_log
 
 __all__ = ["relative_log", "lie_euler_step", "interpolate", "sample_prior"]
 

@@ -15,8 +15,8 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
-from grasp_bench.bench.errors import CheckpointMissingError, GraspBenchError
-from grasp_bench.bench.interface import GraspSampler, TrainOptions
+from grasp_bench.bench.core.errors import CheckpointMissingError, GraspBenchError
+from grasp_bench.bench.core.interface import GraspSampler, TrainOptions
 from grasp_bench.methods.common.checkpoint import read_checkpoint, weights_mismatch
 from grasp_bench.methods.common.trainer import LossFn, TrainConfig, TrainingRun
 from grasp_bench.methods.common.trainer import train as run_training

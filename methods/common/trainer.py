@@ -26,11 +26,11 @@ from typing import Any, Protocol
 import torch
 from torch import Tensor, nn
 
-from grasp_bench.bench.atomic import atomic_path, remove_stale_files
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import TrainOptions
-from grasp_bench.bench.observation import OBSERVATIONS
-from grasp_bench.bench.threads import pinned_threads
+from grasp_bench.bench.core.atomic import atomic_path, remove_stale_files
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.interface import TrainOptions
+from grasp_bench.bench.core.observation import OBSERVATIONS
+from grasp_bench.bench.core.threads import pinned_threads
 from grasp_bench.methods.common.checkpoint import load_torch_file, save_checkpoint, save_torch_file
 
 __all__ = [

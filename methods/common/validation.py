@@ -15,7 +15,7 @@ no checkpoint is ever selected on it). A dataset with neither falls back to its 
 with a warning, which then measures fit rather than generalisation.
 
 The curve also watches memorisation: `train_T{T}_within`, the same share on the first
-`train_objects` training objects shown as fresh surface samples (`bench.observation.
+`train_objects` training objects shown as fresh surface samples (`bench.core.observation.
 surface_observation`, seed = the orientation index) instead of their stored clouds. A network
 that learns shapes rises there as on its training items; one that learns point sets does not
 (`grasp-bench bench memorisation` measures it per object for a checkpoint).
@@ -32,9 +32,9 @@ import numpy as np
 from torch import nn
 
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
-from grasp_bench.bench.interface import GraspSampler, ObjectObservation
+from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.metrics import nearest_positive_errors
-from grasp_bench.bench.observation import surface_observation
+from grasp_bench.bench.core.observation import surface_observation
 from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation, rotate_observation
 
 __all__ = ["VALIDATION_SPLITS", "nearest_positive_errors", "sampler_validation", "validation_split"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from grasp_bench.bench.lie import random_so3
+from grasp_bench.bench.core.lie import random_so3
 
 
 def toy_batch(B: int = 2, G: int = 5, S: int = 20) -> dict[str, torch.Tensor]:
@@ -36,7 +36,7 @@ def rotation_deviation(sampler, T: int, n: int = 16, seed: int = 5, rotations: i
     import numpy as np
     from scipy.spatial.transform import Rotation
 
-    from grasp_bench.bench.interface import ObjectObservation
+    from grasp_bench.bench.core.interface import ObjectObservation
 
     cloud = asymmetric_cloud()
     with sampler.grad_mode():

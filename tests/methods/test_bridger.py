@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.bench.lie import so3_exp
+from grasp_bench.bench.core.interface import ObjectObservation
+from grasp_bench.bench.core.lie import so3_exp
 from grasp_bench.methods.bridger.config import (
     BridgerConfig,
     BridgerCVAEConfig,

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from grasp_bench.bench.lie import random_so3
+from grasp_bench.bench.core.lie import random_so3
 from grasp_bench.methods.common import (
     MLP,
     SE3DIF_KEYPOINTS,

@@ -9,7 +9,7 @@ import torch
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from grasp_bench.bench.lie import hat, random_so3
+from grasp_bench.bench.core.lie import hat, random_so3
 from grasp_bench.methods.egf import rkmk
 from grasp_bench.methods.egf.config import EGFConfig
 from grasp_bench.methods.egf.encoder import VNDGCNN
@@ -142,7 +142,7 @@ def test_sampler_is_equivariant_and_a_non_equivariant_field_is_caught():
 def test_nfe_counts_four_stages_and_the_unconditional_pass(guidance, per_step):
     sampler = EGFSampler.for_tests()
     sampler.config = sampler.config.with_changes(guidance=guidance)
-    from grasp_bench.bench.interface import ObjectObservation
+    from grasp_bench.bench.core.interface import ObjectObservation
 
     from .conftest import asymmetric_cloud
 
@@ -207,9 +207,9 @@ def test_trained_checkpoint_moves_grasps_with_the_objects_size():
     checkpoint (trained with `keep_size`). s < 1 because above it the hand's 8 cm opening changes
     which grasps exist (a 1.3x CellPhone is too wide to grasp across), so the centres need not
     scale with s."""
-    from grasp_bench.bench import registry
+    from grasp_bench.bench.core import registry
     from grasp_bench.bench.data.manifest import load_manifest
-    from grasp_bench.bench.interface import ObjectObservation
+    from grasp_bench.bench.core.interface import ObjectObservation
 
     checkpoint = registry.find_checkpoint(EGFSampler)
     assert checkpoint is not None, "no shipped EGF checkpoint"

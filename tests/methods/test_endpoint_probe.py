@@ -8,8 +8,8 @@ import torch
 from torch import nn
 
 from grasp_bench.bench.cli import main
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.bench.lie import random_so3
+from grasp_bench.bench.core.interface import ObjectObservation
+from grasp_bench.bench.core.lie import random_so3
 from grasp_bench.methods.graspmf.endpoint_probe import jump_errors
 from grasp_bench.methods.graspmf.sampler import GraspMFSampler
 

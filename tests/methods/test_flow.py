@@ -3,8 +3,8 @@
 import pytest
 import torch
 
-from grasp_bench.bench.interface import NFECounter
-from grasp_bench.bench.lie import random_so3, so3_exp, so3_geodesic
+from grasp_bench.bench.core.interface import NFECounter
+from grasp_bench.bench.core.lie import random_so3, so3_exp, so3_geodesic
 from grasp_bench.methods.common import se3
 from grasp_bench.methods.graspmf import flow
 

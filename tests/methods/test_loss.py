@@ -4,7 +4,7 @@ import pytest
 import numpy as np
 import torch
 
-from grasp_bench.bench.lie import random_so3, so3_exp
+from grasp_bench.bench.core.lie import random_so3, so3_exp
 from grasp_bench.methods.common import VNEncoderConfig
 from grasp_bench.methods.common import se3
 from grasp_bench.methods.graspmf.config import GraspMFConfig, LossConfig, ModelConfig

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from grasp_bench.bench import cli, registry
+from grasp_bench.bench import cli
+from grasp_bench.bench.core import registry
 from grasp_bench.bench.contract import CONTRACT_CHECKS, run_contract
-from grasp_bench.bench.errors import GraspBenchError, TorchFileError
-from grasp_bench.bench.interface import TrainOptions
+from grasp_bench.bench.core.errors import GraspBenchError, TorchFileError
+from grasp_bench.bench.core.interface import TrainOptions
 from grasp_bench.methods.common.checkpoint import load_torch_file, read_checkpoint, save_checkpoint
 from grasp_bench.methods.common.config_io import SerialisableConfig
 from grasp_bench.methods.common.torch_sampler import TorchSampler
@@ -342,7 +343,7 @@ def test_a_state_saved_under_the_old_single_view_flag_keeps_its_identity():
 
 def test_train_observation_partial_writes_beside_not_over_the_shipped_checkpoints(train_data, tmp_path,
                                                                                   monkeypatch, capsys):
-    from grasp_bench.bench import paths
+    from grasp_bench.bench.core import paths
 
     monkeypatch.setattr(paths, "checkpoint_dir", lambda: tmp_path / "checkpoints")
     monkeypatch.chdir(tmp_path)

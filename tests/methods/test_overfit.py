@@ -6,9 +6,9 @@ samples within 20 degrees and 2 cm of a positive far above the prior's."""
 
 import pytest
 
-from grasp_bench.bench import registry
+from grasp_bench.bench.core import registry
 from grasp_bench.bench.data.manifest import load_manifest, subset_manifest, write_manifest
-from grasp_bench.bench.interface import ObjectObservation, TrainOptions
+from grasp_bench.bench.core.interface import ObjectObservation, TrainOptions
 from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation, rotate_observation
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 from grasp_bench.methods.common.trainer import validation_path

@@ -10,7 +10,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from grasp_bench.bench.cli import main
-from grasp_bench.bench.paths import checkpoint_dir
+from grasp_bench.bench.core.paths import checkpoint_dir
 from grasp_bench.methods.common import VNEncoderConfig, VNLeakyReLU, VNPointEncoder, knn_indices
 from grasp_bench.methods.common.checkpoint import read_checkpoint
 from grasp_bench.methods.common.vn_layers import vn_relu_ratio

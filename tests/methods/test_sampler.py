@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from grasp_bench.bench.errors import CheckpointMissingError, GraspBenchError
-from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench.core.errors import CheckpointMissingError, GraspBenchError
+from grasp_bench.bench.core.interface import ObjectObservation
 from grasp_bench.methods.common.checkpoint import CHECKPOINT_FORMAT, save_checkpoint
 from grasp_bench.methods.common.frame import resample_cloud
 from grasp_bench.methods.graspmf.sampler import (

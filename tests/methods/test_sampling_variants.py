@@ -6,9 +6,10 @@ to train instead)."""
 import numpy as np
 import pytest
 
-from grasp_bench.bench import cli, registry
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench import cli
+from grasp_bench.bench.core import registry
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.interface import ObjectObservation
 from grasp_bench.methods.common.checkpoint import save_checkpoint
 
 SAMPLING_VARIANTS = [n for n in registry.names() if registry.load_class(n).weights_of is not None]

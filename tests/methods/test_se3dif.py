@@ -9,8 +9,8 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.bench.lie import random_so3, so3_angle, so3_log
+from grasp_bench.bench.core.interface import ObjectObservation
+from grasp_bench.bench.core.lie import random_so3, so3_angle, so3_log
 from grasp_bench.methods.common import VNEncoderConfig
 from grasp_bench.methods.common.langevin import LangevinConfig, annealed_langevin
 from grasp_bench.methods.common.noise_schedule import noise_std

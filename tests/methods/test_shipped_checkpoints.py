@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grasp_bench.bench import registry
+from grasp_bench.bench.core import registry
 from grasp_bench.bench.contract import check_rotation_validity, check_shapes_and_dtype
 from grasp_bench.bench.data.manifest import load_manifest
-from grasp_bench.bench.interface import ObjectObservation
-from grasp_bench.bench.paths import checkpoint_dir
+from grasp_bench.bench.core.interface import ObjectObservation
+from grasp_bench.bench.core.paths import checkpoint_dir
 from grasp_bench.methods.common.checkpoint import read_checkpoint
 from grasp_bench.sim.gripper import GRASP_CENTER_Z
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from grasp_bench.bench import registry
+from grasp_bench.bench.core import registry
 from grasp_bench.methods import api
 from grasp_bench.methods.template.sampler import TemplateSampler
 

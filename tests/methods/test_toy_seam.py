@@ -7,7 +7,7 @@ import math
 import torch
 
 from grasp_bench.bench.cli import toy_cmd
-from grasp_bench.bench.lie import random_so3, so3_exp
+from grasp_bench.bench.core.lie import random_so3, so3_exp
 from grasp_bench.methods.graspmf import toy_seam
 
 

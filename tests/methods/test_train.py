@@ -6,8 +6,8 @@ import dataclasses
 import pytest
 import torch
 
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import TrainOptions
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.interface import TrainOptions
 from grasp_bench.methods.common import VNEncoderConfig
 from grasp_bench.methods.common.checkpoint import read_checkpoint
 from grasp_bench.methods.common.trainer import TrainConfig, state_path

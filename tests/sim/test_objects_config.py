@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.sim import InvalidMeshError, SimConfig, SimObject
 from grasp_bench.sim.config import FINGER_COLLISIONS, OBJECT_COLLISIONS
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 __all__ = ["CLOUD_SUFFIXES", "MAX_COORDINATE", "MAX_POINTS", "MIN_EXTENT", "MIN_POINTS", "read_cloud",
            "units_warning"]

@@ -1,5 +1,5 @@
 """Old spellings of renamed command-line options, accepted for one release with a warning (the
-CLI's commands and the commands a method adds, `bench/extensions.py`, share it).
+CLI's commands and the commands a method adds, `bench/core/extensions.py`, share it).
 
 The vocabulary every command shares: `--grasps N` counts sampled (or drawn) grasps, a file of
 poses is `--poses FILE`. An option renamed to fit it keeps its old spelling for one release:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import re
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 __all__ = ["DEVICE_HELP", "add_device_argument", "resolve_device", "synchronize"]
 

@@ -18,8 +18,8 @@ import hashlib
 import numpy as np
 import trimesh
 
-from grasp_bench.bench.errors import GraspBenchError
-from grasp_bench.bench.interface import ObjectObservation
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.interface import ObjectObservation
 
 __all__ = ["OBSERVATIONS", "DEFAULT_VIEWS", "CLOUD_VERSION", "partial_observation",
            "surface_observation"]

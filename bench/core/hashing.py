@@ -1,7 +1,8 @@
 """The one canonical-JSON hasher: job keys, manifest hashes and the simulator fingerprint.
 
 Equal content gives equal text (sorted keys, no whitespace, ASCII), so equal content gives
-equal digests on every machine. Standard library only, at the package root: every room imports it, `sim/` included.
+equal digests on every machine. Standard library only, in `bench/core/`: every room imports it,
+`sim/` included.
 """
 
 from __future__ import annotations

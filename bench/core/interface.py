@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from grasp_bench.bench.errors import GraspBenchError
+from grasp_bench.bench.core.errors import GraspBenchError
 
 __all__ = ["ObjectObservation", "SampleResult", "NFECounter", "TrainOptions", "GraspSampler"]
 
@@ -107,7 +107,7 @@ class TrainOptions:
         observation: what each training item shows the network, as `--observation` names it:
             "full" (surface clouds) or "partial" (single views); `TrainConfig.observation`. None
             keeps the method's shipped setting (full clouds).
-        device: torch device to train on (`bench.devices.resolve_device` output). Resuming
+        device: torch device to train on (`bench.core.devices.resolve_device` output). Resuming
             is exact on the CPU; on a GPU the random draws of the loss come from the CUDA
             generator, which the state does not hold, so a resumed run continues but is not
             bit-identical to an uninterrupted one.

@@ -1,13 +1,21 @@
-"""Exceptions that the CLI turns into one clear line and a non-zero exit.
+"""Exceptions that the CLI turns into one clear line and a non-zero exit: the project's one
+errors module.
 
-The base class, `GraspBenchError`, is defined at the package root (`grasp_bench.errors`) so
-that the simulator shares it without importing the harness; it is importable from here too.
+The simulator, the harness and the methods raise subclasses of `GraspBenchError`, and the CLI
+turns any of them into one line and a non-zero exit. It sits in the harness's lowest floor,
+`bench/core/` (standard library only), so that `sim/` shares it (`sim/errors.py` adds the
+simulator's own subclasses) without importing anything above it.
 """
-
-from grasp_bench.errors import GraspBenchError
 
 __all__ = ["GraspBenchError", "UnknownMethodError", "DuplicateMethodError",
            "CheckpointMissingError", "TorchFileError"]
+
+
+class GraspBenchError(Exception):
+    """An error caused by the user's input or environment (bad file, unknown name, ...).
+
+    The CLI prints its message on one line without a traceback (unless `--debug`).
+    """
 
 
 class UnknownMethodError(GraspBenchError, KeyError):

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-from grasp_bench.bench.errors import DuplicateMethodError, UnknownMethodError
-from grasp_bench.bench.interface import GraspSampler
+from grasp_bench.bench.core.errors import DuplicateMethodError, UnknownMethodError
+from grasp_bench.bench.core.interface import GraspSampler
 
 GROUP = "grasp_bench.methods"
 ALL = "all"  # `--methods all`: every registered method, variants included
@@ -90,7 +90,7 @@ def find_checkpoint(cls: type[GraspSampler], directory: Path | None = None) -> P
     """The checkpoint file of a method in `directory` (default: the shipped checkpoints), if any."""
     if not cls.needs_checkpoint or cls.checkpoint_file is None:
         return None
-    from grasp_bench.bench.paths import checkpoint_dir
+    from grasp_bench.bench.core.paths import checkpoint_dir
 
     path = (directory or checkpoint_dir()) / cls.checkpoint_file
     return path if path.is_file() else None
@@ -104,7 +104,7 @@ def checkpoint_for(cls: type[GraspSampler], given: Path | None = None) -> Path |
         GraspBenchError: `given` is not a file.
         CheckpointMissingError: the method needs a checkpoint and none is shipped.
     """
-    from grasp_bench.bench.errors import CheckpointMissingError, GraspBenchError
+    from grasp_bench.bench.core.errors import CheckpointMissingError, GraspBenchError
 
     if given is not None:
         if not given.is_file():
@@ -129,7 +129,7 @@ def runnable(
     Raises:
         CheckpointMissingError: a requested method has no checkpoint.
     """
-    from grasp_bench.bench.errors import CheckpointMissingError
+    from grasp_bench.bench.core.errors import CheckpointMissingError
 
     explicit = bool(requested) and tuple(requested) != (ALL,)
     found, skipped = [], []
