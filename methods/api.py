@@ -25,7 +25,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     # The sampler interface, its errors and the contract a method's tests run.
     "grasp_bench.bench.core.interface": ("GraspSampler", "ObjectObservation", "TrainOptions"),
     "grasp_bench.bench.core.errors": ("CheckpointMissingError", "GraspBenchError"),
-    "grasp_bench.bench.contract": ("CONTRACT_CHECKS", "contract_observation", "run_contract"),
+    "grasp_bench.bench.testing.contract": ("CONTRACT_CHECKS", "contract_observation", "run_contract"),
     # Learned methods: the base class, its config base, checkpoints and the validation split.
     "grasp_bench.methods.common.torch_sampler": ("TorchSampler",),
     "grasp_bench.methods.common.config_io": ("SerialisableConfig",),
@@ -73,7 +73,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "grasp_bench.bench.core.atomic": ("atomic_path", "check_out_file", "check_writable", "make_out_dir"),
     "grasp_bench.bench.core.paths": ("checkpoint_dir",),
     "grasp_bench.bench.data.manifest": ("load_manifest",),
-    "grasp_bench.bench.metrics": ("nearest_positive_errors",),
+    "grasp_bench.bench.runner.metrics": ("nearest_positive_errors",),
     "grasp_bench.bench.core.threads": ("pinned_threads",),
     "grasp_bench.bench.core": ("registry",),
 }  # fmt: skip

@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.store import ResultsStore, StoreUpgradeNeeded
+from grasp_bench.bench.runner.store import ResultsStore, StoreUpgradeNeeded
 from grasp_bench.reports.summary import current_keys
 
 __all__ = ["JobDifference", "StoreComparison", "compare_stores", "store_path"]

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.bench.core.observation import OBSERVATIONS
-from grasp_bench.bench.store import ResultsStore, StoreUpgradeNeeded
+from grasp_bench.bench.runner.store import ResultsStore, StoreUpgradeNeeded
 from grasp_bench.bench.core.success import summarize_success
 
 __all__ = ["method_info", "store_method_info", "is_variant", "is_main_row", "reference_methods", "load_frames",

@@ -7,7 +7,7 @@ object and a batch of 4x4 grasp poses, output is one verdict per grasp.
     [v.success for v in verdicts], [v.reason.value for v in verdicts]
     evaluate_objects([(obj, grasps), (other, more)])  # many objects, one worker pool
 
-The simulator reads no dataset: `grasp_bench.bench.flex` scores it against FleX labels over
+The simulator reads no dataset: `grasp_bench.bench.calibration.flex` scores it against FleX labels over
 ACRONYM folders and searches its settings jointly over them (docs/simulator.md).
 
 Scripts that call `evaluate_grasps` with several workers need the usual

@@ -14,7 +14,7 @@ import torch
 import trimesh
 
 from grasp_bench.bench import cli
-from grasp_bench.bench.store import ResultsStore
+from grasp_bench.bench.runner.store import ResultsStore
 from grasp_bench.methods.common.checkpoint import CHECKPOINT_FORMAT, save_checkpoint, weights_mismatch
 from grasp_bench.methods.graspmf.sampler import GraspMFSampler
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from grasp_bench.bench.core import registry
-from grasp_bench.bench.contract import CONTRACT_CHECKS, contract_observation, run_contract
+from grasp_bench.bench.testing.contract import CONTRACT_CHECKS, contract_observation, run_contract
 from grasp_bench.methods.prior import PriorSampler
 from grasp_bench.methods.template.sampler import TemplateSampler
 

@@ -76,7 +76,7 @@ def test_report_compare_exit_status_and_lines(stores):
 
 
 def test_the_run_record_holds_the_numerics(stores):
-    from grasp_bench.bench.store import ResultsStore
+    from grasp_bench.bench.runner.store import ResultsStore
 
     import json
 

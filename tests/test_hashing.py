@@ -5,7 +5,7 @@ import json
 
 from grasp_bench.bench.data.manifest import manifest_hash
 from grasp_bench.bench.core.hashing import canonical_json, sha256_json
-from grasp_bench.bench.store import job_key
+from grasp_bench.bench.runner.store import job_key
 from grasp_bench.sim.config import SimConfig
 
 

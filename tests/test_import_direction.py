@@ -1,13 +1,25 @@
-"""Imports run one way between the package's rooms (read from the source with `ast`):
+"""Imports run one way between the package's rooms and `bench/`'s floors (read from the source
+with `ast`), every arrow pointing down:
 
-* the package root's own modules (`errors`, `hashing`, `atomic`) import no room;
-* `sim/` imports nothing from `bench/`, `methods/` or `reports/`: the simulator stands alone;
-* `bench/` (all but its CLI) imports no method, no report and not the CLI;
-* a method imports no other method (`methods/common/` and `methods/api.py` are shared), nor the
-  CLI or `reports/`;
-* `reports/` imports no method and not the CLI;
-* the CLI (`bench/cli/`, `bench/__main__.py`) wires everything, but reaches a particular
-  method's commands through `grasp_bench.commands` entry points, not by importing it.
+    bench.core <- sim <- bench.data <- bench.runner <- bench.testing <- methods
+                                                     <- reports, bench.calibration
+    and on top the CLI (`bench/cli/`, `bench/__main__.py`), which may import everything.
+
+* `bench/core/` (the one errors module, atomic writes, hashing, the interface, the registry, ...)
+  imports no other room or floor;
+* `sim/` imports only `bench/core/`: the simulator shares the one errors and atomic module and
+  nothing else of the harness;
+* `bench/data/` imports `bench/core/` and `sim/`; `bench/runner/` those and `bench/data/`;
+* `bench/testing/` (the sampler contract), `bench/calibration/` and `reports/` import the floors
+  below the runner's top, the runner included, and nothing beside them;
+* a method imports the floors below it and `bench/testing/` (whose contract `methods/api.py`
+  re-exports), no other method (`methods/common/` and `methods/api.py` are shared), nor the
+  CLI, `reports/` or `bench/calibration/`;
+* only the CLI imports `methods/` and `reports/`, and it reaches a particular method's commands
+  through `grasp_bench.commands` entry points, not by importing it.
+
+Every module of `bench/` belongs to one known floor (`bench/__init__.py` holds only its
+docstring), and no module of the package is longer than `MAX_LINES` lines.
 
 And one rule for method authors: a method (every built-in one and `methods/template/`) imports
 grasp-bench only through `grasp_bench.methods.api`, its own package aside; `methods/common/`
@@ -23,19 +35,39 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ROOMS = ("bench", "methods", "reports", "sim")
+FLOORS = ("core", "data", "runner", "calibration", "testing")  # bench's sub-rooms below the CLI
 SHARED_METHOD_MODULES = ("common", "api")  # what every method may import: the shared layer
+MAX_LINES = 500
+
+# room -> the rooms below it that it may import (besides itself and `base`, the package's own
+# `__init__`); methods and the CLI are handled in `allowed`.
+LOWER: dict[str, set[str]] = {
+    "base": set(),
+    "bench.core": set(),
+    "sim": {"bench.core"},
+    "bench.data": {"bench.core", "sim"},
+    "bench.runner": {"bench.core", "sim", "bench.data"},
+}
+LOWER["bench.testing"] = LOWER["bench.runner"] | {"bench.runner"}
+LOWER["bench.calibration"] = LOWER["bench.runner"] | {"bench.runner"}
+LOWER["reports"] = LOWER["bench.runner"] | {"bench.runner"}
+METHOD_LOWER = LOWER["bench.testing"] | {"bench.testing"}
 
 
 def room(module: str) -> str:
-    """The room of a dotted module name under `grasp_bench`: base, sim, bench, cli, reports,
-    methods (the package itself), methods.common or methods.NAME."""
+    """The room of a dotted module name under `grasp_bench`: base (the package and `bench`'s
+    docstring-only `__init__`), sim, bench.core, bench.data, bench.runner, bench.calibration,
+    bench.testing, cli, reports, methods (the package itself), methods.common or methods.NAME;
+    `bench.?` for a module of `bench/` in no known floor."""
     parts = module.split(".")[1:]
     if not parts or parts[0] not in ROOMS:
         return "base"
-    if parts[0] == "bench" and len(parts) > 1 and parts[1] in ("cli", "__main__"):
-        return "cli"
-    if parts[0] == "bench" and len(parts) > 1 and parts[1] == "core":
-        return "bench.core"
+    if parts[0] == "bench":
+        if len(parts) == 1:
+            return "base"
+        if parts[1] in ("cli", "__main__"):
+            return "cli"
+        return f"bench.{parts[1]}" if parts[1] in FLOORS else "bench.?"
     if parts[0] == "methods" and len(parts) > 1:
         return "methods.common" if parts[1] in SHARED_METHOD_MODULES else f"methods.{parts[1]}"
     return parts[0]
@@ -45,14 +77,12 @@ def allowed(src: str, dst: str) -> bool:
     """Whether a module of room `src` may import one of room `dst`."""
     if src == dst or dst == "base":
         return True
-    lower = {"base": set(), "bench.core": set(), "sim": {"bench.core"}, "bench": {"bench.core", "sim"},
-             "reports": {"bench.core", "sim", "bench"}}
-    if src in lower:
-        return dst in lower[src]
+    if src in LOWER:
+        return dst in LOWER[src]
     if src == "cli":
-        return dst in ("bench.core", "sim", "bench", "reports", "methods", "methods.common")
+        return dst != "bench.?" and not (dst.startswith("methods.") and dst != "methods.common")
     if src.startswith("methods."):
-        return dst in ("bench.core", "sim", "bench", "methods") or (dst == "methods.common" and src != dst)
+        return dst in METHOD_LOWER or dst == "methods" or (dst == "methods.common" and src != dst)
     return False
 
 
@@ -102,28 +132,61 @@ def test_imports_run_one_way():
 
 def test_the_rooms_are_where_the_check_looks():
     assert all((ROOT / name / "__init__.py").is_file() for name in ROOMS)
+    assert all((ROOT / "bench" / name / "__init__.py").is_file() for name in (*FLOORS, "cli"))
     assert len(list((ROOT / "sim").glob("*.py"))) > 5
+
+
+def test_every_module_of_bench_is_in_a_known_floor():
+    """Each module of `bench/` sits in one of its floors or the CLI; the package's own
+    `__init__` holds only its docstring (it is `base`, importable from anywhere)."""
+    unknown = [module_name(p, ROOT) for p in sorted((ROOT / "bench").rglob("*.py"))
+               if room(module_name(p, ROOT)) not in (*(f"bench.{f}" for f in FLOORS), "cli")
+               and p != ROOT / "bench" / "__init__.py"]
+    assert unknown == []
+    tree = ast.parse((ROOT / "bench" / "__init__.py").read_text(encoding="utf-8"))
+    assert all(isinstance(node, ast.Expr) for node in tree.body)  # the docstring alone
+
+
+def test_the_package_keeps_only_its_rooms_at_the_top():
+    """The package root holds the rooms, its `__init__` and no other module."""
+    assert sorted(p.name for p in ROOT.glob("*.py")) == ["__init__.py"]
 
 
 @pytest.mark.parametrize(
     ("path", "source", "expected"),
     [
         ("sim/x.py", "from grasp_bench.bench.data.acronym import GraspFile",
-         "grasp_bench.sim.x -> grasp_bench.bench.data.acronym (sim -> bench)"),
-        ("sim/x.py", "def f():\n    from ..bench import store",
-         "grasp_bench.sim.x -> grasp_bench.bench.store (sim -> bench)"),
+         "grasp_bench.sim.x -> grasp_bench.bench.data.acronym (sim -> bench.data)"),
+        ("sim/x.py", "def f():\n    from ..bench.runner import store",
+         "grasp_bench.sim.x -> grasp_bench.bench.runner.store (sim -> bench.runner)"),
         ("bench/cli/toy_cmd.py", "import grasp_bench.methods.graspmf.toy_seam",
          "grasp_bench.bench.cli.toy_cmd -> grasp_bench.methods.graspmf.toy_seam (cli -> methods.graspmf)"),
         ("methods/egf/sampler.py", "from grasp_bench.methods.graspmf import flow",
          "grasp_bench.methods.egf.sampler -> grasp_bench.methods.graspmf (methods.egf -> methods.graspmf)"),
         ("methods/common/x.py", "from grasp_bench.methods.egf.model import EGFNet",
          "grasp_bench.methods.common.x -> grasp_bench.methods.egf.model (methods.common -> methods.egf)"),
+        ("methods/common/x.py", "from grasp_bench.bench.calibration.tolerance import perturb",
+         "grasp_bench.methods.common.x -> grasp_bench.bench.calibration.tolerance (methods.common -> bench.calibration)"),
         ("reports/x.py", "from grasp_bench.methods.common import MLP",
          "grasp_bench.reports.x -> grasp_bench.methods.common (reports -> methods.common)"),
-        ("bench/sweep.py", "from grasp_bench.reports.summary import summary_table",
-         "grasp_bench.bench.sweep -> grasp_bench.reports.summary (bench -> reports)"),
+        ("reports/x.py", "from grasp_bench.bench.testing.contract import run_contract",
+         "grasp_bench.reports.x -> grasp_bench.bench.testing.contract (reports -> bench.testing)"),
+        ("bench/runner/sweep.py", "from grasp_bench.reports.summary import summary_table",
+         "grasp_bench.bench.runner.sweep -> grasp_bench.reports.summary (bench.runner -> reports)"),
+        ("bench/runner/x.py", "from grasp_bench.bench.calibration import flex",
+         "grasp_bench.bench.runner.x -> grasp_bench.bench.calibration (bench.runner -> bench.calibration)"),
+        ("bench/data/x.py", "from grasp_bench.bench.runner.metrics import emd",
+         "grasp_bench.bench.data.x -> grasp_bench.bench.runner.metrics (bench.data -> bench.runner)"),
+        ("bench/core/x.py", "from grasp_bench.bench.data import acronym",
+         "grasp_bench.bench.core.x -> grasp_bench.bench.data (bench.core -> bench.data)"),
         ("bench/core/errors.py", "from grasp_bench.sim import SimConfig",
          "grasp_bench.bench.core.errors -> grasp_bench.sim (bench.core -> sim)"),
+        ("bench/calibration/x.py", "from grasp_bench.methods.common import trainer",
+         "grasp_bench.bench.calibration.x -> grasp_bench.methods.common (bench.calibration -> methods.common)"),
+        ("bench/testing/x.py", "from grasp_bench.reports import summary",
+         "grasp_bench.bench.testing.x -> grasp_bench.reports (bench.testing -> reports)"),
+        ("bench/x.py", "import grasp_bench.bench.core.lie",
+         "grasp_bench.bench.x -> grasp_bench.bench.core.lie (bench.? -> bench.core)"),
     ],
 )
 def test_an_import_against_the_direction_is_reported(tmp_path, path, source, expected):
@@ -138,11 +201,18 @@ def test_an_import_against_the_direction_is_reported(tmp_path, path, source, exp
 def test_allowed_imports_are_not_reported(tmp_path):
     sources = {
         "sim/x.py": "from grasp_bench.bench.core.errors import GraspBenchError\nfrom . import y",
-        "bench/x.py": "from grasp_bench.sim import SimConfig",
-        "bench/cli/x.py": "from grasp_bench.reports import report\nfrom grasp_bench.methods.common import trainer",
+        "bench/core/x.py": "from grasp_bench.bench.core.errors import GraspBenchError\nimport grasp_bench",
+        "bench/data/x.py": "from grasp_bench.sim import SimConfig\nfrom grasp_bench.bench.core import lie",
+        "bench/runner/x.py": "from grasp_bench.bench.data.acronym import GraspFile",
+        "bench/calibration/x.py": "from grasp_bench.bench.runner.objects import BenchObject",
+        "bench/testing/x.py": "from grasp_bench.bench.core.registry import load_class",
+        "bench/cli/x.py": "from grasp_bench.reports import report\nfrom grasp_bench.methods.common import trainer\n"
+                          "from grasp_bench.bench.calibration import tolerance",
         "methods/egf/x.py": "from grasp_bench.bench.core.interface import GraspSampler\nfrom ..common import mlp",
+        "methods/common/x.py": "from grasp_bench.bench.testing.contract import run_contract\n"
+                               "from grasp_bench.bench.runner.metrics import nearest_positive_errors",
         "methods/template/x.py": "from grasp_bench.methods.api import TorchSampler",
-        "reports/x.py": "from grasp_bench.bench.store import ResultsStore",
+        "reports/x.py": "from grasp_bench.bench.runner.store import ResultsStore",
     }
     for name in ROOMS:
         (tmp_path / name).mkdir()

@@ -9,7 +9,7 @@ import h5py
 import torch
 
 from grasp_bench.bench import cli
-from grasp_bench.bench.store import ResultsStore
+from grasp_bench.bench.runner.store import ResultsStore
 from grasp_bench.methods.common.checkpoint import save_checkpoint
 from grasp_bench.methods.graspmf.sampler import GraspMFSampler
 

@@ -6,8 +6,8 @@ import pandas as pd
 import pytest
 
 from grasp_bench.bench.cli import main
-from grasp_bench.bench.contract import contract_observation
-from grasp_bench.bench.latency import CSV_COLUMNS, format_ratios, format_shares, latency_frame, measure_methods
+from grasp_bench.bench.testing.contract import contract_observation
+from grasp_bench.bench.runner.latency import CSV_COLUMNS, format_ratios, format_shares, latency_frame, measure_methods
 
 
 def test_measure_methods_times_each_budget_and_the_native_one(plugin_path):
@@ -30,7 +30,7 @@ def test_measure_methods_times_each_budget_and_the_native_one(plugin_path):
 def test_every_timing_runs_on_the_pinned_thread_count(plugin_path, monkeypatch):
     import torch
 
-    from grasp_bench.bench import metrics
+    from grasp_bench.bench.runner import metrics
 
     seen, real = [], metrics.measure_latency
 
@@ -47,7 +47,7 @@ def test_every_timing_runs_on_the_pinned_thread_count(plugin_path, monkeypatch):
 
 def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch, fake_load):
     import grasp_bench.bench.cli.bench_cmd as bench_cmd
-    from grasp_bench.bench import objects
+    from grasp_bench.bench.runner import objects
 
     class _Obj:  # the dataset is replaced by the contract box: this test is about the command
         object_id, observation = "box", contract_observation()
@@ -55,8 +55,8 @@ def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch, fake_loa
     monkeypatch.setattr(objects, "load_bench_object", lambda *a, **k: _Obj())
     monkeypatch.setattr("grasp_bench.bench.data.load_manifest", lambda data: _Manifest())
     monkeypatch.setattr("grasp_bench.bench.data.read_grasp_file", lambda *a, **k: None)
-    from grasp_bench.bench import metrics
-    from grasp_bench.bench.machine_load import LoadMonitor
+    from grasp_bench.bench.runner import metrics
+    from grasp_bench.bench.runner.machine_load import LoadMonitor
 
     out = tmp_path / "lat.csv"
     assert main(["bench", "latency", "--methods", "towards-centroid", "--T", "1,2", "--repeats", "2",
@@ -111,7 +111,7 @@ def test_the_bound_counts_network_evaluations_not_steps():
 
 
 def test_against_reads_method_and_budget():
-    from grasp_bench.bench.latency import against_column, parse_against
+    from grasp_bench.bench.runner.latency import against_column, parse_against
 
     assert parse_against("graspmf:5") == ("graspmf", 5)
     assert parse_against("my:method:2") == ("my:method", 2)

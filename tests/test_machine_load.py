@@ -3,8 +3,8 @@
 import pytest
 import torch
 
-from grasp_bench.bench import metrics
-from grasp_bench.bench.machine_load import LoadMonitor, LoadReading, busy_warning, is_busy
+from grasp_bench.bench.runner import metrics
+from grasp_bench.bench.runner.machine_load import LoadMonitor, LoadReading, busy_warning, is_busy
 
 
 @pytest.mark.parametrize("others, cores, threads, busy", [

@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.transform import Rotation
 
-from grasp_bench.bench import metrics
+from grasp_bench.bench.runner import metrics
 
 
 def _poses(n, seed):

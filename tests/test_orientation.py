@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from grasp_bench.bench.core.interface import ObjectObservation
-from grasp_bench.bench.orientation import (
+from grasp_bench.bench.runner.orientation import (
     grasps_to_object_frame,
     object_rotation,
     presentation_rotation,
@@ -24,7 +24,7 @@ def test_the_rotation_depends_on_object_and_seed_only_and_is_the_same_in_another
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
     assert np.linalg.det(R) == pytest.approx(1.0)
     assert np.array_equal(R, object_rotation("Mug_10f6", 3))
-    code = ("from grasp_bench.bench.orientation import object_rotation; "
+    code = ("from grasp_bench.bench.runner.orientation import object_rotation; "
             "print(object_rotation('Mug_10f6', 3).tobytes().hex())")
     for hashseed in ("0", "12345"):  # str hashing differs per process; the rotation must not
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
@@ -69,7 +69,7 @@ def test_rotated_view_matches_scipy_and_grasps_map_back_exactly():
 
 
 def test_the_module_imports_without_torch_or_the_simulator():
-    code = ("import sys; import grasp_bench.bench.orientation; "
+    code = ("import sys; import grasp_bench.bench.runner.orientation; "
             "print(sorted(m for m in ('torch', 'pybullet', 'grasp_bench.sim') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

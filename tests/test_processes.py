@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grasp_bench.bench.executors import LocalExecutor
-from grasp_bench.bench.store import ResultsStore
-from grasp_bench.bench.sweep import SweepConfig, run_sweep
+from grasp_bench.bench.runner.executors import LocalExecutor
+from grasp_bench.bench.runner.store import ResultsStore
+from grasp_bench.bench.runner.sweep import SweepConfig, run_sweep
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 
@@ -157,7 +157,7 @@ def test_a_killed_worker_fails_only_its_job_and_the_sweep_goes_on(tiny_data, tmp
         executors.append(LocalExecutor(workers))
         return executors[-1]
 
-    monkeypatch.setattr("grasp_bench.bench.sweep.make_executor", make_executor)
+    monkeypatch.setattr("grasp_bench.bench.runner.sweep.make_executor", make_executor)
     killed = []
 
     def kill_the_mug_worker(job):

@@ -5,7 +5,7 @@ import pytest
 from scipy import stats
 from scipy.spatial.transform import Rotation
 
-from grasp_bench.bench.contract import contract_observation
+from grasp_bench.bench.testing.contract import contract_observation
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.interface import ObjectObservation
 from grasp_bench.methods.oracle import OracleSampler

@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from grasp_bench.bench.core import registry
-from grasp_bench.bench.contract import run_contract
+from grasp_bench.bench.testing.contract import run_contract
 from grasp_bench.bench.core.errors import DuplicateMethodError, UnknownMethodError
 
 

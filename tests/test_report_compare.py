@@ -9,7 +9,7 @@ import pytest
 
 from grasp_bench.bench.cli import main
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
+from grasp_bench.bench.runner.store import JobSpec, ResultsStore, TrialRow, job_key
 from grasp_bench.reports.compare import compare_stores
 
 MACHINE = {"cpu": "x", "cpu_capability": "DEFAULT", "blas": "mkl", "mkl": "2024", "mkl_branch": "COMPATIBLE",

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
+from grasp_bench.bench.runner.store import JobSpec, ResultsStore, TrialRow, job_key
 from grasp_bench.reports import plots
 from grasp_bench.reports.report import data_label, write_report
 

@@ -10,7 +10,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
+from grasp_bench.bench.runner.store import JobSpec, ResultsStore, TrialRow, job_key
 
 
 def _job(seed=0, object_="obj-a"):
@@ -75,7 +75,7 @@ def test_kill_during_writes_keeps_only_whole_jobs(tmp_path):
     path = tmp_path / "r.sqlite"
     script = textwrap.dedent(f"""
         import numpy as np, sys
-        from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key
+        from grasp_bench.bench.runner.store import JobSpec, ResultsStore, TrialRow, job_key
         store = ResultsStore({str(path)!r})
         for seed in range(100000):
             ident = dict(method="prior", T=1, split="id", object="o", seed=seed)

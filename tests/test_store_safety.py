@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from grasp_bench.bench import cli
-from grasp_bench.bench.store import (
+from grasp_bench.bench.runner.store import (
     _SCHEMA,
     APPLICATION_ID,
     FORMAT_VERSION,
@@ -91,7 +91,7 @@ def test_processes_creating_stores_at_once_all_succeed(tmp_path):
     script = textwrap.dedent("""
         import sys, time
         from pathlib import Path
-        from grasp_bench.bench.store import ResultsStore
+        from grasp_bench.bench.runner.store import ResultsStore
         root, start = Path(sys.argv[1]), float(sys.argv[2])
         for k in range(12):
             while time.time() < start + 0.25 * k:

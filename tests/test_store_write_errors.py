@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from grasp_bench.bench import cli
-from grasp_bench.bench.store import ResultsStore
+from grasp_bench.bench.runner.store import ResultsStore
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="uses RLIMIT_FSIZE")
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from grasp_bench.bench.store import ResultsStore
-from grasp_bench.bench.sweep import SweepConfig, run_sweep
+from grasp_bench.bench.runner.store import ResultsStore
+from grasp_bench.bench.runner.sweep import SweepConfig, run_sweep
 from grasp_bench.reports.summary import per_budget, per_object, load_frames
 
 
@@ -162,8 +162,8 @@ _GRADIENT_VELOCITY = '''    needs_grad = {needs_grad}
 def test_the_declared_gradient_mode_is_what_the_sweep_latency_and_contract_run(
     needs_grad, tiny_data, tmp_path, plugin_factory
 ):
-    from grasp_bench.bench.contract import contract_observation, run_contract
-    from grasp_bench.bench.latency import measure_methods
+    from grasp_bench.bench.testing.contract import contract_observation, run_contract
+    from grasp_bench.bench.runner.latency import measure_methods
 
     name = f"gb_grad_{needs_grad}".lower()  # a module of its own: the import cache keeps the other
     root = plugin_factory(tmp_path / "plug", name, name, "grad-method")

@@ -6,8 +6,8 @@ import pytest
 
 from grasp_bench.bench import cli
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.store import ResultsStore
-from grasp_bench.bench.sweep import SweepConfig, run_sweep
+from grasp_bench.bench.runner.store import ResultsStore
+from grasp_bench.bench.runner.sweep import SweepConfig, run_sweep
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -75,7 +75,7 @@ def test_more_grasps_per_job_than_fit_are_refused_when_parsing(tmp_path, capsys,
     def never(*args, **kwargs):  # what took the memory: a sweep of 10 million grasps per job
         raise AssertionError("the sweep started")
 
-    monkeypatch.setattr("grasp_bench.bench.sweep.run_sweep", never)
+    monkeypatch.setattr("grasp_bench.bench.runner.sweep.run_sweep", never)
     with pytest.raises(SystemExit) as info:
         cli.main(["sweep", "--grasps", "10000000", "--out", str(tmp_path / "run")])
     err = capsys.readouterr().err
@@ -106,7 +106,7 @@ def test_a_mesh_beyond_the_limit_fails_its_jobs_without_naming_an_option_the_swe
 
 
 def test_an_emd_that_cannot_be_computed_is_stored_missing(tmp_path, tiny_data, monkeypatch):
-    from grasp_bench.bench import metrics
+    from grasp_bench.bench.runner import metrics
 
     monkeypatch.setattr(metrics, "emd", lambda *a, **k: float("nan"))
     config = SweepConfig(out=tmp_path / "run", methods=("oracle",), budgets=(1,), splits=("ood",), grasps=2,

@@ -13,14 +13,15 @@ import h5py
 import numpy as np
 import pytest
 
-from grasp_bench.bench import cli, metrics, sweep
+from grasp_bench.bench import cli
+from grasp_bench.bench.runner import metrics, sweep
 from grasp_bench.bench.data import load_manifest, read_grasp_file
-from grasp_bench.bench.machine_load import LoadMonitor
-from grasp_bench.bench.objects import load_bench_object
+from grasp_bench.bench.runner.machine_load import LoadMonitor
+from grasp_bench.bench.runner.objects import load_bench_object
 from grasp_bench.bench.core.observation import surface_observation
-from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation
-from grasp_bench.bench.store import ResultsStore
-from grasp_bench.bench.sweep import SweepConfig, run_sweep
+from grasp_bench.bench.runner.orientation import grasps_to_object_frame, object_rotation
+from grasp_bench.bench.runner.store import ResultsStore
+from grasp_bench.bench.runner.sweep import SweepConfig, run_sweep
 from grasp_bench.reports.report import write_report
 
 RECORDER = '''

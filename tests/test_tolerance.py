@@ -1,4 +1,4 @@
-"""`bench.tolerance`: perturbations of the requested size, and the success rate falling with them."""
+"""`bench.calibration.tolerance`: perturbations of the requested size, and the success rate falling with them."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from grasp_bench.bench.cli import main
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.tolerance import CENTRE_DEPTH, PoseError, parse_levels, perturb_grasps
+from grasp_bench.bench.calibration.tolerance import CENTRE_DEPTH, PoseError, parse_levels, perturb_grasps
 
 
 def _random_grasps(n: int, seed: int) -> np.ndarray:

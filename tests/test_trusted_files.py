@@ -11,7 +11,7 @@ import pytest
 import trimesh
 
 from grasp_bench.bench import cli
-from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow
+from grasp_bench.bench.runner.store import JobSpec, ResultsStore, TrialRow
 
 
 class _Payload:

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 
 from grasp_bench import __version__
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.interrupts import Terminated, sigterm_as_interrupt
+from grasp_bench.bench.runner.interrupts import Terminated, sigterm_as_interrupt
 from grasp_bench.bench.core.numerics import pin_cpu_numerics
 
 # Subcommand modules and their one-line summaries, in the order `--help` lists them (a test

@@ -123,7 +123,7 @@ def _run_labels(args: argparse.Namespace) -> int:
     import numpy as np
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
-    from grasp_bench.bench.objects import load_bench_object
+    from grasp_bench.bench.runner.objects import load_bench_object
     from grasp_bench.sim import SimConfig
     from grasp_bench.sim.evaluate import evaluate_objects
 
@@ -152,7 +152,7 @@ def _run_labels(args: argparse.Namespace) -> int:
 
 
 def _configure_tolerance(parser: argparse.ArgumentParser) -> None:
-    from grasp_bench.bench.tolerance import DEFAULT_LEVELS
+    from grasp_bench.bench.calibration.tolerance import DEFAULT_LEVELS
 
     parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded)")
     parser.add_argument("--split", default="id", help="split whose positives are perturbed (default id)")
@@ -168,10 +168,10 @@ def _configure_tolerance(parser: argparse.ArgumentParser) -> None:
 
 def _run_tolerance(args: argparse.Namespace) -> int:
     """The simulator's success rate on ground-truth positives under known pose errors
-    (`bench.tolerance`): which nearest-positive errors a sampler can afford."""
+    (`bench.calibration.tolerance`): which nearest-positive errors a sampler can afford."""
     from grasp_bench.bench.data import load_manifest, read_grasp_file
-    from grasp_bench.bench.objects import load_bench_object
-    from grasp_bench.bench.tolerance import parse_levels, tolerance_table
+    from grasp_bench.bench.runner.objects import load_bench_object
+    from grasp_bench.bench.calibration.tolerance import parse_levels, tolerance_table
     from grasp_bench.sim import SimConfig
 
     levels = parse_levels(args.levels)
@@ -277,7 +277,7 @@ def _run_latency(args: argparse.Namespace) -> int:
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
     from grasp_bench.bench.core.devices import resolve_device
-    from grasp_bench.bench.latency import (
+    from grasp_bench.bench.runner.latency import (
         against_column,
         cpu_description,
         format_ratios,
@@ -286,8 +286,8 @@ def _run_latency(args: argparse.Namespace) -> int:
         measure_methods,
         parse_against,
     )
-    from grasp_bench.bench.machine_load import LoadReading, busy_warning, machine_cores
-    from grasp_bench.bench.objects import load_bench_object
+    from grasp_bench.bench.runner.machine_load import LoadReading, busy_warning, machine_cores
+    from grasp_bench.bench.runner.objects import load_bench_object
 
     try:
         budgets = tuple(int(t) for t in args.budgets.split(","))
@@ -352,7 +352,7 @@ def _run_memorisation(args: argparse.Namespace) -> int:
 
     from grasp_bench.bench.core import registry
     from grasp_bench.bench.core.atomic import atomic_path, check_writable
-    from grasp_bench.bench.memorisation import memorisation_rows
+    from grasp_bench.bench.calibration.memorisation import memorisation_rows
     from grasp_bench.bench.core.threads import pinned_threads
 
     if args.samples < 1 or args.grasps < 1 or args.threads < 1 or (args.T is not None and args.T < 1):

@@ -13,7 +13,7 @@ from grasp_bench.bench.core.atomic import atomic_path, check_out_dir, check_writ
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.renamed_options import add_renamed
 from grasp_bench.sim.config import OBJECT_COLLISIONS, SimConfig, parse_options
-from grasp_bench.bench.flex.agreement import POOLS
+from grasp_bench.bench.calibration.flex.agreement import POOLS
 
 _FOLDER_FILES = ("trials.csv", "per_object.csv", "per_category.csv")  # what --acronym --out writes
 _CSV_ROW_BYTES = 64  # an upper bound of one verdict row (index, success, reason, label)
@@ -82,7 +82,7 @@ def read_h5_input(h5: Path, mesh_root: Path):  # noqa: ANN201 - (SimObject, gras
     Reads the file with the dataset's own reader (`bench.data.acronym.read_grasp_file`), so an
     ACRONYM download and a dataset's h5 files are checked the same way.
     """
-    from grasp_bench.bench.flex.acronym_h5 import read_acronym_h5
+    from grasp_bench.bench.calibration.flex.acronym_h5 import read_acronym_h5
 
     data = read_acronym_h5(h5, mesh_root)
     return data.obj, data.grasps, data.labels
@@ -169,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_folders(args: argparse.Namespace, config: SimConfig) -> int:
     """Agreement over whole ACRONYM folders: tables per object and category, then pooled."""
-    from grasp_bench.bench.flex.agreement import (agreement_table, load_labelled_objects,
+    from grasp_bench.bench.calibration.flex.agreement import (agreement_table, load_labelled_objects,
                                                 pooled_agreement, sample_indices,
                                                 simulate_agreement)
 

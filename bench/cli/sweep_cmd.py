@@ -11,10 +11,10 @@ from grasp_bench.bench.core.devices import add_device_argument
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.limits import MAX_SWEEP_GRASPS, bounded_int
 from grasp_bench.bench.core.observation import DEFAULT_VIEWS, OBSERVATIONS
-from grasp_bench.bench.orientation import ORIENTATIONS
+from grasp_bench.bench.runner.orientation import ORIENTATIONS
 
 if TYPE_CHECKING:
-    from grasp_bench.bench.sweep import SweepConfig
+    from grasp_bench.bench.runner.sweep import SweepConfig
 
 # The main job (`grasp-bench sweep` with no options) on 2 cores: every object of `id` and `ood`,
 # every method at T = 1, 2, 5, 10 and its native budget, 594 jobs in 7 min 20 s with its report
@@ -89,7 +89,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def sweep_config(args: argparse.Namespace) -> SweepConfig:
     """The `SweepConfig` of parsed `grasp-bench sweep` arguments (bad values are one-line errors)."""
     from grasp_bench.bench.core.devices import resolve_device
-    from grasp_bench.bench.sweep import SweepConfig
+    from grasp_bench.bench.runner.sweep import SweepConfig
 
     if args.grasps < 1 or (args.objects is not None and args.objects < 1):
         raise GraspBenchError("--grasps and --objects must be positive")
@@ -106,7 +106,7 @@ def sweep_config(args: argparse.Namespace) -> SweepConfig:
 
 
 def run(args: argparse.Namespace) -> int:
-    from grasp_bench.bench.sweep import iter_failures, run_sweep
+    from grasp_bench.bench.runner.sweep import iter_failures, run_sweep
     from grasp_bench.reports.summary import summary_table
 
     config = sweep_config(args)

@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench.core.atomic import check_writable
     from grasp_bench.bench.core.devices import resolve_device
     from grasp_bench.bench.data.manifest import train_data_dir
-    from grasp_bench.bench.locks import exclusive_lock
+    from grasp_bench.bench.runner.locks import exclusive_lock
     from grasp_bench.bench.core.interface import TrainOptions
     from grasp_bench.bench.core.paths import default_train_out
     from grasp_bench.methods.common.trainer import validation_path

@@ -34,7 +34,7 @@ def surface_observation(observation: ObjectObservation, mesh: trimesh.Trimesh,
                         seed: int) -> ObjectObservation:
     """The observation with its cloud replaced by a fresh area-uniform sample of `mesh`, as many
     points as the stored cloud, drawn from a seed derived from (object id, seed) alone (a sha256
-    digest, as `bench.orientation.object_rotation` does): the same for every method, T and
+    digest, as `bench.runner.orientation.object_rotation` does): the same for every method, T and
     process.
 
     Args:

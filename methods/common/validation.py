@@ -33,9 +33,9 @@ from torch import nn
 
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
-from grasp_bench.bench.metrics import nearest_positive_errors
+from grasp_bench.bench.runner.metrics import nearest_positive_errors
 from grasp_bench.bench.core.observation import surface_observation
-from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation, rotate_observation
+from grasp_bench.bench.runner.orientation import grasps_to_object_frame, object_rotation, rotate_observation
 
 __all__ = ["VALIDATION_SPLITS", "nearest_positive_errors", "sampler_validation", "validation_split"]
 
@@ -66,7 +66,7 @@ def sampler_validation(
     The objects (the first `objects` of `split` with a positive; default `validation_split`) are
     read on the first call, and
     the sampler is built once, so the hook costs only its sampling. Each object is shown in
-    `orientations` random orientations (`bench.orientation.object_rotation(object_id, k)`,
+    `orientations` random orientations (`bench.runner.orientation.object_rotation(object_id, k)`,
     k = 0, 1, ...). Columns are `T{T}_rot_deg`, `T{T}_centre_cm` and `T{T}_within`, averaged
     over objects and orientations (sampling seed 0), then `train_T{T}_within` over the first
     `train_objects` training objects, each as fresh surface sample k in orientation k.

@@ -7,7 +7,7 @@ H_t = Exp_{H0}(t Log_{H0}(H1)) is where the sampler would stand at time t if it 
 data, and X(H_t, t, 1) is the network's answer from there: the flow map's endpoint, which only the
 semigroup term trains. Beside it, X(H_t, t, t), the endpoint the flow-matching anchor trains (the
 instantaneous velocity's, a posterior mean of the grasps given H_t). Their errors against the
-nearest positive (`bench.metrics.nearest_positive_errors`), beside those of H_t itself, separate
+nearest positive (`bench.runner.metrics.nearest_positive_errors`), beside those of H_t itself, separate
 two limits:
 
 - near the data (t -> 1) the jump must land at least as close as its start: if it does not, the

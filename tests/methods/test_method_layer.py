@@ -11,7 +11,7 @@ import torch
 
 from grasp_bench.bench import cli
 from grasp_bench.bench.core import registry
-from grasp_bench.bench.contract import CONTRACT_CHECKS, run_contract
+from grasp_bench.bench.testing.contract import CONTRACT_CHECKS, run_contract
 from grasp_bench.bench.core.errors import GraspBenchError, TorchFileError
 from grasp_bench.bench.core.interface import TrainOptions
 from grasp_bench.methods.common.checkpoint import load_torch_file, read_checkpoint, save_checkpoint

@@ -9,7 +9,7 @@ import pytest
 from grasp_bench.bench.core import registry
 from grasp_bench.bench.data.manifest import load_manifest, subset_manifest, write_manifest
 from grasp_bench.bench.core.interface import ObjectObservation, TrainOptions
-from grasp_bench.bench.orientation import grasps_to_object_frame, object_rotation, rotate_observation
+from grasp_bench.bench.runner.orientation import grasps_to_object_frame, object_rotation, rotate_observation
 from grasp_bench.methods.common.torch_sampler import TorchSampler
 from grasp_bench.methods.common.trainer import validation_path
 from grasp_bench.methods.common.validation import nearest_positive_errors

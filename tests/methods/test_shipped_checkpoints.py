@@ -1,6 +1,6 @@
 """Every checkpoint the repository ships (`checkpoints/` and its `partial/` and `acronym/` folders)
 loads strictly into the registered method it names, meets the sampler contract's pose checks
-(`bench.contract`) and samples grasps at the object, so a
+(`bench.testing.contract`) and samples grasps at the object, so a
 stale or broken artifact fails here rather than in a user's sweep; and every registered method
 that needs weights has its shipped default."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from grasp_bench.bench.core import registry
-from grasp_bench.bench.contract import check_rotation_validity, check_shapes_and_dtype
+from grasp_bench.bench.testing.contract import check_rotation_validity, check_shapes_and_dtype
 from grasp_bench.bench.data.manifest import load_manifest
 from grasp_bench.bench.core.interface import ObjectObservation
 from grasp_bench.bench.core.paths import checkpoint_dir

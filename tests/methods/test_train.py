@@ -100,7 +100,7 @@ def test_a_state_from_other_settings_is_refused_unless_fresh(train_data, tmp_pat
 
 def test_a_second_training_into_the_same_out_stops_before_training(tmp_path, capsys):
     from grasp_bench.bench import cli
-    from grasp_bench.bench.locks import exclusive_lock
+    from grasp_bench.bench.runner.locks import exclusive_lock
 
     out = tmp_path / "graspmf.pt"
     with exclusive_lock(tmp_path / "graspmf.pt.lock", lambda holder: GraspBenchError(holder)):  # the first run

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from grasp_bench.bench.flex.acronym_h5 import AcronymGrasps, read_acronym_h5
+from grasp_bench.bench.calibration.flex.acronym_h5 import AcronymGrasps, read_acronym_h5
 from grasp_bench.sim import SimObject
 from grasp_bench.sim.procedural import grasp_pose
 

@@ -13,7 +13,7 @@ import pytest
 from grasp_bench.bench.cli import main
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.sim import SimConfig
-from grasp_bench.bench.flex.agreement import (TUNING_PER_CLASS, agreement_table,
+from grasp_bench.bench.calibration.flex.agreement import (TUNING_PER_CLASS, agreement_table,
                                             load_labelled_objects, pooled_agreement,
                                             sample_indices, simulate_agreement,
                                             tuning_indices)

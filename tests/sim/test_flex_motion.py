@@ -7,8 +7,8 @@ import pytest
 
 from grasp_bench.sim import SimConfig
 from grasp_bench.sim.engine import TrialWorld
-from grasp_bench.bench.flex.agreement import LabelledObject
-from grasp_bench.bench.flex.motion import MEASURES, MotionWorld, motion_table, read_flex_motion, simulate_motion
+from grasp_bench.bench.calibration.flex.agreement import LabelledObject
+from grasp_bench.bench.calibration.flex.motion import MEASURES, MotionWorld, motion_table, read_flex_motion, simulate_motion
 from grasp_bench.sim.precheck import PreChecker
 
 from .conftest import MUG_H5, box, centred_grasp

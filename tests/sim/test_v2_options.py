@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from grasp_bench.sim import Reason, SimConfig, evaluate_grasps
-from grasp_bench.bench.flex.acronym_h5 import read_acronym_h5
+from grasp_bench.bench.calibration.flex.acronym_h5 import read_acronym_h5
 from grasp_bench.sim.config import COST_ONLY_FIELDS, NEUTRAL_DEFAULTS
 from grasp_bench.sim.engine import TrialWorld, _fade_in
 

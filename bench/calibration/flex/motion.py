@@ -15,8 +15,8 @@ the same verdict: it only reads poses) and records the same four measures:
   the same origin and orientation relative to the palm, i.e. how far the object slipped in the
   hand. Only for trials that reach the end (a trial lost earlier has no end pose).
 
-`python -m grasp_bench.bench.flex.motion --acronym DIR [DIR ...]` simulates a pool of grasps
-(`bench.flex.agreement`'s pools) and prints, per category and pooled, the simulated and FleX medians,
+`python -m grasp_bench.bench.calibration.flex.motion --acronym DIR [DIR ...]` simulates a pool of grasps
+(`bench.calibration.flex.agreement`'s pools) and prints, per category and pooled, the simulated and FleX medians,
 their ratio and Spearman's rank correlation per grasp; `--out` writes every trial's row.
 """
 
@@ -39,7 +39,7 @@ from grasp_bench.sim import hand_urdf
 from grasp_bench.sim.config import SimConfig, parse_options
 from grasp_bench.sim.engine import TrialWorld
 from grasp_bench.sim.evaluate import precheck
-from grasp_bench.bench.flex.agreement import (LabelledObject, find_acronym_files, load_labelled_objects,
+from grasp_bench.bench.calibration.flex.agreement import (LabelledObject, find_acronym_files, load_labelled_objects,
                                             sample_indices)
 from grasp_bench.sim.objects import SimObject
 from grasp_bench.sim.pool import WorkerPool

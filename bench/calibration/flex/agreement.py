@@ -6,7 +6,7 @@ from one of three pools, simulates them all in one worker pool, and tabulates th
 counts per object, per category and pooled.
 
 Pools: the *tuning* subset is a fixed stratified draw (`TUNING_PER_CLASS` positives and as many
-negatives per object, seed `TUNING_SEED`) that `bench.flex.calibrate` tunes on; *holdout* is every
+negatives per object, seed `TUNING_SEED`) that `bench.calibration.flex.calibrate` tunes on; *holdout* is every
 other grasp, the grasps on which agreement is reported; *all* is the whole file.
 """
 
@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.flex.acronym_h5 import AcronymGrasps, read_acronym_h5
+from grasp_bench.bench.calibration.flex.acronym_h5 import AcronymGrasps, read_acronym_h5
 from grasp_bench.sim.agreement import Agreement, stratified_subset
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.evaluate import evaluate_objects

@@ -21,18 +21,18 @@ from typing import Any
 import numpy as np
 
 from grasp_bench import __version__
-from grasp_bench.bench import metrics
+from grasp_bench.bench.runner import metrics
 from grasp_bench.bench.core import registry
 from grasp_bench.bench.core.atomic import make_out_dir
 from grasp_bench.bench.data.acronym import read_grasp_file
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.executors import Executor, make_executor
+from grasp_bench.bench.runner.executors import Executor, make_executor
 from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.core.limits import MAX_SWEEP_GRASPS
-from grasp_bench.bench.machine_load import busy_warning
+from grasp_bench.bench.runner.machine_load import busy_warning
 from grasp_bench.bench.core.numerics import SAMPLING_THREADS, numerics_key, numerics_record
-from grasp_bench.bench.objects import BenchObject, file_sha256, load_bench_object
+from grasp_bench.bench.runner.objects import BenchObject, file_sha256, load_bench_object
 from grasp_bench.bench.core.observation import (
     CLOUD_VERSION,
     DEFAULT_VIEWS,
@@ -40,7 +40,7 @@ from grasp_bench.bench.core.observation import (
     partial_observation,
     surface_observation,
 )
-from grasp_bench.bench.orientation import (
+from grasp_bench.bench.runner.orientation import (
     ORIENTATIONS,
     grasps_to_object_frame,
     presentation_rotation,
@@ -48,7 +48,7 @@ from grasp_bench.bench.orientation import (
 )
 from grasp_bench.bench.core.paths import PACKAGE_ROOT
 from grasp_bench.bench.core.threads import pinned_threads
-from grasp_bench.bench.store import JobSpec, ResultsStore, TrialRow, job_key, one_sweep_at_a_time
+from grasp_bench.bench.runner.store import JobSpec, ResultsStore, TrialRow, job_key, one_sweep_at_a_time
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.evaluate import evaluate_grasps
 from grasp_bench.sim.inputs import check_mesh_limits
@@ -80,7 +80,7 @@ class SweepConfig:
     latency_warmup: int = 10
     latency_repeats: int = 5
     latency_threads: int = 1  # torch threads while latency is timed
-    orientation: str = "random"  # how each (object, seed) is presented: bench.orientation
+    orientation: str = "random"  # how each (object, seed) is presented: bench.runner.orientation
     observation: str = "full"  # the full cloud, or each of `views` single views: bench.core.observation
     views: int = DEFAULT_VIEWS  # single views per object under observation="partial"
     device: str = "cpu"  # torch device of the samplers (a `bench.core.devices.resolve_device` result)

@@ -4,7 +4,7 @@ For each training object, the checkpoint samples grasps for the object's stored 
 points a training loop that reuses one cloud would show at every step) and for fresh surface
 samples of the same mesh (`bench.core.observation.surface_observation`, as a sweep draws them), the
 object in its stored pose, and each set is scored by the share of samples within 20 degrees and
-2 cm of a stored positive (`bench.metrics.nearest_positive_errors`). A network that
+2 cm of a stored positive (`bench.runner.metrics.nearest_positive_errors`). A network that
 learnt the shape scores about the same on both (ratio fresh / stored near 1); one that learnt
 the points falls on the fresh samples.
 """
@@ -20,7 +20,7 @@ from grasp_bench.bench.data.manifest import load_manifest
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.core.observation import surface_observation
-from grasp_bench.bench.metrics import nearest_positive_errors
+from grasp_bench.bench.runner.metrics import nearest_positive_errors
 
 __all__ = ["MemorisationRow", "memorisation_rows"]
 

@@ -15,7 +15,7 @@ use while timing, in cores) and `latency_busy` (1: the machine was busy, the fig
 inflated). A format-1 store is upgraded in place on first open (the columns are added, empty for
 its old rows); a grasp-bench that reads only format 1 then refuses it with "upgrade grasp-bench".
 Job keys did not change: a key made before `--orientation` existed is a canonical-orientation
-key (see `bench.sweep.plan_jobs`).
+key (see `bench.runner.sweep.plan_jobs`).
 
 Format 3 added a `view` column to `planned`, `jobs`, `trials` and `samples`: the index of the
 single-view partial cloud a job's method saw (`--observation partial`), NULL for the full
@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.locks import exclusive_lock
+from grasp_bench.bench.runner.locks import exclusive_lock
 from grasp_bench.bench.core.hashing import canonical_json, sha256_json
 
 __all__ = [
@@ -127,7 +127,7 @@ def job_key(identity: dict[str, Any]) -> str:
 class JobSpec:
     """One unit of sweep work and the key that identifies its result.
 
-    `orientation` is how the object is presented (`bench.orientation`: "random" or
+    `orientation` is how the object is presented (`bench.runner.orientation`: "random" or
     "canonical"); it is part of `key`, so runs of the two modes never share results. `view` is
     the single-view partial cloud the method sees (an index into the object's stored views), or
     None for the full surface cloud; a partial job's key includes it.
@@ -182,7 +182,7 @@ def _access_error(path: Path, exc: sqlite3.OperationalError) -> StoreAccessError
 
 
 def one_sweep_at_a_time(store_path: str | Path) -> contextlib.AbstractContextManager[None]:
-    """Hold `<store>.lock` (an advisory `flock`, `bench.locks`) for the block; raise if another
+    """Hold `<store>.lock` (an advisory `flock`, `bench.runner.locks`) for the block; raise if another
     process holds it.
 
     Two sweeps on one store would both run every job and time latencies while the other loads

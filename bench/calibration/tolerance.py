@@ -20,7 +20,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.objects import BenchObject
+from grasp_bench.bench.runner.objects import BenchObject
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.evaluate import evaluate_objects
 

@@ -8,6 +8,6 @@ import pytest
 @pytest.fixture
 def grasp_bench_contract():
     """A callable running every sampler contract check on a class or registered method name."""
-    from grasp_bench.bench.contract import run_contract
+    from grasp_bench.bench.testing.contract import run_contract
 
     return run_contract

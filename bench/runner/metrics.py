@@ -19,7 +19,7 @@ import torch
 from grasp_bench.bench.core.devices import synchronize
 from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.core.lie import pose_distance
-from grasp_bench.bench.machine_load import LoadMonitor, LoadReading, is_busy
+from grasp_bench.bench.runner.machine_load import LoadMonitor, LoadReading, is_busy
 from grasp_bench.bench.core.success import SuccessSummary, summarize_success
 from grasp_bench.bench.core.threads import pinned_threads
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from grasp_bench.bench import metrics
+from grasp_bench.bench.runner import metrics
 from grasp_bench.bench.core import registry
 from grasp_bench.bench.core.interface import ObjectObservation
 
@@ -155,7 +155,7 @@ def cpu_description() -> str:
     """The CPU model (from /proc/cpuinfo where there is one) and the cores this process may use."""
     import platform
 
-    from grasp_bench.bench.machine_load import machine_cores
+    from grasp_bench.bench.runner.machine_load import machine_cores
 
     model = platform.processor() or platform.machine()
     try:

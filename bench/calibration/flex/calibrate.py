@@ -1,8 +1,8 @@
 """Calibrate `SimConfig` jointly on FleX-labelled ACRONYM objects by coordinate descent.
 
-    python -m grasp_bench.bench.flex.calibrate --acronym DIR [DIR ...] [--passes 1] [--log FILE]
+    python -m grasp_bench.bench.calibration.flex.calibrate --acronym DIR [DIR ...] [--passes 1] [--log FILE]
 
-Every setting is scored on the tuning subsets of all objects at once (`bench.flex.agreement`:
+Every setting is scored on the tuning subsets of all objects at once (`bench.calibration.flex.agreement`:
 `TUNING_PER_CLASS` positives and negatives per object), so a change is kept only when it helps
 the pooled figure, not one object. The objective is the pooled balanced accuracy minus a penalty
 for the worst category falling below `--category-floor`. The chosen setting is then scored on
@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from grasp_bench.sim.config import SimConfig
-from grasp_bench.bench.flex.agreement import (agreement_table, load_labelled_objects,
+from grasp_bench.bench.calibration.flex.agreement import (agreement_table, load_labelled_objects,
                                             pooled_agreement, sample_indices, simulate_agreement)
 
 # Candidate values per parameter, searched one parameter at a time (current value kept on ties).
