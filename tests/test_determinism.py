@@ -21,7 +21,9 @@ pytestmark = pytest.mark.skipif(numerics_record()["machine"].lower() not in ("x8
                                 reason="the pin names x86-64 kernels")
 
 # What another CPU would make torch choose, as far as one machine can show it.
-OTHER_CPU = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2", "OMP_NUM_THREADS": "1"}
+# (glibc: a CPU without FMA or AVX2 gets other libm variants, which the simulator calls.)
+OTHER_CPU = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2", "OMP_NUM_THREADS": "1",
+             "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA"}
 THIS_CPU = {"OMP_NUM_THREADS": "2"}
 
 
@@ -30,7 +32,8 @@ def _sweep(tiny_data: Path, out: Path, workers: int, **env: str) -> subprocess.C
             "--split", "ood", "--grasps", "12", "--workers", str(workers), "--data", str(tiny_data),
             "--out", str(out), "--latency-repeats", "1", "--no-progress"]
     clean = {k: v for k, v in os.environ.items()
-             if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "MKL_ENABLE_INSTRUCTIONS", "GRASP_BENCH_NUMERICS")}
+             if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "MKL_ENABLE_INSTRUCTIONS", "GRASP_BENCH_NUMERICS",
+                          "GLIBC_TUNABLES")}
     done = subprocess.run(argv, env={**clean, "TQDM_DISABLE": "1", **env}, capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr
@@ -83,6 +86,7 @@ def test_the_run_record_holds_the_numerics(stores):
     with ResultsStore(stores["pinned-other"] / "results.sqlite", readonly=True) as store:
         record = json.loads(store.frame("runs").config.iloc[0])["numerics"]
     assert record["cpu_capability"] == "DEFAULT" and record["mode"] == "pinned"
+    assert record["glibc_masked"] is (True if sys.platform.startswith("linux") else None)
     assert {"cpu", "blas", "mkl", "mkl_branch", "torch", "torch_git"} <= set(record)
     if record["blas"] == "mkl":
         assert record["mkl_branch"] == "COMPATIBLE" and record["mkl_strict"]

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import platform
+import sys
 
 import pytest
 
-from grasp_bench.bench.core.numerics import PINNED_ENV, numerics_mode, pin_cpu_numerics
+from grasp_bench.bench.core.numerics import GLIBC_MASK, PINNED_ENV, numerics_mode, pin_cpu_numerics
 
 x86 = pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="x86-64 kernels")
 
@@ -15,7 +16,17 @@ x86 = pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), 
 def test_the_pin_overrides_a_users_kernel_choice():
     env = {"ATEN_CPU_CAPABILITY": "avx512", "MKL_CBWR": "AUTO", "PATH": "/bin"}
     assert pin_cpu_numerics(env)
-    assert env == {**PINNED_ENV, "PATH": "/bin"}
+    assert {k: env[k] for k in PINNED_ENV} == PINNED_ENV and env["PATH"] == "/bin"
+
+
+@x86
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's tunables")
+def test_the_pin_keeps_other_glibc_tunables_and_replaces_a_users_cpu_mask():
+    env = {"GLIBC_TUNABLES": "glibc.malloc.check=0:glibc.cpu.hwcaps=-AVX2"}
+    assert pin_cpu_numerics(env)
+    assert env["GLIBC_TUNABLES"] == f"glibc.malloc.check=0:{GLIBC_MASK}"
+    pin_cpu_numerics(env)  # twice: the same
+    assert env["GLIBC_TUNABLES"] == f"glibc.malloc.check=0:{GLIBC_MASK}"
 
 
 def test_native_mode_leaves_the_environment_alone():

@@ -28,7 +28,7 @@ from collections.abc import Sequence
 from grasp_bench import __version__
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.runner.interrupts import Terminated, sigterm_as_interrupt
-from grasp_bench.bench.core.numerics import pin_cpu_numerics
+from grasp_bench.bench.core.numerics import pin_cpu_numerics, restart_pinned
 
 # Subcommand modules and their one-line summaries, in the order `--help` lists them (a test
 # checks that each module registers its command with this summary).
@@ -73,8 +73,11 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `grasp-bench` script; returns the process exit status."""
+    restart = argv is None  # the entry point itself, not a caller in a running program
     argv = sys.argv[1:] if argv is None else list(argv)
     try:  # before any subcommand imports torch: the kernels are chosen when torch starts
+        if restart:
+            restart_pinned()  # returns unless glibc must choose its libm under the pin
         pin_cpu_numerics()
     except ValueError as exc:
         print(f"grasp-bench: error: {exc}", file=sys.stderr)

@@ -10,8 +10,12 @@ first thing). `numerics_record` says what the running process actually uses, for
 run record.
 
 The pin (`PINNED_ENV`): ATen's `default` kernels and MKL's `COMPATIBLE` branch, the only MKL
-branch that MKL accepts on Intel and AMD processors alike. Both run on every x86-64 CPU. A sweep
-also samples with one torch thread (`SAMPLING_THREADS`), whatever the machine's core count.
+branch that MKL accepts on Intel and AMD processors alike. Both run on every x86-64 CPU. glibc's
+libm also picks its `exp`, `sin`, `pow`, ... by the CPU (FMA, FMA4, AVX2 variants), and the
+simulator's physics calls them: `GLIBC_MASK` hides those features from glibc, so every CPU runs
+the baseline variants. glibc reads it only when a process starts, so the CLI starts itself
+again under it (`restart_pinned`); the simulation workers inherit it. A sweep also samples with
+one torch thread (`SAMPLING_THREADS`), whatever the machine's core count.
 `GRASP_BENCH_NUMERICS=native` leaves torch's own choices (faster on some CPUs; results then
 depend on the CPU, and jobs are keyed apart).
 """
@@ -27,8 +31,9 @@ from collections.abc import MutableMapping
 from functools import cache
 from typing import Any
 
-__all__ = ["MODES", "PINNED_ENV", "PINNED_KEY", "COST_VARIANTS", "SAMPLING_THREADS", "numerics_mode", "pin_cpu_numerics", "numerics_record",
-           "numerics_key", "pinned_in_effect"]
+__all__ = ["MODES", "PINNED_ENV", "PINNED_KEY", "COST_VARIANTS", "GLIBC_MASK", "SAMPLING_THREADS",
+           "numerics_mode", "pin_cpu_numerics", "restart_pinned", "numerics_record", "numerics_key",
+           "pinned_in_effect"]
 
 MODES = ("pinned", "native")
 MODE_VARIABLE = "GRASP_BENCH_NUMERICS"
@@ -40,12 +45,17 @@ _MKL_BRANCHES = {0: "OFF", 1: "BRANCH_OFF", 2: "AUTO", 3: "COMPATIBLE", 4: "SSE2
                  8: "SSE4_2", 9: "AVX", 10: "AVX2", 11: "AVX512_MIC", 12: "AVX512", 13: "AVX512_MIC_E1",
                  14: "AVX512_E1"}
 _MKL_CBWR_BRANCH, _MKL_CBWR_STRICT = 1, 0x10000
+# The CPU features glibc's libm chooses its variants by, hidden from it (a GLIBC_TUNABLES entry).
+GLIBC_MASK = "glibc.cpu.hwcaps=-AVX512F,-AVX2,-FMA,-FMA4,-AVX"
+# Whether this process started with the mask (glibc reads it only then).
+_STARTED_MASKED = GLIBC_MASK in os.environ.get("GLIBC_TUNABLES", "").split(":")
 # The environments `bench latency --numerics-cost` times side by side: torch's own choice, each
 # half of the pin alone, and the pin (what each choice costs).
 COST_VARIANTS: dict[str, dict[str, str]] = {
     "native": {MODE_VARIABLE: "native"},
     "aten_default": {MODE_VARIABLE: "native", "ATEN_CPU_CAPABILITY": PINNED_ENV["ATEN_CPU_CAPABILITY"]},
     "mkl_compatible": {MODE_VARIABLE: "native", "MKL_CBWR": PINNED_ENV["MKL_CBWR"]},
+    "glibc_baseline": {MODE_VARIABLE: "native", "GLIBC_TUNABLES": GLIBC_MASK},
     "pinned": {MODE_VARIABLE: "pinned"},
 }
 # torch threads a sweep samples with: some ATen reductions split their work by the thread count,
@@ -79,14 +89,30 @@ def pin_cpu_numerics(environ: MutableMapping[str, str] | None = None) -> bool:
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return False
     environ.update(PINNED_ENV)
+    if sys.platform.startswith("linux"):
+        tunables = [t for t in environ.get("GLIBC_TUNABLES", "").split(":") if t and t != GLIBC_MASK]
+        tunables = [t for t in tunables if not t.startswith("glibc.cpu.hwcaps=")]  # ours decides
+        environ["GLIBC_TUNABLES"] = ":".join([*tunables, GLIBC_MASK])
     return True
 
 
+def restart_pinned() -> None:
+    """Start this command again (`os.execv`, same pid) under the pin, when the pin asks for the
+    glibc mask and this process started without it; return when there is nothing to do.
+
+    Called by the `grasp-bench` entry point alone, before anything else is imported, so the only
+    cost is one interpreter start. A process that was started pinned never restarts (no loop).
+    """
+    if _STARTED_MASKED or not sys.platform.startswith("linux") or not pin_cpu_numerics():
+        return
+    os.execv(sys.executable, [sys.executable, *sys.orig_argv[1:]])  # the same interpreter options too
+
+
 def pinned_in_effect(record: dict[str, Any] | None = None) -> bool:
-    """Whether this process's torch runs the pinned kernels: ATen `default`, and MKL's
-    `COMPATIBLE` branch in STRICT mode (or no MKL at all)."""
+    """Whether this process runs the pinned kernels: ATen `default`, MKL's `COMPATIBLE` branch
+    in STRICT mode (or no MKL at all), and on Linux glibc's baseline libm."""
     record = numerics_record() if record is None else record
-    return record["cpu_capability"] == "DEFAULT" and (
+    return record["cpu_capability"] == "DEFAULT" and record.get("glibc_masked") is not False and (
         record["mkl_branch"] is None or (record["mkl_branch"] == "COMPATIBLE" and record["mkl_strict"]))
 
 
@@ -104,7 +130,8 @@ def numerics_record() -> dict[str, Any]:
     """What decides this process's float results: the CPU, torch's build, the kernels in use.
 
     Keys: mode, machine, cpu, cpu_capability (ATen's), blas, mkl (version), mkl_branch (MKL's
-    CNR branch in use, None without MKL), mkl_strict, torch, torch_git, sampling_threads.
+    CNR branch in use, None without MKL), mkl_strict, glibc (version), glibc_masked (started
+    under `GLIBC_MASK`; None off Linux), torch, torch_git, sampling_threads.
     """
     import torch
 
@@ -113,8 +140,7 @@ def numerics_record() -> dict[str, Any]:
     mkl = re.search(r"Math Kernel Library Version ([\w.\-]+)", config)
     branch, strict = _mkl_branch()
     return {
-        "mode": "pinned" if os.environ.get("MKL_CBWR") == PINNED_ENV["MKL_CBWR"]
-        and os.environ.get("ATEN_CPU_CAPABILITY") == PINNED_ENV["ATEN_CPU_CAPABILITY"] else "native",
+        "mode": "pinned" if all(os.environ.get(k) == v for k, v in PINNED_ENV.items()) else "native",
         "machine": platform.machine(),
         "cpu": _cpu_model(),
         "cpu_capability": torch.backends.cpu.get_cpu_capability(),
@@ -123,6 +149,8 @@ def numerics_record() -> dict[str, Any]:
         "mkl_branch": branch,
         "mkl_strict": strict,
         "torch": torch.__version__,
+        "glibc": platform.libc_ver()[1] or None,
+        "glibc_masked": _STARTED_MASKED if sys.platform.startswith("linux") else None,
         "torch_git": getattr(torch.version, "git_version", None),
         "sampling_threads": SAMPLING_THREADS,
     }
