@@ -221,7 +221,7 @@ def _run_numerics_cost(args: argparse.Namespace) -> int:
         for name, env in COST_VARIANTS.items():
             print(f"timing under {name} numerics ...", flush=True)
             csv = Path(tmp) / f"{name}.csv"
-            child = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR")}
+            child = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "GLIBC_TUNABLES")}
             done = subprocess.run([sys.executable, "-m", "grasp_bench.bench", *argv, "--out", str(csv)],
                                   env={**child, **env}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
             if done.returncode != 0:
