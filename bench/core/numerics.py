@@ -10,7 +10,8 @@ first thing). `numerics_record` says what the running process actually uses, for
 run record.
 
 The pin (`PINNED_ENV`): ATen's `default` kernels and MKL's `COMPATIBLE` branch, the only MKL
-branch that MKL accepts on Intel and AMD processors alike. Both run on every x86-64 CPU. glibc's
+branch that MKL accepts on Intel and AMD processors alike; numpy's OpenBLAS on its `Nehalem`
+kernel and numpy's ufuncs on their baseline loops. All run on every x86-64 CPU. glibc's
 libm also picks its `exp`, `sin`, `pow`, ... by the CPU (FMA, FMA4, AVX2 variants), and the
 simulator's physics calls them: `GLIBC_MASK` hides those features from glibc, so every CPU runs
 the baseline variants. glibc reads it only when a process starts, so the CLI starts itself
@@ -39,7 +40,14 @@ MODES = ("pinned", "native")
 MODE_VARIABLE = "GRASP_BENCH_NUMERICS"
 # What torch reads when it starts: ATen's dispatch level and MKL's conditional numerical
 # reproducibility branch (STRICT: also the same bits whatever the thread count).
-PINNED_ENV = {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "COMPATIBLE,STRICT"}
+# numpy's own: OpenBLAS's kernel (a stack of 4x4 products such as the frame map back goes
+# through it) and its ufunc loops beyond the x86-64-v2 baseline (numpy 2 names, then numpy 1).
+PINNED_ENV = {
+    "ATEN_CPU_CAPABILITY": "default",
+    "MKL_CBWR": "COMPATIBLE,STRICT",
+    "OPENBLAS_CORETYPE": "Nehalem",
+    "NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR AVX512_SKX AVX512F AVX2 FMA3",
+}
 # mkl_cbwr.h: the branch codes `mkl_cbwr_get(MKL_CBWR_BRANCH)` returns.
 _MKL_BRANCHES = {0: "OFF", 1: "BRANCH_OFF", 2: "AUTO", 3: "COMPATIBLE", 4: "SSE2", 6: "SSSE3", 7: "SSE4_1",
                  8: "SSE4_2", 9: "AVX", 10: "AVX2", 11: "AVX512_MIC", 12: "AVX512", 13: "AVX512_MIC_E1",
