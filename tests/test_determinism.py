@@ -23,7 +23,8 @@ pytestmark = pytest.mark.skipif(numerics_record()["machine"].lower() not in ("x8
 # What another CPU would make torch choose, as far as one machine can show it.
 # (glibc: a CPU without FMA or AVX2 gets other libm variants, which the simulator calls.)
 OTHER_CPU = {"ATEN_CPU_CAPABILITY": "default", "MKL_ENABLE_INSTRUCTIONS": "SSE4_2", "OMP_NUM_THREADS": "1",
-             "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA"}
+             "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA", "OPENBLAS_CORETYPE": "Sandybridge",
+             "NPY_DISABLE_CPU_FEATURES": "X86_V3"}
 THIS_CPU = {"OMP_NUM_THREADS": "2"}
 
 
@@ -33,7 +34,7 @@ def _sweep(tiny_data: Path, out: Path, workers: int, **env: str) -> subprocess.C
             "--out", str(out), "--latency-repeats", "1", "--no-progress"]
     clean = {k: v for k, v in os.environ.items()
              if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "MKL_ENABLE_INSTRUCTIONS", "GRASP_BENCH_NUMERICS",
-                          "GLIBC_TUNABLES")}
+                          "GLIBC_TUNABLES", "OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
     done = subprocess.run(argv, env={**clean, "TQDM_DISABLE": "1", **env}, capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr

@@ -139,7 +139,8 @@ def numerics_record() -> dict[str, Any]:
 
     Keys: mode, machine, cpu, cpu_capability (ATen's), blas, mkl (version), mkl_branch (MKL's
     CNR branch in use, None without MKL), mkl_strict, glibc (version), glibc_masked (started
-    under `GLIBC_MASK`; None off Linux), torch, torch_git, sampling_threads.
+    under `GLIBC_MASK`; None off Linux), torch, torch_git, sampling_threads, env (the pin's
+    variables as this process saw them).
     """
     import torch
 
@@ -161,6 +162,7 @@ def numerics_record() -> dict[str, Any]:
         "glibc_masked": _STARTED_MASKED if sys.platform.startswith("linux") else None,
         "torch_git": getattr(torch.version, "git_version", None),
         "sampling_threads": SAMPLING_THREADS,
+        "env": {k: os.environ.get(k) for k in (*PINNED_ENV, "GLIBC_TUNABLES")},  # as this process saw them
     }
 
 
