@@ -25,7 +25,8 @@ from grasp_bench.bench.data.build import (
 )
 from grasp_bench.bench.data.label import simulator_fingerprint
 from grasp_bench.bench.data.manifest import default_data_dir
-from grasp_bench.bench.data.shapes import ID_FAMILIES, WIDE_FAMILIES, make_object
+from grasp_bench.bench.data.shapes import ID_FAMILIES, make_object
+from grasp_bench.bench.data.shapes_wide import WIDE_FAMILIES
 
 EMBEDDED = default_data_dir()
 REVOLVED = [ObjectSpec("Cup", 4, "id"), ObjectSpec("Bottle", 4, "id"), ObjectSpec("Donut", 0, "ood")]

@@ -152,6 +152,20 @@ def test_the_package_keeps_only_its_rooms_at_the_top():
     assert sorted(p.name for p in ROOT.glob("*.py")) == ["__init__.py"]
 
 
+def test_no_module_is_longer_than_the_limit():
+    """Every module of the package (tests aside) stays at most `MAX_LINES` lines long: a longer
+    one is split along its jobs."""
+    long = {}
+    for path in sorted(ROOT.rglob("*.py")):
+        rel = path.relative_to(ROOT).parts
+        if rel[0] not in ROOMS and len(rel) > 1:
+            continue  # tests/, build folders, virtual environments
+        lines = len(path.read_text(encoding="utf-8").splitlines())
+        if lines > MAX_LINES:
+            long["/".join(rel)] = lines
+    assert long == {}
+
+
 @pytest.mark.parametrize(
     ("path", "source", "expected"),
     [

@@ -19,7 +19,8 @@ import pytest
 
 from grasp_bench.bench.runner.executors import LocalExecutor
 from grasp_bench.bench.runner.store import ResultsStore
-from grasp_bench.bench.runner.sweep import SweepConfig, run_sweep
+from grasp_bench.bench.runner.plan import SweepConfig
+from grasp_bench.bench.runner.sweep import run_sweep
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 

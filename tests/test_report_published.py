@@ -113,7 +113,7 @@ def test_the_sweep_command_plans_the_jobs_the_run_planned(tiny_data, tmp_path, s
     from grasp_bench.bench.core import registry
     from grasp_bench.bench.cli import build_parser
     from grasp_bench.bench.cli.sweep_cmd import sweep_config
-    from grasp_bench.bench.runner.sweep import SweepConfig, planned_jobs
+    from grasp_bench.bench.runner.plan import SweepConfig, planned_jobs
 
     settings = dict(settings)
     out = tmp_path / settings.pop("out_name", "run")

@@ -9,7 +9,8 @@ import pandas as pd
 import pytest
 
 from grasp_bench.bench.runner.store import ResultsStore
-from grasp_bench.bench.runner.sweep import SweepConfig, run_sweep
+from grasp_bench.bench.runner.plan import SweepConfig
+from grasp_bench.bench.runner.sweep import run_sweep
 from grasp_bench.reports.summary import per_budget, per_object, load_frames
 
 

@@ -7,7 +7,8 @@ import pytest
 from grasp_bench.bench import cli
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.runner.store import ResultsStore
-from grasp_bench.bench.runner.sweep import SweepConfig, run_sweep
+from grasp_bench.bench.runner.plan import SweepConfig
+from grasp_bench.bench.runner.sweep import run_sweep
 
 
 @pytest.mark.parametrize("argv, message", [

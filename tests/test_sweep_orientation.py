@@ -21,7 +21,8 @@ from grasp_bench.bench.runner.objects import load_bench_object
 from grasp_bench.bench.core.observation import surface_observation
 from grasp_bench.bench.runner.orientation import grasps_to_object_frame, object_rotation
 from grasp_bench.bench.runner.store import ResultsStore
-from grasp_bench.bench.runner.sweep import SweepConfig, run_sweep
+from grasp_bench.bench.runner.plan import SweepConfig
+from grasp_bench.bench.runner.sweep import run_sweep
 from grasp_bench.reports.report import write_report
 
 RECORDER = '''

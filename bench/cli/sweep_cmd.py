@@ -14,7 +14,7 @@ from grasp_bench.bench.core.observation import DEFAULT_VIEWS, OBSERVATIONS
 from grasp_bench.bench.runner.orientation import ORIENTATIONS
 
 if TYPE_CHECKING:
-    from grasp_bench.bench.runner.sweep import SweepConfig
+    from grasp_bench.bench.runner.plan import SweepConfig
 
 # The main job (`grasp-bench sweep` with no options) on 2 cores: every object of `id` and `ood`,
 # every method at T = 1, 2, 5, 10 and its native budget, 594 jobs in 7 min 20 s with its report
@@ -89,7 +89,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def sweep_config(args: argparse.Namespace) -> SweepConfig:
     """The `SweepConfig` of parsed `grasp-bench sweep` arguments (bad values are one-line errors)."""
     from grasp_bench.bench.core.devices import resolve_device
-    from grasp_bench.bench.runner.sweep import SweepConfig
+    from grasp_bench.bench.runner.plan import SweepConfig
 
     if args.grasps < 1 or (args.objects is not None and args.objects < 1):
         raise GraspBenchError("--grasps and --objects must be positive")

@@ -15,7 +15,7 @@ use while timing, in cores) and `latency_busy` (1: the machine was busy, the fig
 inflated). A format-1 store is upgraded in place on first open (the columns are added, empty for
 its old rows); a grasp-bench that reads only format 1 then refuses it with "upgrade grasp-bench".
 Job keys did not change: a key made before `--orientation` existed is a canonical-orientation
-key (see `bench.runner.sweep.plan_jobs`).
+key (see `bench.runner.plan.plan_jobs`).
 
 Format 3 added a `view` column to `planned`, `jobs`, `trials` and `samples`: the index of the
 single-view partial cloud a job's method saw (`--observation partial`), NULL for the full

@@ -7,13 +7,12 @@ start. Why it runs this way: docs/store.md, "How a sweep runs".
 from __future__ import annotations
 
 import contextlib
-import numbers
 import subprocess
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -21,114 +20,35 @@ from typing import Any
 import numpy as np
 
 from grasp_bench import __version__
-from grasp_bench.bench.runner import metrics
-from grasp_bench.bench.core import registry
 from grasp_bench.bench.core.atomic import make_out_dir
-from grasp_bench.bench.data.acronym import read_grasp_file
-from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.runner.executors import Executor, make_executor
 from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
-from grasp_bench.bench.core.limits import MAX_SWEEP_GRASPS
+from grasp_bench.bench.core.numerics import SAMPLING_THREADS, numerics_record
+from grasp_bench.bench.core.observation import partial_observation, surface_observation
+from grasp_bench.bench.core.paths import PACKAGE_ROOT
+from grasp_bench.bench.core.threads import pinned_threads
+from grasp_bench.bench.data.acronym import read_grasp_file
+from grasp_bench.bench.runner import metrics
+from grasp_bench.bench.runner.executors import Executor, make_executor
 from grasp_bench.bench.runner.machine_load import busy_warning
-from grasp_bench.bench.core.numerics import SAMPLING_THREADS, numerics_key, numerics_record
-from grasp_bench.bench.runner.objects import BenchObject, file_sha256, load_bench_object
-from grasp_bench.bench.core.observation import (
-    CLOUD_VERSION,
-    DEFAULT_VIEWS,
-    OBSERVATIONS,
-    partial_observation,
-    surface_observation,
-)
+from grasp_bench.bench.runner.objects import BenchObject, load_bench_object
 from grasp_bench.bench.runner.orientation import (
-    ORIENTATIONS,
     grasps_to_object_frame,
     presentation_rotation,
     rotate_observation,
 )
-from grasp_bench.bench.core.paths import PACKAGE_ROOT
-from grasp_bench.bench.core.threads import pinned_threads
-from grasp_bench.bench.runner.store import JobSpec, ResultsStore, TrialRow, job_key, one_sweep_at_a_time
+from grasp_bench.bench.runner.plan import SweepConfig, _plan
+from grasp_bench.bench.runner.store import JobSpec, ResultsStore, TrialRow, one_sweep_at_a_time
 from grasp_bench.sim.config import SimConfig
 from grasp_bench.sim.evaluate import evaluate_grasps
 from grasp_bench.sim.inputs import check_mesh_limits
 from grasp_bench.sim.objects import SimObject
 
-__all__ = ["SweepConfig", "SweepResult", "run_sweep", "plan_jobs", "planned_jobs", "simulate_chunk"]
+__all__ = ["SweepResult", "run_sweep", "simulate_chunk"]
 
 _EMD_STREAM, _EMD_FLOOR_STREAM = 0x454D44, 0x464C52  # seed-sequence keys of the EMD draws
 _VERSIONED = ("numpy", "torch", "pybullet", "trimesh", "python-fcl", "pot", "scipy")
 _PHASE_CHUNKS_PER_WORKER = 8  # chunks per worker sampled into one phase (its idle tail: < 1 chunk each)
-
-
-@dataclass(frozen=True)
-class SweepConfig:
-    """Arguments of `grasp-bench sweep` (defaults are the CLI's)."""
-
-    out: Path = Path("runs/default")
-    methods: tuple[str, ...] | None = None  # None: every non-variant method with a checkpoint; ("all",): variants too
-    budgets: tuple[int, ...] = (1, 2, 5, 10)
-    splits: tuple[str, ...] = ("id", "ood")
-    objects: int | None = None  # first K objects of each split; None: all
-    grasps: int = 25  # the CLI's default (the main job's size); published results use 100
-    seeds: tuple[int, ...] = (0,)
-    workers: int | None = None
-    backend: str = "local"
-    address: str | None = None
-    data: Path | None = None
-    checkpoints: Path | None = None
-    latency_warmup: int = 10
-    latency_repeats: int = 5
-    latency_threads: int = 1  # torch threads while latency is timed
-    orientation: str = "random"  # how each (object, seed) is presented: bench.runner.orientation
-    observation: str = "full"  # the full cloud, or each of `views` single views: bench.core.observation
-    views: int = DEFAULT_VIEWS  # single views per object under observation="partial"
-    device: str = "cpu"  # torch device of the samplers (a `bench.core.devices.resolve_device` result)
-    chunk: int = 25  # grasps per simulation task
-    sim: SimConfig = field(default_factory=SimConfig)
-
-    def __post_init__(self) -> None:
-        """Refuse values that would fail later (or mean something else), drop repeated entries."""
-        for name in ("methods", "budgets", "splits", "seeds"):
-            values = getattr(self, name)
-            if values is not None:
-                object.__setattr__(self, name, tuple(dict.fromkeys(values)))  # keeps their order
-        if not self.budgets or not self.splits or not self.seeds or self.methods == ():
-            raise GraspBenchError("--methods, --T, --split and --seeds need at least one value each")
-        _at_least(1, grasps=self.grasps, T=min(self.budgets), latency_repeats=self.latency_repeats,
-                  latency_threads=self.latency_threads, chunk=self.chunk)
-        if self.grasps > MAX_SWEEP_GRASPS:
-            raise GraspBenchError(f"--grasps must be at most {MAX_SWEEP_GRASPS} (the EMD of a job grows "
-                                  f"with its square), got {self.grasps}")
-        if self.orientation not in ORIENTATIONS:
-            raise GraspBenchError(f"--orientation must be one of {', '.join(ORIENTATIONS)}, "
-                                  f"got {self.orientation!r}")
-        if self.orientation != "canonical" and any(self.sim.gravity):
-            # Mapping the grasps back is exact only when no force of the trial has a world direction.
-            raise GraspBenchError(f"--orientation {self.orientation} needs a gravity-free simulator "
-                                  f"(gravity is {self.sim.gravity}); use --orientation canonical")
-        if self.observation not in OBSERVATIONS:
-            raise GraspBenchError(f"--observation must be one of {', '.join(OBSERVATIONS)}, "
-                                  f"got {self.observation!r}")
-        _at_least(1, views=self.views)
-        _at_least(0, seeds=min(self.seeds), latency_warmup=self.latency_warmup)
-        if self.objects is not None:
-            _at_least(1, objects=self.objects)
-        if self.workers is not None:
-            _at_least(1, workers=self.workers)
-
-    def describe(self) -> dict[str, Any]:
-        """JSON-ready arguments for the `runs` table."""
-        out = asdict(self)
-        out["sim"] = self.sim.to_dict()
-        return {k: (str(v) if isinstance(v, Path) else v) for k, v in out.items()}
-
-
-def _at_least(low: int, **values: int) -> None:
-    for name, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-            option = "--" + name.replace("_", "-")
-            raise GraspBenchError(f"{option} must be an integer >= {low}, got {value!r}")
 
 
 @dataclass
@@ -178,82 +98,6 @@ def _versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             found[name] = "absent"
     return found
-
-
-@dataclass
-class _Method:
-    name: str
-    cls: type[GraspSampler]
-    entry: registry.MethodEntry
-    checkpoint: Path | None
-    checkpoint_sha256: str | None
-
-
-def _resolve_methods(config: SweepConfig, skipped: list[str]) -> list[_Method]:
-    """The methods to run; without `--methods`, those lacking a checkpoint go to `skipped`."""
-    found, left_out = registry.runnable(config.methods, config.checkpoints)
-    skipped += left_out
-    if not found:
-        raise GraspBenchError("no method to run: none has a checkpoint")
-    return [_Method(e.name, cls, e, ckpt, file_sha256(ckpt) if ckpt else None) for e, cls, ckpt in found]
-
-
-def _object_digest(path: Path, manifest: Manifest) -> str:
-    """sha256 over the grasp file and the mesh it names (both change a job's result)."""
-    mesh = read_grasp_file(path, manifest.mesh_root, load_extras=False).mesh_file
-    return job_key({"h5": file_sha256(path), "mesh": file_sha256(mesh)})
-
-
-def _split_files(manifest: Manifest, split: str, limit: int | None) -> list[Path]:
-    files = manifest.files(split)
-    return files[:limit] if limit is not None else files
-
-
-def plan_jobs(
-    config: SweepConfig, methods: list[_Method], objects: dict[str, list[tuple[str, str]]]
-) -> list[JobSpec]:
-    """Every (method, T, split, object, seed), T over the budgets plus the method's native T.
-
-    Samplers that declare `ignores_budget` (oracle, prior) run once, at their native budget,
-    instead of simulating the same grasps at every T. The orientation enters the key only when
-    it is not `canonical`; the device likewise only when it is not the CPU, so GPU jobs never
-    mix with CPU ones. Under `observation="partial"` every (method, T, split, object, seed)
-    becomes one job per view, keyed with the observation and the view; a full-cloud job is keyed
-    with `CLOUD_VERSION`, the seeded surface sample it shows (`bench.core.observation`). Every key
-    holds the numerics (`bench.core.numerics.numerics_key`): pinned kernels give one key on every
-    CPU, a process without the pin keys its jobs to its own CPU's kernels.
-
-    Args:
-        objects: split -> [(object_id, content digest of its grasp file and mesh)].
-    """
-    jobs = []
-    sim_fingerprint = config.sim.fingerprint()
-    numerics = numerics_key()
-    views: list[int | None] = list(range(config.views)) if config.observation == "partial" else [None]
-    for m in methods:
-        budgets = {m.cls.native_T} if m.cls.ignores_budget else set(config.budgets) | {m.cls.native_T}
-        for T in sorted(budgets):
-            for split, members in objects.items():
-                for object_id, sha in members:
-                    for seed in config.seeds:
-                        for view in views:
-                            identity = {
-                                "method": m.name, "target": m.entry.target, "checkpoint": m.checkpoint_sha256,
-                                "T": T, "split": split, "object": object_id, "object_digest": sha,
-                                "seed": seed, "grasps": config.grasps, "sim": sim_fingerprint,
-                                "numerics": numerics,
-                            }  # fmt: skip
-                            if config.orientation != "canonical":
-                                identity["orientation"] = config.orientation
-                            if config.device != "cpu":  # its latency (and float rounding) differ
-                                identity["device"] = config.device
-                            if view is not None:
-                                identity["observation"], identity["view"] = "partial", view
-                            else:  # a fresh surface sample per (object, seed)
-                                identity["cloud"] = CLOUD_VERSION
-                            jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity),
-                                                config.orientation, view))
-    return jobs
 
 
 class _Pending:
@@ -319,22 +163,6 @@ def _progress(total: int) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, unit="job", desc="sweep", dynamic_ncols=True)
-
-
-def _plan(config: SweepConfig, skipped: list[str]) -> tuple[Manifest, list[_Method], dict[str, list[Path]],
-                                                             list[JobSpec]]:
-    """The dataset, the methods (appending those without a checkpoint to `skipped`), each
-    split's files and every job of a sweep."""
-    manifest = load_manifest(config.data)
-    methods = _resolve_methods(config, skipped)
-    split_files = {s: _split_files(manifest, s, config.objects) for s in config.splits}
-    objects = {s: [(p.stem, _object_digest(p, manifest)) for p in files] for s, files in split_files.items()}
-    return manifest, methods, split_files, plan_jobs(config, methods, objects)
-
-
-def planned_jobs(config: SweepConfig) -> list[JobSpec]:
-    """The jobs `run_sweep(config)` plans, without running any or opening the store."""
-    return _plan(config, [])[3]
 
 
 def run_sweep(
