@@ -108,11 +108,11 @@ def numerics_line(runs: pd.DataFrame) -> str:
     if records and all(r.get("mode") == "pinned" and r.get("cpu_capability") == "DEFAULT" for r in records):
         return ("Numerics: pinned (ATen `default` kernels, MKL `COMPATIBLE`, one sampling thread): the same "
                 "trials on every x86-64 CPU for this torch build, so the bootstrap intervals are the only "
-                "noise ([determinism](docs/determinism.md)).")
+                "noise (grasp-bench's docs/determinism.md).")
     cpus = sorted({f"{r.get('cpu')} ({r.get('cpu_capability')}, {r.get('blas')} {r.get('mkl_branch')})"
                    for r in records if r}) or ["not recorded"]
     floor = CROSS_CPU_SPREAD
     return (f"Numerics: this CPU's own kernels ({'; '.join(cpus)}): trials depend on the CPU. Noise floor "
             f"beside the bootstrap intervals: other kernels moved a (method, T, split)'s SR by up to "
             f"{floor['sr_points']} points and flipped {floor['flipped_share']} of the main job's verdicts "
-            "([determinism](docs/determinism.md)).")
+            "(grasp-bench's docs/determinism.md).")
