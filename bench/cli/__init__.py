@@ -10,8 +10,9 @@ SIGTERM and SIGHUP are handled like Ctrl-C (exit status 143, 129 and 130, each w
 `interrupted` line), and a closed stdout (`| head`) ends the command quietly (141). An `OSError`
 that no command turned into its own line (a full disk, read-only media) is printed as the file
 and the system's reason. Warnings are one line too (`grasp-bench: warning: …`), without the
-source line Python would print; `--debug` keeps Python's format. Before anything imports torch,
-its CPU kernels are pinned (`bench.core.numerics`), so that a job's result is the same on any CPU.
+source line Python would print; `--debug` keeps Python's format. Run as a command, it pins the CPU
+kernels before anything imports torch (`bench.core.numerics`), so that a job's result is the same
+on any CPU; `main(argv)` called from a running program leaves that program's kernels alone.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from collections.abc import Sequence
 from grasp_bench import __version__
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.runner.interrupts import Terminated, sigterm_as_interrupt
-from grasp_bench.bench.core.numerics import pin_cpu_numerics, restart_pinned
+from grasp_bench.bench.core.numerics import numerics_mode, pin_cpu_numerics, restart_pinned
 
 # Subcommand modules and their one-line summaries, in the order `--help` lists them (a test
 # checks that each module registers its command with this summary).
@@ -73,12 +74,13 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `grasp-bench` script; returns the process exit status."""
-    restart = argv is None  # the entry point itself, not a caller in a running program
+    entry_point = argv is None  # the process's own command, not a call from a running program
     argv = sys.argv[1:] if argv is None else list(argv)
-    try:  # before any subcommand imports torch: the kernels are chosen when torch starts
-        if restart:
+    try:
+        numerics_mode()  # a bad GRASP_BENCH_NUMERICS is refused however main is called
+        if entry_point:  # before any subcommand imports torch: kernels are chosen when it starts
             restart_pinned()  # returns unless glibc must choose its libm under the pin
-        pin_cpu_numerics()
+            pin_cpu_numerics()
     except ValueError as exc:
         print(f"grasp-bench: error: {exc}", file=sys.stderr)
         return 2
