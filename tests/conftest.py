@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import trimesh
 
-ACRONYM_DATA = Path(__file__).parent / "data" / "acronym"
+ACRONYM_DATA = Path(__file__).parent / "fixtures" / "acronym"
 
 FAKE_METHOD = '''
 """A third-party method: Euler steps of a tiny fixed "network" towards the cloud centroid."""

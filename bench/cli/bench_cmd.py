@@ -20,7 +20,7 @@ from grasp_bench.bench.core.limits import positive_int
 from grasp_bench.bench.core.paths import PACKAGE_ROOT
 from grasp_bench.bench.core.renamed_options import add_renamed
 
-_DATA = PACKAGE_ROOT / "tests" / "data" / "acronym"  # present in a clone, not in a wheel
+_DATA = PACKAGE_ROOT / "tests" / "fixtures" / "acronym"  # present in a clone, not in a wheel
 _MUG_H5 = _DATA / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
 
 

@@ -1,6 +1,6 @@
 """The method template: written against `grasp_bench.methods.api` alone, and not registered
 (a copy registers itself). The contract and the training contract run over it in
-tests/test_contract.py and tests/methods/test_method_layer.py."""
+tests/bench/testing/test_contract.py and tests/methods/test_method_layer.py."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Shared fixtures of the simulator tests (data copied under tests/data/acronym), and the
+"""Shared fixtures of the simulator tests (data copied under tests/fixtures/acronym), and the
 optional folder of FleX-labelled ACRONYM objects that the slow agreement tests read."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from grasp_bench.bench.calibration.flex.acronym_h5 import AcronymGrasps, read_ac
 from grasp_bench.sim import SimObject
 from grasp_bench.sim.procedural import grasp_pose
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "acronym"
+DATA = Path(__file__).resolve().parents[1] / "fixtures" / "acronym"
 MUG_H5 = DATA / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
 GRIPPER_STL = DATA / "franka_gripper_collision_mesh.stl"
 

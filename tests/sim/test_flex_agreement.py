@@ -20,7 +20,7 @@ from grasp_bench.bench.calibration.flex.agreement import (TUNING_PER_CLASS, agre
 
 from .conftest import DATA, acronym_dir, acronym_dir_skip
 
-FLEX_DATA = Path(__file__).resolve().parents[1] / "data" / "acronym-flex"
+FLEX_DATA = Path(__file__).resolve().parents[1] / "fixtures" / "acronym-flex"
 
 
 def _labels(n_pos: int, n_neg: int) -> np.ndarray:

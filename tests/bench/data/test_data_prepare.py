@@ -1,8 +1,8 @@
 """`grasp-bench data prepare`: a raw ACRONYM folder made into a dataset that train, sweep and
 report read; its split by mesh; its checks, one line each.
 
-The end-to-end test runs on the ACRONYM Mug (tests/data/acronym) and a FleX-labelled Knife
-(tests/data/acronym-flex), with two more Mug "meshes" made in the test's folder by copying the
+The end-to-end test runs on the ACRONYM Mug (tests/fixtures/acronym) and a FleX-labelled Knife
+(tests/fixtures/acronym-flex), with two more Mug "meshes" made in the test's folder by copying the
 Mug's mesh under other ids (one of them at two scales), so that `train`, `val`, `id` and `ood`
 all hold an object. The checks run on boxes written in ACRONYM's layout (cheap to prepare)."""
 
@@ -28,7 +28,7 @@ from grasp_bench.bench.data.prepare import PrepareConfig, UnusableObjectError, p
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.sim.objects import SimObject
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[2] / "fixtures"
 MUG = "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
 KNIFE = "Knife_38c843d1075bd351e652fa812161367_0.016712266939760273.h5"
 SMALL = dict(sdf_points=128, views=1, view_points=32)  # the arrays' sizes, kept small for speed

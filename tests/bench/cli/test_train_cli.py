@@ -16,7 +16,7 @@ from grasp_bench.bench.core import registry
 from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES, MANIFEST_NAME
 from grasp_bench.bench.core.paths import checkpoint_dir
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[3]
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""ACRONYM loader and manifests, on the real Mug example in tests/data/acronym."""
+"""ACRONYM loader and manifests, on the real Mug example in tests/fixtures/acronym."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from grasp_bench.bench.data import (
 )
 from grasp_bench.bench.core.errors import GraspBenchError
 
-ROOT = Path(__file__).parent / "data" / "acronym"
+ROOT = Path(__file__).resolve().parents[2] / "fixtures" / "acronym"
 MUG = ROOT / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
 
 
