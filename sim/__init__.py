@@ -7,8 +7,8 @@ object and a batch of 4x4 grasp poses, output is one verdict per grasp.
     [v.success for v in verdicts], [v.reason.value for v in verdicts]
     evaluate_objects([(obj, grasps), (other, more)])  # many objects, one worker pool
 
-The simulator reads no dataset: `grasp_bench.bench.calibration.flex` scores it against FleX labels over
-ACRONYM folders and searches its settings jointly over them (docs/simulator.md).
+The simulator reads no dataset: `grasp_bench.bench.calibration.flex` scores it against FleX
+labels over ACRONYM folders and searches its settings jointly over them (docs/simulator.md).
 
 Scripts that call `evaluate_grasps` with several workers need the usual
 `if __name__ == "__main__":` guard (workers are spawned, not forked).

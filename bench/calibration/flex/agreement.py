@@ -6,8 +6,9 @@ from one of three pools, simulates them all in one worker pool, and tabulates th
 counts per object, per category and pooled.
 
 Pools: the *tuning* subset is a fixed stratified draw (`TUNING_PER_CLASS` positives and as many
-negatives per object, seed `TUNING_SEED`) that `bench.calibration.flex.calibrate` tunes on; *holdout* is every
-other grasp, the grasps on which agreement is reported; *all* is the whole file.
+negatives per object, seed `TUNING_SEED`) that `bench.calibration.flex.calibrate` tunes on;
+*holdout* is every other grasp, the grasps on which agreement is reported; *all* is the whole
+file.
 """
 
 from __future__ import annotations

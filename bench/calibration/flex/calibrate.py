@@ -2,11 +2,12 @@
 
     python -m grasp_bench.bench.calibration.flex.calibrate --acronym DIR [DIR ...] [--passes 1] [--log FILE]
 
-Every setting is scored on the tuning subsets of all objects at once (`bench.calibration.flex.agreement`:
-`TUNING_PER_CLASS` positives and negatives per object), so a change is kept only when it helps
-the pooled figure, not one object. The objective is the pooled balanced accuracy minus a penalty
-for the worst category falling below `--category-floor`. The chosen setting is then scored on
-the holdout grasps (never used for tuning). One JSON line per setting goes to stdout and --log.
+Every setting is scored on the tuning subsets of all objects at once
+(`bench.calibration.flex.agreement`: `TUNING_PER_CLASS` positives and negatives per object), so
+a change is kept only when it helps the pooled figure, not one object. The objective is the
+pooled balanced accuracy minus a penalty for the worst category falling below
+`--category-floor`. The chosen setting is then scored on the holdout grasps (never used for
+tuning). One JSON line per setting goes to stdout and --log.
 """
 
 from __future__ import annotations

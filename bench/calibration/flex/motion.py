@@ -15,9 +15,9 @@ the same verdict: it only reads poses) and records the same four measures:
   the same origin and orientation relative to the palm, i.e. how far the object slipped in the
   hand. Only for trials that reach the end (a trial lost earlier has no end pose).
 
-`python -m grasp_bench.bench.calibration.flex.motion --acronym DIR [DIR ...]` simulates a pool of grasps
-(`bench.calibration.flex.agreement`'s pools) and prints, per category and pooled, the simulated and FleX medians,
-their ratio and Spearman's rank correlation per grasp; `--out` writes every trial's row.
+`python -m grasp_bench.bench.calibration.flex.motion --acronym DIR [DIR ...]` simulates a pool
+of grasps (`bench.calibration.flex.agreement`'s pools) and prints, per category and pooled, the
+simulated and FleX medians, their ratio and Spearman's rank correlation per grasp; `--out` writes every trial's row.
 """
 
 from __future__ import annotations
