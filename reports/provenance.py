@@ -22,7 +22,7 @@ __all__ = ["sweep_command", "provenance_lines", "numerics_line", "CROSS_CPU_SPRE
 # (method, T, split)'s SR, in points, and the share of verdicts flipped, between the main job on
 # torch's own kernels of one CPU and on another choice of kernels (docs/determinism.md, measured
 # with `grasp-bench report --compare` on two such stores).
-CROSS_CPU_SPREAD = {"sr_points": 1.0, "flipped_share": "0.3 %"}
+CROSS_CPU_SPREAD = {"sr_points": 1.3, "flipped_share": "0.36 %"}
 
 
 def _joined(values) -> str:
