@@ -126,3 +126,18 @@ def test_a_file_that_is_not_a_store_is_refused(tmp_path):
     (tmp_path / "notes.txt").write_text("hello")
     with pytest.raises(GraspBenchError, match="not a grasp-bench results store"):
         compare_stores(a, tmp_path / "notes.txt")
+
+
+def test_the_report_names_the_numerics_and_the_noise_floor():
+    import json
+
+    import pandas as pd
+
+    from grasp_bench.reports.provenance import CROSS_CPU_SPREAD, numerics_line
+
+    pinned = pd.DataFrame({"config": [json.dumps({"numerics": MACHINE})]})
+    assert numerics_line(pinned).startswith("Numerics: pinned") and "noise floor" not in numerics_line(pinned).lower()
+    native = pd.DataFrame({"config": [json.dumps({"numerics": {**MACHINE, "mode": "native"}}), json.dumps({})]})
+    line = numerics_line(native)
+    assert "depend on the CPU" in line and f"up to {CROSS_CPU_SPREAD['sr_points']} points" in line
+    assert "not recorded" not in line  # one run says which CPU; the other said nothing
