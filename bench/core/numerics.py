@@ -118,9 +118,12 @@ def restart_pinned() -> None:
 
 def pinned_in_effect(record: dict[str, Any] | None = None) -> bool:
     """Whether this process runs the pinned kernels: ATen `default`, MKL's `COMPATIBLE` branch
-    in STRICT mode (or no MKL at all), and on Linux glibc's baseline libm."""
+    in STRICT mode (or no MKL at all), on Linux glibc's baseline libm, and numpy's OpenBLAS
+    kernel and ufunc loops as `PINNED_ENV` names them (read from the variables the process saw)."""
     record = numerics_record() if record is None else record
-    return record["cpu_capability"] == "DEFAULT" and record.get("glibc_masked") is not False and (
+    env = record.get("env") or {}
+    numpy_pinned = all(env.get(k) == PINNED_ENV[k] for k in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES"))
+    return record["cpu_capability"] == "DEFAULT" and record.get("glibc_masked") is not False and numpy_pinned and (
         record["mkl_branch"] is None or (record["mkl_branch"] == "COMPATIBLE" and record["mkl_strict"]))
 
 

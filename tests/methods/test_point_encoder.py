@@ -183,4 +183,6 @@ def test_bench_encoder_reports_both_timings_and_the_speed_up(capsys):
     assert "torch threads 1" in out and "max |fast - reference| output" in out
     rows = [line.split() for line in out.splitlines() if line.startswith(("forward,", "forward+"))]
     assert len(rows) == 2 and all(row[-1].endswith("x") and float(row[-1][:-1]) > 0 for row in rows)
-    assert main(["bench", "encoder", "--repeats", "0"]) == 2
+    with pytest.raises(SystemExit) as refused:  # argparse refuses the count: usage, exit status 2
+        main(["bench", "encoder", "--repeats", "0"])
+    assert refused.value.code == 2 and "--repeats: must be a positive integer, got 0" in capsys.readouterr().err

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from grasp_bench.bench.core.numerics import PINNED_KEY, numerics_key, numerics_record
+from grasp_bench.bench.core.numerics import PINNED_ENV, PINNED_KEY, numerics_key, numerics_record
 from grasp_bench.reports.compare import compare_stores
 
 pytestmark = pytest.mark.skipif(numerics_record()["machine"].lower() not in ("x86_64", "amd64"),
@@ -96,6 +96,11 @@ def test_the_run_record_holds_the_numerics(stores):
 def test_a_process_without_the_pin_keys_its_jobs_to_its_cpu():
     record = {**numerics_record(), "cpu_capability": "AVX2", "mkl_branch": "AUTO", "mkl_strict": False}
     assert numerics_key(record).startswith("native:") and "AVX2" in numerics_key(record)
-    pinned = {**record, "cpu_capability": "DEFAULT", "mkl_branch": "COMPATIBLE", "mkl_strict": True}
+    pinned = {**record, "cpu_capability": "DEFAULT", "mkl_branch": "COMPATIBLE", "mkl_strict": True,
+              "glibc_masked": True, "env": {**record["env"], **PINNED_ENV}}
     assert numerics_key(pinned) == PINNED_KEY
     assert numerics_key({**pinned, "mkl_strict": False}) != PINNED_KEY  # STRICT: any thread count
+    assert numerics_key({**pinned, "glibc_masked": False}) != PINNED_KEY  # libm chosen by the CPU
+    assert numerics_key({**pinned, "glibc_masked": None}) == PINNED_KEY  # no glibc (not Linux)
+    for numpy_choice in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES"):  # numpy's kernels too
+        assert numerics_key({**pinned, "env": {**pinned["env"], numpy_choice: None}}) != PINNED_KEY
