@@ -66,6 +66,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     ),
     # The hand and grasp candidates (geometric methods).
     "grasp_bench.sim.gripper": ("GRASP_CENTER_Z", "MAX_OPENING", "gripper_meshes"),
+    "grasp_bench.sim.cloud_filter": ("CloudFilter", "collision_counts", "hand_hulls"),
     "grasp_bench.bench.data.antipodal": ("chord_grasps",),
     # A method's own commands (`grasp_bench.commands`): files, data, metrics, threads, registry.
     "grasp_bench.bench.core.extensions": ("CommandExtension",),

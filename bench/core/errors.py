@@ -7,8 +7,18 @@ turns any of them into one line and a non-zero exit. It sits in the harness's lo
 simulator's own subclasses) without importing anything above it.
 """
 
+import difflib
+from collections.abc import Iterable
+
 __all__ = ["GraspBenchError", "UnknownMethodError", "DuplicateMethodError",
-           "CheckpointMissingError", "TorchFileError"]
+           "CheckpointMissingError", "TorchFileError", "did_you_mean"]
+
+
+def did_you_mean(name: str, known: Iterable[str]) -> str:
+    """" Did you mean 'x'?" for the known name closest to a mistyped one, else "" (for the end
+    of an error's first sentence)."""
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.5)
+    return f" Did you mean {close[0]!r}?" if close else ""
 
 
 class GraspBenchError(Exception):

@@ -7,12 +7,11 @@ class is imported only when a method is first used.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-from grasp_bench.bench.core.errors import DuplicateMethodError, UnknownMethodError
+from grasp_bench.bench.core.errors import DuplicateMethodError, UnknownMethodError, did_you_mean
 from grasp_bench.bench.core.interface import GraspSampler
 
 GROUP = "grasp_bench.methods"
@@ -76,9 +75,7 @@ def get(name: str) -> MethodEntry:
     if name in entries:
         return entries[name]
     known = ", ".join(entries) or "none"
-    close = difflib.get_close_matches(name, entries, n=1, cutoff=0.5)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    raise UnknownMethodError(f"unknown method {name!r}.{hint} Known methods: {known}")
+    raise UnknownMethodError(f"unknown method {name!r}.{did_you_mean(name, entries)} Known methods: {known}")
 
 
 def load_class(name: str) -> type[GraspSampler]:

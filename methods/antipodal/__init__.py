@@ -13,6 +13,6 @@ collision. The clearance stands for the surface between the cloud's points (1024
 chord_grasps`, the ACRONYM-style sampler that labelled the embedded data on the meshes), so this
 method is that generator run on the cloud instead of the mesh.
 
-Modules: `geometry` (normals, antipodal pairs), `hand` (the open hand's convex parts and the
-collision count), `sampler` (the registered `AntipodalSampler`).
+Modules: `geometry` (normals, antipodal pairs), `hand` (its clearance and depths for the open-hand
+check it shares with the sweep's cloud filter, `sim.cloud_filter`), `sampler` (the registered `AntipodalSampler`).
 """
