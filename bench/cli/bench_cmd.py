@@ -14,6 +14,7 @@ from pathlib import Path
 
 from grasp_bench.bench.core.atomic import atomic_path, check_writable
 from grasp_bench.bench.core.devices import add_device_argument
+from grasp_bench.bench.cli import filter_bench_cmd
 from grasp_bench.bench.cli.extend import method_targets
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.limits import positive_int
@@ -398,6 +399,8 @@ TARGETS: dict[str, BenchTarget] = {
                              _configure_tolerance, _run_tolerance),
     "memorisation": BenchTarget("within share on fresh samples of training objects vs their stored clouds",
                                 _configure_memorisation, _run_memorisation),
+    "filter": BenchTarget("cloud filter: false rejections of stored positives by margin, and its cost",
+                          filter_bench_cmd.configure, filter_bench_cmd.run),
 }
 
 

@@ -11,11 +11,15 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from grasp_bench.bench.core.devices import add_device_argument
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.limits import MAX_PREDICT_GRASPS, bounded_int
 from grasp_bench.bench.core.renamed_options import add_renamed
+
+if TYPE_CHECKING:
+    from grasp_bench.sim.cloud_filter import CloudFilter
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -40,6 +44,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--rrd", type=Path, default=None, help="also write a rerun recording of cloud and grasps")
     parser.add_argument("--checkpoint", type=Path, default=None,
                         help="checkpoint file (default: the method's shipped checkpoint)")
+    from grasp_bench.bench.cli.sweep_cmd import add_filter_arguments
+
+    add_filter_arguments(parser, many=False)
     add_device_argument(parser)
     parser.set_defaults(func=run)
 
@@ -55,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.grasps < 1 or (args.T is not None and args.T < 1) or args.seed < 0:
         raise GraspBenchError("--grasps and --T must be positive and --seed >= 0")
+    check = _cloud_filter(args)
     if args.out.suffix != ".npy":
         raise GraspBenchError(f"--out must name a .npy file, got {args.out}")
     check_writable(args.out)  # before sampling, not after
@@ -69,20 +77,26 @@ def run(args: argparse.Namespace) -> int:
     sampler = cls.load(checkpoint, device=device)
     T = args.T or cls.native_T
     started = time.perf_counter()
+    drawn = args.grasps * (args.oversample if check is not None else 1)
     with sampler.grad_mode():
-        result = sampler.sample(sampler.encode(ObjectObservation(args.cloud.stem, cloud)), n=args.grasps, T=T,
+        result = sampler.sample(sampler.encode(ObjectObservation(args.cloud.stem, cloud)), n=drawn, T=T,
                                 seed=args.seed)  # fmt: skip
     synchronize()
-    elapsed_ms = (time.perf_counter() - started) * 1e3
     poses = result.poses
-    if poses.shape != (args.grasps, 4, 4):
-        raise GraspBenchError(f"{args.method} returned poses of shape {poses.shape}, expected ({args.grasps}, 4, 4)")
+    if poses.shape != (drawn, 4, 4):
+        raise GraspBenchError(f"{args.method} returned poses of shape {poses.shape}, expected ({drawn}, 4, 4)")
+    if check is not None:  # the first --grasps survivors, in the sampler's order
+        keep = check.keep(poses, cloud)
+        poses = poses[keep][: args.grasps]
+    elapsed_ms = (time.perf_counter() - started) * 1e3
     with atomic_path(args.out) as tmp, open(tmp, "wb") as f:
         np.save(f, poses)
     finite = int(np.isfinite(poses).all(axis=(1, 2)).sum())
-    print(f"{args.method}: {args.grasps} grasps at T={T} (NFE {result.nfe}) from {len(cloud)} points in "
-          f"{elapsed_ms:.0f} ms on {device}{'' if finite == args.grasps else f', {args.grasps - finite} not finite'}"
-          f" -> {args.out}")  # fmt: skip
+    kept = "" if check is None else (f", {args.filters} filter: {int(keep.sum())} of {drawn} drawn passed"
+                                     + ("" if len(poses) == args.grasps else f", only {len(poses)} written"))
+    print(f"{args.method}: {len(poses)} grasps at T={T} (NFE {result.nfe}) from {len(cloud)} points in "
+          f"{elapsed_ms:.0f} ms on {device}{'' if finite == len(poses) else f', {len(poses) - finite} not finite'}"
+          f"{kept} -> {args.out}")  # fmt: skip
     if args.rrd is not None:
         from grasp_bench.reports.recording import UNSCORED_RGB, log_cloud, log_grasp_markers, open_recording
 
@@ -92,3 +106,20 @@ def run(args: argparse.Namespace) -> int:
         rec.flush()
         print(f"recording: {args.rrd} (open with `rerun {args.rrd}`)")
     return 0
+
+
+def _cloud_filter(args: argparse.Namespace) -> CloudFilter | None:
+    """The filter `--filter` asks for (None: none), its arguments checked in one line each."""
+    from grasp_bench.sim.cloud_filter import CloudFilter, parse_filter
+    from grasp_bench.sim.config import SimConfig
+
+    checks = parse_filter(args.filters)
+    if isinstance(args.oversample, bool) or not isinstance(args.oversample, int) or args.oversample < 1:
+        raise GraspBenchError(f"--oversample must be an integer >= 1, got {args.oversample!r}")
+    if not checks:
+        return None
+    if args.oversample * args.grasps > MAX_PREDICT_GRASPS:
+        raise GraspBenchError(f"--oversample {args.oversample} x --grasps {args.grasps} = "
+                              f"{args.oversample * args.grasps} grasps drawn, more than the {MAX_PREDICT_GRASPS} "
+                              "--grasps allows; lower either")
+    return CloudFilter(checks, args.filter_margin / 1e3, args.filter_min_points, SimConfig().pregrasp_offset)

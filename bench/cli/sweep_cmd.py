@@ -36,6 +36,35 @@ def _names(text: str) -> tuple[str, ...]:
     return tuple(v.strip() for v in text.split(",") if v.strip())
 
 
+def int_or_text(text: str) -> int | str:
+    """An integer, or the text as given, for the command to refuse in one line by name."""
+    try:
+        return int(text)
+    except ValueError:
+        return text
+
+
+def add_filter_arguments(parser: argparse.ArgumentParser, many: bool) -> None:
+    """`--filter`, `--oversample`, `--filter-margin`, `--filter-min-points` (sweep and predict)."""
+    from grasp_bench.bench.core.filter_settings import DEFAULT_MARGIN_M, DEFAULT_MIN_POINTS
+
+    parser.add_argument("--filter", dest="filters", type=_names if many else str,
+                        default=("none",) if many else "none",
+                        help="drop grasps the observed cloud rules out (docs/filter.md): collision (the "
+                             "open hand or its approach within --filter-margin of a cloud point), empty "
+                             "(fewer than --filter-min-points points between the fingers), cloud (both) "
+                             "or none" + (", comma-separated for several rows of jobs" if many else "")
+                             + " (default: none)")
+    parser.add_argument("--oversample", type=int_or_text, default=4, metavar="K",
+                        help="with a filter, the method draws K x --grasps grasps and the first "
+                             "--grasps survivors are kept (default: 4)")
+    parser.add_argument("--filter-margin", type=float, default=1e3 * DEFAULT_MARGIN_M, metavar="MM",
+                        help=f"growth of the hand for the collision check, mm (default: {1e3 * DEFAULT_MARGIN_M:g})")
+    parser.add_argument("--filter-min-points", type=int_or_text, default=DEFAULT_MIN_POINTS, metavar="M",
+                        help=f"fewest cloud points between the fingers for the empty check (default: "
+                             f"{DEFAULT_MIN_POINTS})")
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "sweep",
@@ -81,6 +110,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "(default: full)")
     parser.add_argument("--views", type=int, default=DEFAULT_VIEWS,
                         help=f"single views per object with --observation partial (default: {DEFAULT_VIEWS})")
+    add_filter_arguments(parser, many=True)
     add_device_argument(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
@@ -101,7 +131,8 @@ def sweep_config(args: argparse.Namespace) -> SweepConfig:
         backend=args.backend, address=args.address, data=args.data, checkpoints=args.checkpoints,
         latency_repeats=args.latency_repeats, latency_threads=args.latency_threads,
         orientation=args.orientation, observation=args.observation, views=args.views,
-        device=resolve_device(args.device),
+        device=resolve_device(args.device), filters=args.filters, oversample=args.oversample,
+        filter_margin=args.filter_margin / 1e3, filter_min_points=args.filter_min_points,
     )  # fmt: skip
 
 

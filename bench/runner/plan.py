@@ -19,9 +19,11 @@ from grasp_bench.bench.core.numerics import numerics_key
 from grasp_bench.bench.core.observation import CLOUD_VERSION, DEFAULT_VIEWS, OBSERVATIONS
 from grasp_bench.bench.data.acronym import read_grasp_file
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
+from grasp_bench.bench.runner.filtering import row_name
 from grasp_bench.bench.runner.objects import file_sha256
 from grasp_bench.bench.runner.orientation import ORIENTATIONS
 from grasp_bench.bench.runner.store import JobSpec, job_key
+from grasp_bench.sim.cloud_filter import DEFAULT_MARGIN_M, DEFAULT_MIN_POINTS, NO_FILTER, CloudFilter, parse_filter
 from grasp_bench.sim.config import SimConfig
 
 __all__ = ["SweepConfig", "plan_jobs", "planned_jobs"]
@@ -52,15 +54,19 @@ class SweepConfig:
     device: str = "cpu"  # torch device of the samplers (a `bench.core.devices.resolve_device` result)
     chunk: int = 25  # grasps per simulation task
     sim: SimConfig = field(default_factory=SimConfig)
+    filters: tuple[str, ...] = (NO_FILTER,)  # each a `--filter` name: one row of jobs per method and filter
+    oversample: int = 4  # K: a filtered job's method draws K x grasps
+    filter_margin: float = DEFAULT_MARGIN_M  # the collision check's growth of the hand (m)
+    filter_min_points: int = DEFAULT_MIN_POINTS  # the empty check's fewest closing-region points
 
     def __post_init__(self) -> None:
         """Refuse values that would fail later (or mean something else), drop repeated entries."""
-        for name in ("methods", "budgets", "splits", "seeds"):
+        for name in ("methods", "budgets", "splits", "seeds", "filters"):
             values = getattr(self, name)
             if values is not None:
                 object.__setattr__(self, name, tuple(dict.fromkeys(values)))  # keeps their order
-        if not self.budgets or not self.splits or not self.seeds or self.methods == ():
-            raise GraspBenchError("--methods, --T, --split and --seeds need at least one value each")
+        if not self.budgets or not self.splits or not self.seeds or not self.filters or self.methods == ():
+            raise GraspBenchError("--methods, --T, --split, --seeds and --filter need at least one value each")
         _at_least(1, grasps=self.grasps, T=min(self.budgets), latency_repeats=self.latency_repeats,
                   latency_threads=self.latency_threads, chunk=self.chunk)
         if self.grasps > MAX_SWEEP_GRASPS:
@@ -82,6 +88,23 @@ class SweepConfig:
             _at_least(1, objects=self.objects)
         if self.workers is not None:
             _at_least(1, workers=self.workers)
+        self._check_filters()
+
+    def _check_filters(self) -> None:
+        """Refuse unknown filter names, a bad K or margin, and K x grasps above the --grasps ceiling."""
+        _at_least(1, oversample=self.oversample)
+        filtered = [f for f in self.filters if parse_filter(f)]
+        if filtered:
+            self.cloud_filter(filtered[0])  # the margin and the point count
+            if self.oversample * self.grasps > MAX_SWEEP_GRASPS:
+                raise GraspBenchError(
+                    f"--oversample {self.oversample} x --grasps {self.grasps} = {self.oversample * self.grasps} "
+                    f"grasps drawn per job, more than the {MAX_SWEEP_GRASPS} --grasps allows; lower either")
+
+    def cloud_filter(self, name: str) -> CloudFilter:
+        """The filter `--filter name` runs with this sweep's settings (the simulator's pre-grasp
+        offset is the approach it checks); `name` must not be `none`."""
+        return CloudFilter(parse_filter(name), self.filter_margin, self.filter_min_points, self.sim.pregrasp_offset)
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready arguments for the `runs` table."""
@@ -138,7 +161,10 @@ def plan_jobs(
     becomes one job per view, keyed with the observation and the view; a full-cloud job is keyed
     with `CLOUD_VERSION`, the seeded surface sample it shows (`bench.core.observation`). Every key
     holds the numerics (`bench.core.numerics.numerics_key`): pinned kernels give one key on every
-    CPU, a process without the pin keys its jobs to its own CPU's kernels.
+    CPU, a process without the pin keys its jobs to its own CPU's kernels. Each filter of
+    `filters` other than `none` adds a row of jobs named `METHOD+FILTER`, keyed with the filter,
+    its settings and K (`bench.runner.filtering`); an unfiltered job's key has no filter entry,
+    so it is the key it was before filters existed.
 
     Args:
         objects: split -> [(object_id, content digest of its grasp file and mesh)].
@@ -147,7 +173,9 @@ def plan_jobs(
     sim_fingerprint = config.sim.fingerprint()
     numerics = numerics_key()
     views: list[int | None] = list(range(config.views)) if config.observation == "partial" else [None]
-    for m in methods:
+    filters = {f: None if f == NO_FILTER else {**config.cloud_filter(f).key(), "name": f,
+                                                "oversample": config.oversample} for f in config.filters}
+    for m, (filter_name, filter_key) in ((m, f) for m in methods for f in filters.items()):
         budgets = {m.cls.native_T} if m.cls.ignores_budget else set(config.budgets) | {m.cls.native_T}
         for T in sorted(budgets):
             for split, members in objects.items():
@@ -168,8 +196,11 @@ def plan_jobs(
                                 identity["observation"], identity["view"] = "partial", view
                             else:  # a fresh surface sample per (object, seed)
                                 identity["cloud"] = CLOUD_VERSION
-                            jobs.append(JobSpec(m.name, T, split, object_id, seed, job_key(identity),
-                                                config.orientation, view))
+                            if filter_key is not None:  # only then: unfiltered keys stay as they were
+                                identity["filter"] = filter_key
+                            jobs.append(JobSpec(row_name(m.name, filter_name), T, split, object_id, seed,
+                                                job_key(identity), config.orientation, view,
+                                                None if filter_key is None else filter_name))
     return jobs
 
 

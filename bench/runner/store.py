@@ -20,6 +20,11 @@ key (see `bench.runner.plan.plan_jobs`).
 Format 3 added a `view` column to `planned`, `jobs`, `trials` and `samples`: the index of the
 single-view partial cloud a job's method saw (`--observation partial`), NULL for the full
 surface cloud. Older rows (upgraded in place) are full-cloud jobs, as they were.
+
+Format 4 added two `samples` columns for jobs run through a cloud filter (`--filter`,
+`bench.runner.filtering`): `oversample` (K: the method drew K x N grasps) and `survivors` (how
+many of them the filter kept, before the first N were taken); both NULL for unfiltered jobs and
+for older rows, which are unfiltered. Unfiltered job keys did not change.
 """
 
 from __future__ import annotations
@@ -36,8 +41,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.runner.locks import exclusive_lock
+from grasp_bench.bench.runner.store_files import (
+    StoreAccessError,
+    StoreBusyError,
+    StoreFormatError,
+    StoreUpgradeNeeded,
+    access_error,
+    check_header,
+    connect_readonly,
+)
 from grasp_bench.bench.core.hashing import canonical_json, sha256_json
 
 __all__ = [
@@ -56,9 +69,8 @@ __all__ = [
 ]
 
 APPLICATION_ID = int.from_bytes(b"GBRS", "big")  # grasp-bench results store
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 _TABLES = frozenset({"runs", "planned", "jobs", "trials", "samples"})
-_SQLITE_MAGIC = b"SQLite format 3\x00"
 _LOCKED_RETRY_S = 60.0  # how long opening retries while another process holds the file
 
 _SCHEMA = """
@@ -106,16 +118,18 @@ CREATE TABLE IF NOT EXISTS samples (
     latency_ms REAL, latency_iqr_ms REAL, nfe INTEGER,
     emd REAL, emd_floor REAL, torch_threads INTEGER,
     other_load REAL, latency_busy INTEGER,
-    view INTEGER
+    view INTEGER,
+    oversample INTEGER, survivors INTEGER  -- filtered jobs only: K, grasps the filter kept of K N
 );
 """
 # Columns added after format 1: (table, column, type), added to an older store on first open,
 # in this order (each goes to the end of its table, where the schema above has it).
 _ADDED_COLUMNS = (("samples", "other_load", "REAL"), ("samples", "latency_busy", "INTEGER"),
-                  *((table, "view", "INTEGER") for table in ("planned", "jobs", "trials", "samples")))
+                  *((table, "view", "INTEGER") for table in ("planned", "jobs", "trials", "samples")),
+                  ("samples", "oversample", "INTEGER"), ("samples", "survivors", "INTEGER"))
 _LATENCY_COLUMNS = ("latency_ms", "latency_iqr_ms", "torch_threads", "other_load", "latency_busy")
 _SAMPLE_COLUMNS = ("job_key", "method", "T", "split", "object", "seed", "view", "nfe", "emd",
-                   "emd_floor", *_LATENCY_COLUMNS)
+                   "emd_floor", *_LATENCY_COLUMNS, "oversample", "survivors")
 
 
 def job_key(identity: dict[str, Any]) -> str:
@@ -141,6 +155,12 @@ class JobSpec:
     key: str
     orientation: str = "canonical"
     view: int | None = None
+    filter: str | None = None
+
+    @property
+    def sampler(self) -> str:
+        """The registered method that samples this job's grasps."""
+        return self.method.removesuffix(f"+{self.filter}") if self.filter else self.method
 
 
 @dataclass(frozen=True)
@@ -151,34 +171,6 @@ class TrialRow:
     success: bool
     reason: str
     pose: np.ndarray  # (4, 4)
-
-
-class StoreFormatError(GraspBenchError):
-    """A file that is not a grasp-bench results store (or one of a newer format)."""
-
-
-class StoreUpgradeNeeded(StoreFormatError):
-    """A store of an older format (or from before the marker) opened read-only: it must be
-    upgraded, which needs write access."""
-
-
-class StoreAccessError(GraspBenchError):
-    """A results store that cannot be read or written: read-only media, a full disk, I/O errors."""
-
-
-class StoreBusyError(GraspBenchError):
-    """Another sweep is writing to the same results store."""
-
-
-def _access_error(path: Path, exc: sqlite3.OperationalError) -> StoreAccessError:
-    """One line for an SQLite failure that is about the medium, not the file's contents."""
-    text, hint = str(exc), ""
-    if "readonly" in text or "read-only" in text:
-        text = "read-only media or file; a sweep must write its store: give a writable --out"
-    elif "disk" in text:  # "database or disk is full", "disk I/O error" (also a file-size limit)
-        hint = ("; the store keeps every job written before it (one transaction each): free space and "
-                "rerun the same command to resume")
-    return StoreAccessError(f"{path}: cannot use the results store ({text}){hint}")
 
 
 def one_sweep_at_a_time(store_path: str | Path) -> contextlib.AbstractContextManager[None]:
@@ -219,57 +211,6 @@ def _sql_value(value: Any) -> Any:
     return value.item() if isinstance(value, np.generic) else value
 
 
-def _check_header(path: Path, readonly: bool = False) -> None:
-    """Refuse a non-empty file that is not SQLite, by its first bytes (nothing is opened); when
-    reading, refuse an empty file too (a store is never empty once made)."""
-    if not path.exists():
-        if readonly:
-            raise StoreFormatError(f"{path}: no results store there")
-        return
-    if path.is_dir():
-        raise StoreFormatError(f"{path}: is a folder, not a results store")
-    if not path.is_file():
-        raise StoreFormatError(f"{path}: is a special file (FIFO, socket or device), not a results store")
-    try:
-        with open(path, "rb") as f:
-            head = f.read(len(_SQLITE_MAGIC))
-    except OSError as exc:
-        raise StoreAccessError(f"{path}: cannot read the results store ({exc.strerror or exc})") from None
-    if head and head != _SQLITE_MAGIC:
-        raise StoreFormatError(f"{path}: not a grasp-bench results store (not an SQLite file)")
-    if readonly and not head:
-        raise StoreFormatError(f"{path}: an empty file, not a grasp-bench results store (no sweep has "
-                               "written it); refusing to read it")
-
-
-def _connect_readonly(path: Path) -> sqlite3.Connection:
-    """A connection that does not write `path`'s tables, whatever media it is on.
-
-    Tried in turn, each until a first read works: an ordinary connection with `query_only`
-    (like a writer's, it tidies the WAL files away when it closes), then `mode=ro`, then
-    `immutable=1`, which reads media where SQLite cannot make its shared-memory file (read-only
-    media); the last is only tried when the others fail, since it would not see writes still
-    in a WAL.
-    """
-    uri = Path(path).resolve().as_uri()
-    targets = ((str(path), False), (f"{uri}?mode=ro", True), (f"{uri}?immutable=1", True))
-    for i, (target, is_uri) in enumerate(targets):
-        db = sqlite3.connect(target, uri=is_uri, timeout=60, isolation_level=None)
-        try:
-            db.execute("PRAGMA query_only=ON")
-            db.execute("SELECT count(*) FROM sqlite_master").fetchone()
-        except sqlite3.OperationalError as exc:
-            db.close()
-            if "locked" in str(exc) or i == len(targets) - 1:
-                raise
-            continue
-        except BaseException:
-            db.close()
-            raise
-        return db
-    raise AssertionError("unreachable")
-
-
 class ResultsStore:
     """SQLite results store at `path` (created with its tables on first use).
 
@@ -287,17 +228,17 @@ class ResultsStore:
     def __init__(self, path: str | Path, readonly: bool = False) -> None:
         self.path = Path(path)
         self.readonly = readonly
-        _check_header(self.path, readonly)
+        check_header(self.path, readonly)
         try:
             if readonly:
-                self._db = _connect_readonly(self.path)
+                self._db = connect_readonly(self.path)
             else:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
                 self._db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
         except OSError as exc:
             raise StoreAccessError(f"{self.path}: cannot open the results store ({exc.strerror or exc})") from None
         except sqlite3.OperationalError as exc:
-            raise _access_error(self.path, exc) from None
+            raise access_error(self.path, exc) from None
         except sqlite3.DatabaseError as exc:
             raise StoreFormatError(f"{self.path}: not a grasp-bench results store ({exc})") from None
         try:
@@ -312,7 +253,7 @@ class ResultsStore:
             self._db.execute("PRAGMA synchronous=NORMAL")
         except sqlite3.OperationalError as exc:
             self._db.close()
-            raise _access_error(self.path, exc) from None
+            raise access_error(self.path, exc) from None
         except BaseException:
             self._db.close()
             raise
@@ -475,7 +416,7 @@ class ResultsStore:
                     self._db.execute("ROLLBACK")
             if "locked" in str(exc):
                 raise
-            raise _access_error(self.path, exc) from None
+            raise access_error(self.path, exc) from None
 
     # -- reading ------------------------------------------------------------------------------
     def frame(self, table: str) -> pd.DataFrame:

@@ -30,6 +30,7 @@ from grasp_bench.bench.core.threads import pinned_threads
 from grasp_bench.bench.data.acronym import read_grasp_file
 from grasp_bench.bench.runner import metrics
 from grasp_bench.bench.runner.executors import Executor, make_executor
+from grasp_bench.bench.runner.filtering import FILTERED_OUT, filtered_latency, filtered_sample, row_name
 from grasp_bench.bench.runner.machine_load import busy_warning
 from grasp_bench.bench.runner.objects import BenchObject, load_bench_object
 from grasp_bench.bench.runner.orientation import (
@@ -101,35 +102,48 @@ def _versions() -> dict[str, str]:
 
 
 class _Pending:
-    """A sampled job whose simulation chunks are in flight."""
+    """A sampled job whose simulation chunks are in flight; `grasps` is its N (a filtered job's
+    poses may be fewer: the rest are `filtered_out` trials)."""
 
-    def __init__(self, job: JobSpec, poses: np.ndarray, sample: dict[str, Any], futures: list[Future]):
-        self.job, self.poses, self.sample, self.futures = job, poses, sample, futures
+    def __init__(self, job: JobSpec, poses: np.ndarray, sample: dict[str, Any], futures: list[Future],
+                 grasps: int):
+        self.job, self.poses, self.sample, self.futures, self.grasps = job, poses, sample, futures, grasps
 
     def ready(self) -> bool:
         return all(f.done() for f in self.futures)
 
     def trials(self) -> list[TrialRow]:
         reasons = [r for f in self.futures for r in f.result()]
-        return [TrialRow(i, r == "success", r, self.poses[i]) for i, r in enumerate(reasons)]
+        rows = [TrialRow(i, r == "success", r, self.poses[i]) for i, r in enumerate(reasons)]
+        missing = np.full((4, 4), np.nan)  # no grasp: nothing was simulated
+        return rows + [TrialRow(i, False, FILTERED_OUT, missing) for i in range(len(rows), self.grasps)]
 
 
 def _sample_job(
     sampler: GraspSampler, encoding: Any, obj: BenchObject, job: JobSpec, config: SweepConfig,
-    latency: metrics.LatencyStats | None, rotation: np.ndarray,
+    latency: metrics.LatencyStats | None, rotation: np.ndarray, cloud: np.ndarray,
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    """Sample the job's grasps from the encoding of the object presented rotated by `rotation`,
-    map them back to the object frame, and score the set against the ground truth.
+    """Sample the job's grasps from the encoding of the object presented rotated by `rotation`
+    (through its cloud filter, against `cloud` (N, 3), the points shown, when it has one), map
+    them back to the object frame, and score the set against the ground truth.
 
     Returns:
-        (grasps, 4, 4) float64 poses in the object frame, and the job's `samples` columns.
+        (grasps, 4, 4) float64 poses in the object frame (fewer when filtered), and the job's
+        `samples` columns.
     """
-    result = sampler.sample(encoding, n=config.grasps, T=job.T, seed=job.seed)
-    if result.poses.shape != (config.grasps, 4, 4):
-        raise GraspBenchError(f"returned poses of shape {result.poses.shape}, expected ({config.grasps}, 4, 4)")
+    sample: dict[str, Any] = {"emd": None, "emd_floor": None, **_latency_columns(latency)}
+    if job.filter is None:
+        result = sampler.sample(encoding, n=config.grasps, T=job.T, seed=job.seed)
+        if result.poses.shape != (config.grasps, 4, 4):
+            raise GraspBenchError(f"returned poses of shape {result.poses.shape}, expected ({config.grasps}, 4, 4)")
+        drawn, sample["nfe"] = result.poses, result.nfe
+    else:
+        kept = filtered_sample(sampler, encoding, cloud, config.grasps, job.T, job.seed,
+                               config.cloud_filter(job.filter), config.oversample)
+        drawn, sample["nfe"] = kept.poses, kept.nfe
+        sample["oversample"], sample["survivors"] = config.oversample, kept.survivors
     # canonical: the poses exactly as returned (a product with the identity would turn inf into NaN)
-    poses = result.poses if job.orientation == "canonical" else grasps_to_object_frame(result.poses, rotation)
-    sample: dict[str, Any] = {"nfe": result.nfe, "emd": None, "emd_floor": None, **_latency_columns(latency)}
+    poses = drawn if job.orientation == "canonical" else grasps_to_object_frame(drawn, rotation)
     finite = np.isfinite(poses).all(axis=(1, 2))
     truth = obj.reference_grasps(job.view)  # a single view: the positives it observed
     if len(truth) and finite.any():
@@ -187,8 +201,10 @@ def run_sweep(
         result.skipped = len(jobs) - len(todo)
         if not todo and not retime:
             return result
-        described = {**config.describe(), "native_T": {m.name: m.cls.native_T for m in methods},
-                     "method_info": {m.name: m.cls.report_info() for m in methods},
+        rows = [(m, row_name(m.name, f), f) for m in methods for f in config.filters]
+        described = {**config.describe(), "native_T": {name: m.cls.native_T for m, name, _ in rows},
+                     "method_info": {name: {**m.cls.report_info(), **({"filter": f} if name != m.name else {})}
+                                     for m, name, f in rows},
                      "data_dir": str(manifest.root.resolve()), "manifest_hash": manifest.hash,
                      "numerics": numerics_record()}
         run_id = store.start_run(
@@ -250,7 +266,7 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
             chunks = [poses[i : i + config.chunk] for i in range(0, len(poses), config.chunk)]
             futures = [executor.submit(simulate_chunk, payloads[(job.split, job.object)], sim_cfg, c)
                        for c in chunks]  # fmt: skip
-            pending.append(_Pending(job, poses, sample, futures))
+            pending.append(_Pending(job, poses, sample, futures, config.grasps))
         while pending:
             finish(pending.popleft())
         batch.clear()
@@ -300,10 +316,15 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
         if (job.method, job.T) in latencies or (job.method, job.T) in result.untimed:
             continue
         try:
-            latencies[(job.method, job.T)] = stats = metrics.sampler_latency(
-                sampler_for(job.method), presented(job)[1], config.grasps, job.T,
-                config.latency_warmup, config.latency_repeats, threads=config.latency_threads,
-            )
+            timing = dict(warmup=config.latency_warmup, repeats=config.latency_repeats,
+                          threads=config.latency_threads)
+            if job.filter is None:
+                stats = metrics.sampler_latency(sampler_for(job.sampler), presented(job)[1], config.grasps,
+                                                job.T, **timing)
+            else:  # the call a robot waits for: K x N draws, then the filter
+                stats = filtered_latency(sampler_for(job.sampler), presented(job)[1], config.grasps, job.T,
+                                         config.cloud_filter(job.filter), config.oversample, **timing)
+            latencies[(job.method, job.T)] = stats
         except Exception as exc:  # noqa: BLE001 - reported; the jobs still run and are re-timed later
             message = str(exc) if isinstance(exc, GraspBenchError) else f"{type(exc).__name__}: {exc}"
             result.untimed[(job.method, job.T)] = message
@@ -317,19 +338,20 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
     batch: list[tuple[JobSpec, np.ndarray, dict[str, Any]]] = []
     for job in todo:
         try:
-            sampler = sampler_for(job.method)
+            sampler = sampler_for(job.sampler)
             R, observation = presented(job)
             # The full cloud is a fresh surface sample per seed, and under `random` its rotation
             # too; only a canonical single view is the same for every seed.
             same_every_seed = job.orientation == "canonical" and job.view is not None
-            ekey = (job.method, job.split, job.object, None if same_every_seed else job.seed, job.view)
+            ekey = (job.sampler, job.split, job.object, None if same_every_seed else job.seed, job.view)
             # One thread: torch splits some reductions by its thread count, so a job sampled with
             # another count (another machine's cores) would round otherwise (bench.core.numerics).
             with sampler.grad_mode(), pinned_threads(SAMPLING_THREADS):  # grad: as `bench latency` times it
                 if ekey not in encodings:
                     encodings[ekey] = sampler.encode(observation)
                 poses, sample = _sample_job(sampler, encodings[ekey], objects[(job.split, job.object)],
-                                            job, config, latencies.get((job.method, job.T)), R)  # fmt: skip
+                                            job, config, latencies.get((job.method, job.T)), R,
+                                            observation.cloud)  # fmt: skip
         except Exception as exc:  # noqa: BLE001 - a broken method fails its jobs, not the sweep
             message = f"{type(exc).__name__}: {exc}" if not isinstance(exc, GraspBenchError) else str(exc)
             store.write_failure(run_id, job, message)

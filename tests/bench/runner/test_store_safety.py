@@ -33,8 +33,12 @@ def _digest(path):
 
 
 def _old_schema(version):
-    """The tables as a grasp-bench of store format `version` (1 or 2) created them."""
-    schema = re.sub(r"\n    view INTEGER,(?=\n)", "", _SCHEMA)  # trials: before its PRIMARY KEY
+    """The tables as a grasp-bench of store format `version` (1, 2 or 3) created them."""
+    schema = re.sub(r",\n    oversample INTEGER, survivors INTEGER[^\n]*(?=\n\))", "", _SCHEMA)  # format 4
+    assert "oversample" not in schema
+    if version == 3:
+        return schema
+    schema = re.sub(r"\n    view INTEGER,(?=\n)", "", schema)  # trials: before its PRIMARY KEY
     schema = re.sub(r",\n    view INTEGER[^\n]*(?=\n\))", "", schema)  # the other tables: last
     assert "view" not in schema
     if version == 1:
@@ -144,7 +148,7 @@ def test_a_format_1_store_is_upgraded_in_place_and_keeps_its_rows(tmp_path):
     assert samples.loc["new", "latency_busy"] == 1 and samples.loc["new", "other_load"] == 1.8
     assert samples.loc["old", "latency_busy"] == 0 and samples.loc["old", "latency_ms"] == 3.0
     with sqlite3.connect(path) as db:
-        assert db.execute("PRAGMA user_version").fetchone()[0] == FORMAT_VERSION == 3
+        assert db.execute("PRAGMA user_version").fetchone()[0] == FORMAT_VERSION == 4
 
 
 def test_a_format_2_store_gains_the_view_column_and_its_jobs_stay_full_cloud_jobs(tmp_path):
@@ -168,6 +172,28 @@ def test_a_format_2_store_gains_the_view_column_and_its_jobs_stay_full_cloud_job
         assert pd.isna(frames[table].loc["old", "view"]), table
         assert frames[table].loc["new", "view"] == 2, table
     assert frames["samples"].loc["new", "view"] == 2
+
+
+def test_a_format_3_store_gains_the_filter_columns_and_its_jobs_stay_unfiltered(tmp_path):
+    path = tmp_path / "results.sqlite"
+    with sqlite3.connect(path) as db:
+        db.executescript(_old_schema(3))
+        db.execute("INSERT INTO samples VALUES ('old', 'prior', 1, 'id', 'o', 0, 2.5, 0.1, 0, 0.9, 0.4, 1, 0.2, 0, NULL)")
+        db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+        db.execute("PRAGMA user_version = 3")
+    db.close()
+    with ResultsStore(path) as store:
+        run = store.start_run({}, {}, {}, {}, None)
+        job = JobSpec("prior+cloud", 1, "id", "o", 0, "new", filter="cloud")
+        store.write_job(run, job, [TrialRow(0, False, "filtered_out", np.full((4, 4), np.nan))],
+                        {"nfe": 0, "oversample": 4, "survivors": 0})
+        samples = store.frame("samples").set_index("job_key")
+    assert samples.loc["old", "latency_ms"] == 2.5 and samples.loc[["old"], ["oversample", "survivors"]].isna().all(axis=None)
+    assert samples.loc["new", "oversample"] == 4 and samples.loc["new", "survivors"] == 0
+    assert job.sampler == "prior"
+    with sqlite3.connect(path) as db:
+        assert db.execute("PRAGMA user_version").fetchone()[0] == FORMAT_VERSION
+    db.close()
 
 
 def _small_store(run_dir):
