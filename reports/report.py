@@ -119,6 +119,9 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
         result.files += tables.write_table(partial, folder / "partial_table")
     latency = tables.latency_table(budgets)
     failures = tables.failure_table(frames["trials"])
+    filtered = tables.filter_table(every["trials"], every["samples"])
+    if not filtered.empty:
+        result.files += tables.write_table(filtered, folder / "filter_table", ("md", "csv"))
     result.files += tables.write_table(main, folder / "main_table")
     result.files += tables.write_table(latency, folder / "latency_table", ("md", "csv"))
     result.files += tables.write_table(budgets, folder / "budget_table", ("csv",))
@@ -160,7 +163,8 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     result.missing_jobs, result.failed_jobs = len(missing), len(failed)
     result.notes += completeness_notes(missing, failed)
     modes = orientations(every["runs"], every["planned"])
-    sections = _MarkdownSections(variants, against_paper, provenance_lines(every["runs"], every["planned"], every["jobs"]))
+    sections = _MarkdownSections(variants, against_paper, provenance_lines(every["runs"], every["planned"], every["jobs"]),
+                                 filtered)
     _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial, sections,
                     numerics=numerics_line(every["runs"]))
     result.files.append(folder / "report.md")
@@ -174,6 +178,7 @@ class _MarkdownSections:
     variants: pd.DataFrame
     against_paper: dict[str, pd.DataFrame]
     provenance: list[str]
+    filtered: pd.DataFrame | None = None  # `tables.filter_table`
 
     def table_lines(self) -> list[str]:
         """The variants' and the paper's tables, for after the main table."""
@@ -187,6 +192,10 @@ class _MarkdownSections:
                 out += [f"## {titles[name]}", "",
                         f"`paper` columns: {PAPER_SOURCE}; copied, not measured here. The others: this "
                         "store (SR mean across objects).", "", table.to_markdown(index=False), ""]
+        if self.filtered is not None and not self.filtered.empty:
+            out += ["## Cloud filter (rows `METHOD+FILTER`: K x N grasps drawn, the first N the filter kept "
+                    "simulated, a shortfall counted as failures; docs/filter.md)", "",
+                    self.filtered.to_markdown(index=False), ""]
         return out
 
     def provenance_lines(self) -> list[str]:

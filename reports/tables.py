@@ -9,7 +9,8 @@ import pandas as pd
 
 from grasp_bench.reports.summary import is_main_row, reference_methods
 
-__all__ = ["main_table", "variants_table", "table_splits", "latency_table", "write_table", "failure_table"]
+__all__ = ["main_table", "variants_table", "table_splits", "latency_table", "write_table", "failure_table",
+           "filter_table"]
 
 
 def _pm(mean: float, std: float, scale: float = 1.0, digits: int = 1) -> str:
@@ -127,6 +128,26 @@ def failure_table(trials: pd.DataFrame) -> pd.DataFrame:
     fractions = counts.div(counts.sum(axis=1), axis=0).round(4)
     fractions.insert(0, "trials", counts.sum(axis=1))
     return fractions.reset_index()
+
+
+def filter_table(trials: pd.DataFrame, samples: pd.DataFrame) -> pd.DataFrame:
+    """Per row swept through a cloud filter (`--filter`; method `METHOD+FILTER`), T, split and
+    observation: K, jobs, `passed %` (of the K N grasps drawn, the share the filter kept),
+    `filled %` (of the N grasps per job, the share its survivors filled; the rest are
+    `filtered_out` failures) and `short jobs` (fewer than N survivors). Empty without such jobs."""
+    columns = ["method", "T", "split", "observation", "K", "jobs", "passed %", "filled %", "short jobs"]
+    if "oversample" not in samples or samples.oversample.isna().all() or trials.empty:
+        return pd.DataFrame(columns=columns)
+    s = samples[samples.oversample.notna()]
+    s = s.assign(N=s.job_key.map(trials.groupby("job_key").size())).dropna(subset=["N"])
+    s = s.assign(passed=s.survivors / (s.oversample * s.N), filled=np.minimum(s.survivors, s.N) / s.N,
+                 short=s.survivors < s.N, observation=np.where(s["view"].isna(), "full", "partial"))
+    table = s.groupby(["method", "T", "split", "observation"], as_index=False).agg(
+        K=("oversample", "max"), jobs=("job_key", "size"), passed=("passed", "mean"), filled=("filled", "mean"),
+        short=("short", "sum"))
+    table["K"], table["short"] = table.K.astype(int), table.short.astype(int)
+    table["passed"], table["filled"] = (100 * table.passed).round(1), (100 * table.filled).round(1)
+    return table.set_axis(columns, axis=1)
 
 
 def write_table(df: pd.DataFrame, stem: Path, formats: tuple[str, ...] = ("md", "csv", "tex")) -> list[Path]:

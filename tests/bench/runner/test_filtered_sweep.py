@@ -2,6 +2,7 @@
 counted as failures, and every unfiltered job key as it was before filters existed."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from grasp_bench.bench.core.errors import GraspBenchError
@@ -12,6 +13,7 @@ from grasp_bench.bench.runner.filtering import FILTERED_OUT
 from grasp_bench.bench.runner.plan import SweepConfig, planned_jobs
 from grasp_bench.bench.runner.store import ResultsStore, job_key
 from grasp_bench.bench.runner.sweep import run_sweep
+from grasp_bench.reports.report import write_report
 from grasp_bench.reports.summary import load_frames, per_budget, per_object, summary_table
 
 
@@ -45,6 +47,13 @@ def test_a_filtered_sweep_records_its_rows_k_survivors_and_nfe(tiny_data, tmp_pa
     table = per_budget(per_object(frames["trials"], frames["samples"]))
     assert set(table.method) == {"towards-centroid", "towards-centroid+cloud", "prior", "prior+cloud"}
     assert "prior+cloud" in summary_table(config.out / "results.sqlite")
+    report = write_report(config.out, recording=False)
+    main = pd.read_csv(report.folder / "main_table.csv")
+    assert {"prior", "prior+cloud", "towards-centroid+cloud"} <= set(main.method)  # rows of their own
+    filtered = pd.read_csv(report.folder / "filter_table.csv").set_index("method")
+    assert filtered.loc["prior+cloud", "K"] == 8 and filtered.loc["prior+cloud", "short jobs"] == 1
+    assert filtered.loc["prior+cloud", "filled %"] == round(100 * prior.survivors / 6, 1)
+    assert "## Cloud filter" in (report.folder / "report.md").read_text()
 
 
 def test_a_filter_with_no_survivors_is_recorded_not_a_crash(tiny_data, tmp_path, plugin_path):
