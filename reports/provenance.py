@@ -32,11 +32,12 @@ def _joined(values) -> str:
 def sweep_command(config: dict) -> str:
     """The `grasp-bench sweep` command line that plans the same jobs as a run with `config`
     (its `runs.config`) and times them alike: the methods it ran (those it resolved, when it was
-    given none), budgets, splits, objects, grasps, seeds, presentation, observation, device, the
+    given none), budgets, splits, objects, grasps, seeds, presentation, observation, cloud filter, device, the
     folders it read and wrote, and the latency settings. Left out: what changes no stored
     figure (workers, backend, progress)."""
     parts = ["grasp-bench", "sweep"]
-    methods = config.get("methods") or list(config.get("method_info", {})) or list(config.get("native_T", {}))
+    resolved = [m for m, info in config.get("method_info", {}).items() if not info.get("filter")]  # not METHOD+FILTER
+    methods = config.get("methods") or resolved or list(config.get("native_T", {}))
     if methods:
         parts += ["--methods", _joined(methods)]
     parts += ["--T", _joined(config.get("budgets", ())), "--split", _joined(config.get("splits", ()))]
@@ -47,6 +48,10 @@ def sweep_command(config: dict) -> str:
         parts += ["--orientation", str(config.get("orientation", "canonical"))]
     if config.get("observation", "full") != "full":
         parts += ["--observation", str(config["observation"]), "--views", str(config.get("views"))]
+    if [f for f in config.get("filters", ["none"]) if f != "none"]:  # the cloud filter and its settings
+        parts += ["--filter", _joined(config["filters"]), "--oversample", str(config["oversample"]),
+                  "--filter-margin", repr(1e3 * config["filter_margin"]),
+                  "--filter-min-points", str(config["filter_min_points"])]
     if config.get("device", "cpu") != "cpu":
         parts += ["--device", str(config["device"])]
     for flag in ("data", "checkpoints", "out"):

@@ -177,9 +177,10 @@ class CloudFilter:
         object.__setattr__(self, "checks", tuple(c for c in CHECKS if c in self.checks))  # one order
 
     def key(self) -> dict[str, object]:
-        """What changes the filter's verdicts, for a job key (JSON-ready)."""
-        return {"version": FILTER_VERSION, "checks": list(self.checks), "margin": float(self.margin),
-                "min_points": int(self.min_points), "approach": float(self.approach)}
+        """What changes the filter's verdicts, for a job key (JSON-ready; lengths to the nanometre,
+        so that a margin given in mm and one given in m key alike)."""
+        return {"version": FILTER_VERSION, "checks": list(self.checks), "margin": round(float(self.margin), 9),
+                "min_points": int(self.min_points), "approach": round(float(self.approach), 9)}
 
     def rejections(self, poses: np.ndarray, cloud: np.ndarray) -> dict[str, np.ndarray]:
         """Each check's verdict on each grasp.

@@ -9,7 +9,7 @@ import pytest
 
 from grasp_bench.bench.cli import main
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.runner.store import JobSpec, ResultsStore, TrialRow, job_key
+from grasp_bench.bench.runner.store import FORMAT_VERSION, JobSpec, ResultsStore, TrialRow, job_key
 from grasp_bench.reports.compare import compare_stores
 
 MACHINE = {"cpu": "x", "cpu_capability": "DEFAULT", "blas": "mkl", "mkl": "2024", "mkl_branch": "COMPATIBLE",
@@ -117,7 +117,7 @@ def test_stores_of_different_formats_are_refused(tmp_path):
     db = sqlite3.connect(b)
     db.execute("PRAGMA user_version = 2")
     db.close()
-    with pytest.raises(GraspBenchError, match="format 3.*format 2"):
+    with pytest.raises(GraspBenchError, match=f"format {FORMAT_VERSION}.*format 2"):
         compare_stores(a, b)
 
 

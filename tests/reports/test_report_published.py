@@ -105,6 +105,7 @@ def test_the_sweep_command_replays_the_run_config():
     dict(methods=("oracle",), objects=1, seeds=(0, 2)),
     dict(methods=None, orientation="canonical", latency_repeats=2, latency_threads=2),
     dict(methods=("prior",), observation="partial", views=2, out_name="a run"),
+    dict(methods=None, filters=("none", "cloud"), oversample=3, filter_margin=0.0023, filter_min_points=2),
 ])  # fmt: skip
 def test_the_sweep_command_plans_the_jobs_the_run_planned(tiny_data, tmp_path, settings):
     """The replayed command, parsed by the real CLI, plans the very jobs (same keys) the run did."""
@@ -121,6 +122,8 @@ def test_the_sweep_command_plans_the_jobs_the_run_planned(tiny_data, tmp_path, s
     described = ran.describe()
     if ran.methods is None:  # what the sweep records beside its arguments: the methods it resolved
         described["method_info"] = {entry.name: {} for entry, _, _ in registry.runnable(None)[0]}
+        described["method_info"] |= {f"{m}+{f}": {"filter": f} for m in list(described["method_info"])
+                                     for f in ran.filters if f != "none"}  # its filtered rows
     args = build_parser().parse_args(shlex.split(sweep_command(described))[1:])
     replayed = sweep_config(args)
     assert [j.key for j in planned_jobs(replayed)] == [j.key for j in planned_jobs(ran)]

@@ -350,3 +350,24 @@ def test_partial_observation_without_stored_views_fails_each_job_with_the_reason
         SweepConfig(observation="sideways")
     with pytest.raises(Exception, match="--views must be an integer >= 1"):
         SweepConfig(observation="partial", views=0)
+
+
+def test_the_cloud_filter_sees_only_the_single_view_its_method_was_shown(viewed_data, tmp_path, recorders,
+                                                                         monkeypatch):
+    filtered = []
+
+    def recording(sampler, encoding, cloud, *args, **kwargs):
+        filtered.append(np.asarray(cloud, np.float64))
+        return sweep_filtered_sample(sampler, encoding, cloud, *args, **kwargs)
+
+    sweep_filtered_sample = sweep.filtered_sample
+    monkeypatch.setattr(sweep, "filtered_sample", recording)
+    result = run_sweep(_config(viewed_data, tmp_path / "run", methods=("recorder-a",), seeds=(0,),
+                               observation="partial", views=2, filters=("cloud",)), progress=False)
+    assert result.failed == [] and result.done == 2
+    shown = [np.asarray(cloud, np.float64) for *_, cloud in recorders.SEEN]
+    with h5py.File(viewed_data / "grasps" / "Box_test_1.0.h5") as f:
+        views = f["views/points"][()]
+    assert len(filtered) == 2 and all(len(c) == views.shape[1] for c in filtered)  # a view, not the full cloud
+    for cloud in filtered:  # the very points its method was shown, rotated as it was shown them
+        assert any(c.shape == cloud.shape and np.array_equal(c, cloud) for c in shown)
