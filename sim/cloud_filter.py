@@ -75,7 +75,8 @@ def _in_box(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return inside
 
 
-def _slide_intervals(local: np.ndarray, smin: float, smax: float, clearance: float):
+def _slide_intervals(local: np.ndarray, smin: float, smax: float,
+                     clearance: float) -> tuple[np.ndarray, int, list[tuple[np.ndarray, ...]]]:
     """Per cloud point near the hand, the slides s for which it lies inside each grown part.
 
     A point slid along z stays inside a convex part for one interval of slides, so each point
@@ -85,8 +86,10 @@ def _slide_intervals(local: np.ndarray, smin: float, smax: float, clearance: flo
         local: (m, N, 3) cloud points in m hand frames (m).
         smin, smax: the slides of interest (the points' hand-frame z grows by s).
     Returns:
-        rows (k,): the hand of each near point; then per part (near (j,) indices into the k
-        near points, low (j,), high (j,), level (j,) bool): inside iff level and low <= s <= high.
+        rows (k,): the hand of each of the k points near it; k; and per part of `hand_hulls`
+        (near (j,) indices into the k points, low (j,), high (j,), level (j,) bool): point
+        near[i] is inside the part grown by `clearance` at slide s iff level[i] and
+        low[i] <= s <= high[i].
     """
     boxes = []
     for bounds, _ in hand_hulls():
@@ -156,7 +159,8 @@ class CloudFilter:
 
     Attributes:
         checks: which of `CHECKS` run.
-        margin: growth of the hand's hulls for `collision` (m).
+        margin: growth of the hand's hulls for `collision` (m): every face pushed out by it, so
+            each point within `margin` of the hand is caught (and a little more at its edges).
         min_points: fewest closing-region points `empty` lets through.
         approach: length of the approach path checked behind the grasp (m).
     """
