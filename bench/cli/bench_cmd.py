@@ -201,14 +201,14 @@ def _run_numerics_cost(args: argparse.Namespace) -> int:
     """`bench latency --numerics-cost`: the same timings in one child process per variant of
     `bench.core.numerics.COST_VARIANTS` (torch picks its kernels when it starts, so a variant needs a
     process of its own), then each latency over the native one."""
-    import os
     import subprocess
     import sys
     import tempfile
 
     import pandas as pd
 
-    from grasp_bench.bench.core.numerics import COST_VARIANTS
+    from grasp_bench.bench.core.numerics import COST_VARIANTS, MODE_VARIABLE
+    from grasp_bench.bench.runner.native_latency import native_environment
 
     if args.out:
         check_writable(args.out)
@@ -222,9 +222,11 @@ def _run_numerics_cost(args: argparse.Namespace) -> int:
         for name, env in COST_VARIANTS.items():
             print(f"timing under {name} numerics ...", flush=True)
             csv = Path(tmp) / f"{name}.csv"
-            child = {k: v for k, v in os.environ.items() if k not in ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "GLIBC_TUNABLES")}
-            done = subprocess.run([sys.executable, "-m", "grasp_bench.bench", *argv, "--out", str(csv)],
-                                  env={**child, **env}, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            kernels = "pinned" if env.get(MODE_VARIABLE) == "pinned" else "native"
+            done = subprocess.run([sys.executable, "-m", "grasp_bench.bench", *argv, "--kernels", kernels,
+                                   "--out", str(csv)],
+                                  env={**native_environment(), **env}, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE, text=True)
             if done.returncode != 0:
                 last = (done.stderr.strip().splitlines() or ["no message"])[-1]
                 raise GraspBenchError(f"timing under {name} numerics failed: {last}")
@@ -262,6 +264,10 @@ def _configure_latency(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="CSV: method,T,nfe,latency_ms_median,latency_ms_iqr,torch_threads,"
                              "encoder_ms,sample_ms,encoder_share,other_load,busy[,x_against]")
+    parser.add_argument("--kernels", choices=("native", "pinned"), default="native",
+                        help="CPU kernels to time under: native, the ones torch picks on this CPU (what a "
+                             "deployment waits for; the default), or pinned, the numerics pin's (what a sweep "
+                             "samples with; docs/determinism.md)")
     parser.add_argument("--numerics-cost", action="store_true",
                         help="time every call under torch's own CPU kernels, under each half of the numerics "
                              "pin alone and under the pin (one process each, in one run) and print the "
@@ -270,11 +276,24 @@ def _configure_latency(parser: argparse.ArgumentParser) -> None:
 
 def _run_latency(args: argparse.Namespace) -> int:
     """Median latency of one batch per (method, T), native T included, with the encoder's share
-    and ratios from this run, and a warning when the machine was busy while timing."""
+    and ratios from this run, and a warning when the machine was busy while timing. Timed under
+    the kernels torch picks on this CPU: a pinned process runs the command again without the pin."""
     import sys
 
     if args.numerics_cost:
         return _run_numerics_cost(args)
+    from grasp_bench.bench.core.numerics import pinned_in_effect
+
+    if args.kernels == "pinned" and not pinned_in_effect():
+        raise GraspBenchError("--kernels pinned times under the numerics pin, which this process runs without "
+                              "(unset GRASP_BENCH_NUMERICS=native and run grasp-bench as a command)")
+    if args.kernels == "native" and pinned_in_effect() and args.device == "cpu":  # what a deployment waits for
+        import subprocess
+
+        from grasp_bench.bench.runner.native_latency import native_environment
+
+        return subprocess.run([sys.executable, "-m", "grasp_bench.bench", *sys.argv[1:]],
+                              env=native_environment()).returncode
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
     from grasp_bench.bench.core.devices import resolve_device

@@ -7,6 +7,7 @@ start. Why it runs this way: docs/store.md, "How a sweep runs".
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import subprocess
 import time
 from collections import deque
@@ -23,7 +24,7 @@ from grasp_bench import __version__
 from grasp_bench.bench.core.atomic import make_out_dir
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
-from grasp_bench.bench.core.numerics import SAMPLING_THREADS, numerics_record
+from grasp_bench.bench.core.numerics import SAMPLING_THREADS, numerics_record, pinned_in_effect
 from grasp_bench.bench.core.observation import partial_observation, surface_observation
 from grasp_bench.bench.core.paths import PACKAGE_ROOT
 from grasp_bench.bench.core.threads import pinned_threads
@@ -32,6 +33,7 @@ from grasp_bench.bench.runner import metrics
 from grasp_bench.bench.runner.executors import Executor, make_executor
 from grasp_bench.bench.runner.filtering import FILTERED_OUT, filtered_latency, filtered_sample, row_name
 from grasp_bench.bench.runner.machine_load import busy_warning
+from grasp_bench.bench.runner.native_latency import LatencyRequest, time_natively
 from grasp_bench.bench.runner.objects import BenchObject, load_bench_object
 from grasp_bench.bench.runner.orientation import (
     grasps_to_object_frame,
@@ -179,6 +181,36 @@ def _progress(total: int) -> Any:
     return tqdm(total=total, unit="job", desc="sweep", dynamic_ncols=True)
 
 
+def _time_here(job: JobSpec, sampler_for: Callable[[str], GraspSampler], presented: Callable, config: SweepConfig,
+               timing: dict[str, Any]) -> metrics.LatencyStats | str:
+    """A job's (method, T) latency timed in this process: its stats, or the error that stopped it."""
+    try:
+        if job.filter is None:
+            return metrics.sampler_latency(sampler_for(job.sampler), presented(job)[1], config.grasps, job.T, **timing)
+        # the call a robot waits for: K x N draws, then the filter
+        return filtered_latency(sampler_for(job.sampler), presented(job)[1], config.grasps, job.T,
+                                config.cloud_filter(job.filter), config.oversample, **timing)
+    except Exception as exc:  # noqa: BLE001 - reported; the jobs still run and are re-timed later
+        return str(exc) if isinstance(exc, GraspBenchError) else f"{type(exc).__name__}: {exc}"
+
+
+def _time_natively(jobs: list[JobSpec], presented: Callable, by_name: dict[str, Any], config: SweepConfig,
+                   timing: dict[str, Any]) -> list[metrics.LatencyStats | str]:
+    """Every job's (method, T) latency timed in one child process under the CPU's own kernels."""
+    requests = []
+    for job in jobs:
+        observation = presented(job)[1]
+        check = None if job.filter is None else dataclasses.asdict(config.cloud_filter(job.filter))
+        checkpoint = by_name[job.sampler].checkpoint
+        requests.append(LatencyRequest(job.sampler, None if checkpoint is None else str(checkpoint), job.T,
+                                       config.grasps, observation.object_id, observation.cloud,
+                                       observation.reference_grasps, check, config.oversample))
+    try:
+        return time_natively(requests, config.device, **timing)
+    except GraspBenchError as exc:
+        return [str(exc)] * len(jobs)
+
+
 def run_sweep(
     config: SweepConfig,
     progress: bool = True,
@@ -309,26 +341,22 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
 
     # Latency is timed once per (method, T) before the first chunk is submitted (the worker
     # processes start with it), so nothing of this sweep competes with the sampler for the
-    # cores while it is measured (and no other sweep: the store is held by this one). A job
-    # stored without a latency is timed again by the next run.
+    # cores while it is measured (and no other sweep: the store is held by this one). A pinned
+    # sweep on the CPU times in a child process under the CPU's own kernels (the latency a
+    # deployment waits for; `native_latency`). A job stored without a latency is timed again by
+    # the next run.
+    timing = dict(warmup=config.latency_warmup, repeats=config.latency_repeats, threads=config.latency_threads)
+    to_time = list({(j.method, j.T): j for j in [*todo, *retime]}.values())
+    if pinned_in_effect() and config.device == "cpu":
+        timed = _time_natively(to_time, presented, by_name, config, timing)
+    else:
+        timed = [_time_here(job, sampler_for, presented, config, timing) for job in to_time]
     latencies: dict[tuple[str, int], metrics.LatencyStats] = {}
-    for job in [*todo, *retime]:
-        if (job.method, job.T) in latencies or (job.method, job.T) in result.untimed:
+    for job, stats in zip(to_time, timed):
+        if isinstance(stats, str):  # reported; the jobs still run and are re-timed later
+            result.untimed[(job.method, job.T)] = stats
             continue
-        try:
-            timing = dict(warmup=config.latency_warmup, repeats=config.latency_repeats,
-                          threads=config.latency_threads)
-            if job.filter is None:
-                stats = metrics.sampler_latency(sampler_for(job.sampler), presented(job)[1], config.grasps,
-                                                job.T, **timing)
-            else:  # the call a robot waits for: K x N draws, then the filter
-                stats = filtered_latency(sampler_for(job.sampler), presented(job)[1], config.grasps, job.T,
-                                         config.cloud_filter(job.filter), config.oversample, **timing)
-            latencies[(job.method, job.T)] = stats
-        except Exception as exc:  # noqa: BLE001 - reported; the jobs still run and are re-timed later
-            message = str(exc) if isinstance(exc, GraspBenchError) else f"{type(exc).__name__}: {exc}"
-            result.untimed[(job.method, job.T)] = message
-            continue
+        latencies[(job.method, job.T)] = stats
         if stats.busy:
             result.busy[(job.method, job.T)] = stats
     for job in retime:

@@ -45,6 +45,7 @@ COMMAND = [  # refused by the command before it loads, samples or simulates anyt
     (["tolerance", "--levels=-1:2"], "pose errors must be finite and >= 0"),
     (["labels", "--split", "nosuch"], "no split 'nosuch' (splits: id, ood, real, train)"),
     (["labels", "--data", MISSING], f"{MISSING}/manifest.json: manifest not found"),
+    (["latency", "--kernels", "pinned"], "--kernels pinned times under the numerics pin, which this process runs"),
 ]
 
 

@@ -104,3 +104,14 @@ def test_a_process_without_the_pin_keys_its_jobs_to_its_cpu():
     assert numerics_key({**pinned, "glibc_masked": None}) == PINNED_KEY  # no glibc (not Linux)
     for numpy_choice in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES"):  # numpy's kernels too
         assert numerics_key({**pinned, "env": {**pinned["env"], numpy_choice: None}}) != PINNED_KEY
+
+
+def test_a_pinned_sweep_times_its_latency_under_the_cpus_own_kernels(stores):
+    """The pinned sweeps' latency was timed in the unpinned child (`bench.runner.native_latency`):
+    every job has one, with the thread count asked for."""
+    from grasp_bench.bench.runner.store import ResultsStore
+
+    with ResultsStore(stores["pinned-here"] / "results.sqlite", readonly=True) as store:
+        samples = store.frame("samples")
+    assert len(samples) == 2 and samples.latency_ms.notna().all() and (samples.latency_ms > 0).all()
+    assert (samples.torch_threads == 1).all()
