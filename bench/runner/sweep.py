@@ -346,13 +346,15 @@ def _drive(config, manifest, methods, split_files, todo, retime, store, run_id, 
     # deployment waits for; `native_latency`). A job stored without a latency is timed again by
     # the next run.
     timing = dict(warmup=config.latency_warmup, repeats=config.latency_repeats, threads=config.latency_threads)
-    to_time = list({(j.method, j.T): j for j in [*todo, *retime]}.values())
+    to_time: dict[tuple[str, int], JobSpec] = {}
+    for job in [*todo, *retime]:
+        to_time.setdefault((job.method, job.T), job)  # timed on its first job's object as presented
     if pinned_in_effect() and config.device == "cpu":
-        timed = _time_natively(to_time, presented, by_name, config, timing)
+        timed = _time_natively(list(to_time.values()), presented, by_name, config, timing)
     else:
-        timed = [_time_here(job, sampler_for, presented, config, timing) for job in to_time]
+        timed = [_time_here(job, sampler_for, presented, config, timing) for job in to_time.values()]
     latencies: dict[tuple[str, int], metrics.LatencyStats] = {}
-    for job, stats in zip(to_time, timed):
+    for job, stats in zip(to_time.values(), timed):
         if isinstance(stats, str):  # reported; the jobs still run and are re-timed later
             result.untimed[(job.method, job.T)] = stats
             continue
