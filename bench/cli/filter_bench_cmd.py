@@ -12,18 +12,8 @@ from grasp_bench.bench.core.limits import positive_int
 __all__ = ["configure", "run"]
 
 
-def _floats(text: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
-    if not values:
-        raise argparse.ArgumentTypeError("expected at least one number")
-    return values
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
-    from grasp_bench.bench.cli.sweep_cmd import _ints, _names
+    from grasp_bench.bench.cli.sweep_cmd import _ints, _names, comma_separated
     from grasp_bench.bench.core.observation import DEFAULT_VIEWS
 
     parser.add_argument("--data", type=Path, default=None, help="dataset (default: embedded)")
@@ -32,7 +22,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--objects", type=positive_int, default=None, help="first K objects of each split")
     parser.add_argument("--views", type=int, default=DEFAULT_VIEWS,
                         help=f"single views per object, as --observation partial shows (default: {DEFAULT_VIEWS})")
-    parser.add_argument("--margins", type=_floats, default=(0.0, 0.5, 1.0, 1.5, 2.0, 4.0, 6.0),
+    parser.add_argument("--margins", type=comma_separated(float, "number"), default=(0.0, 0.5, 1.0, 1.5, 2.0, 4.0, 6.0),
                         help="collision margins in mm (default: 0,0.5,1,1.5,2,4,6)")
     parser.add_argument("--min-points", type=_ints, default=(1, 2, 5, 10),
                         help="empty-check point counts (default: 1,2,5,10)")

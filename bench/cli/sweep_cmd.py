@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 from grasp_bench.bench.core.devices import add_device_argument
 from grasp_bench.bench.core.errors import GraspBenchError
@@ -22,14 +23,22 @@ if TYPE_CHECKING:
 DEFAULT_GRASPS = 25
 
 
-def _ints(text: str) -> tuple[int, ...]:
-    try:
-        values = tuple(int(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
-    if not values:
-        raise argparse.ArgumentTypeError("expected at least one integer")
-    return values
+def comma_separated(cast: Callable[[str], Any], noun: str) -> Callable[[str], tuple]:
+    """An argparse `type` for a comma-separated list of `cast` values (`noun`: what one is called,
+    e.g. "integer"), refusing a bad or an empty list in one line."""
+    def parse(text: str) -> tuple:
+        try:
+            values = tuple(cast(v) for v in text.split(",") if v.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected comma-separated {noun}s, got {text!r}") from None
+        if not values:
+            raise argparse.ArgumentTypeError(f"expected at least one {noun}")
+        return values
+
+    return parse
+
+
+_ints = comma_separated(int, "integer")
 
 
 def _names(text: str) -> tuple[str, ...]:

@@ -22,7 +22,7 @@ from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.runner import metrics
 from grasp_bench.sim.cloud_filter import NO_FILTER, CloudFilter
 
-__all__ = ["FILTERED_OUT", "FilteredSample", "row_name", "filtered_sample", "filtered_latency"]
+__all__ = ["FILTERED_OUT", "FilteredSample", "row_name", "filtered_sample", "filtered_latency", "row_latency"]
 
 FILTERED_OUT = "filtered_out"
 """Trial reason of each of a job's N grasps that the filter's survivors could not fill."""
@@ -75,3 +75,12 @@ def filtered_latency(sampler: GraspSampler, observation: ObjectObservation, n: i
 
     with sampler.grad_mode():
         return metrics.measure_latency(call, warmup=warmup, repeats=repeats, threads=threads)
+
+
+def row_latency(sampler: GraspSampler, observation: ObjectObservation, n: int, T: int, check: CloudFilter | None,
+                oversample: int, **timing: Any) -> metrics.LatencyStats:
+    """The latency of the call a job's row stands for: n raw draws (`check` None), or
+    `oversample` x n draws and the filter (`filtered_latency`); `timing`: warmup, repeats, threads."""
+    if check is None:
+        return metrics.sampler_latency(sampler, observation, n, T, **timing)
+    return filtered_latency(sampler, observation, n, T, check, oversample, **timing)

@@ -108,8 +108,7 @@ def _time_requests(folder: Path) -> None:
     """The child: time every request of `folder` and write `latency.json`."""
     from grasp_bench.bench.core import registry
     from grasp_bench.bench.core.interface import ObjectObservation
-    from grasp_bench.bench.runner import metrics
-    from grasp_bench.bench.runner.filtering import filtered_latency
+    from grasp_bench.bench.runner.filtering import row_latency
     from grasp_bench.sim.cloud_filter import CloudFilter
 
     spec = json.loads((folder / "request.json").read_text())
@@ -126,12 +125,9 @@ def _time_requests(folder: Path) -> None:
                                              device=spec["device"])
                 reference = arrays[f"reference_{i}"] if f"reference_{i}" in arrays.files else None
                 observation = ObjectObservation(r["object_id"], arrays[f"cloud_{i}"], reference)
-                if r["cloud_filter"] is None:
-                    stats = metrics.sampler_latency(samplers[key], observation, r["n"], r["T"], **timing)
-                else:
-                    check = CloudFilter(**{**r["cloud_filter"], "checks": tuple(r["cloud_filter"]["checks"])})
-                    stats = filtered_latency(samplers[key], observation, r["n"], r["T"], check, r["oversample"],
-                                             **timing)
+                fields = r["cloud_filter"]
+                check = None if fields is None else CloudFilter(**{**fields, "checks": tuple(fields["checks"])})
+                stats = row_latency(samplers[key], observation, r["n"], r["T"], check, r["oversample"], **timing)
             except Exception as exc:  # noqa: BLE001 - reported per request; the sweep re-times it later
                 results.append({"error": str(exc) if isinstance(exc, GraspBenchError) else f"{type(exc).__name__}: {exc}"})
                 continue

@@ -31,7 +31,7 @@ from grasp_bench.bench.core.threads import pinned_threads
 from grasp_bench.bench.data.acronym import read_grasp_file
 from grasp_bench.bench.runner import metrics
 from grasp_bench.bench.runner.executors import Executor, make_executor
-from grasp_bench.bench.runner.filtering import FILTERED_OUT, filtered_latency, filtered_sample, row_name
+from grasp_bench.bench.runner.filtering import FILTERED_OUT, filtered_sample, row_latency, row_name
 from grasp_bench.bench.runner.machine_load import busy_warning
 from grasp_bench.bench.runner.native_latency import LatencyRequest, time_natively
 from grasp_bench.bench.runner.objects import BenchObject, load_bench_object
@@ -185,11 +185,9 @@ def _time_here(job: JobSpec, sampler_for: Callable[[str], GraspSampler], present
                timing: dict[str, Any]) -> metrics.LatencyStats | str:
     """A job's (method, T) latency timed in this process: its stats, or the error that stopped it."""
     try:
-        if job.filter is None:
-            return metrics.sampler_latency(sampler_for(job.sampler), presented(job)[1], config.grasps, job.T, **timing)
-        # the call a robot waits for: K x N draws, then the filter
-        return filtered_latency(sampler_for(job.sampler), presented(job)[1], config.grasps, job.T,
-                                config.cloud_filter(job.filter), config.oversample, **timing)
+        check = None if job.filter is None else config.cloud_filter(job.filter)
+        return row_latency(sampler_for(job.sampler), presented(job)[1], config.grasps, job.T, check,
+                           config.oversample, **timing)
     except Exception as exc:  # noqa: BLE001 - reported; the jobs still run and are re-timed later
         return str(exc) if isinstance(exc, GraspBenchError) else f"{type(exc).__name__}: {exc}"
 
