@@ -14,7 +14,7 @@ from pathlib import Path
 
 from grasp_bench.bench.core.atomic import atomic_path, check_writable
 from grasp_bench.bench.core.devices import add_device_argument
-from grasp_bench.bench.cli import filter_bench_cmd
+from grasp_bench.bench.cli import filter_bench_cmd, train_step_cmd
 from grasp_bench.bench.cli.extend import method_targets
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.limits import positive_int
@@ -288,12 +288,9 @@ def _run_latency(args: argparse.Namespace) -> int:
         raise GraspBenchError("--kernels pinned times under the numerics pin, which this process runs without "
                               "(unset GRASP_BENCH_NUMERICS=native and run grasp-bench as a command)")
     if args.kernels == "native" and pinned_in_effect() and args.device == "cpu":  # what a deployment waits for
-        import subprocess
+        from grasp_bench.bench.runner.native_latency import rerun_natively
 
-        from grasp_bench.bench.runner.native_latency import native_environment
-
-        return subprocess.run([sys.executable, "-m", "grasp_bench.bench", *sys.argv[1:]],
-                              env=native_environment()).returncode
+        return rerun_natively()
 
     from grasp_bench.bench.data import load_manifest, read_grasp_file
     from grasp_bench.bench.core.devices import resolve_device
@@ -420,6 +417,8 @@ TARGETS: dict[str, BenchTarget] = {
                                 _configure_memorisation, _run_memorisation),
     "filter": BenchTarget("cloud filter: false rejections of stored positives by margin, and its cost",
                           filter_bench_cmd.configure, filter_bench_cmd.run),
+    "train-step": BenchTarget("ms per training step per method: data, encoder, head, loss, backward, optimiser",
+                              train_step_cmd.configure, train_step_cmd.run),
 }
 
 

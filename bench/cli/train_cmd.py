@@ -45,6 +45,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "on one stored single view per object and step, with the positives it "
                              "observed as targets (default: full)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
+    parser.add_argument("--kernels", choices=("native", "pinned"), default="native",
+                        help="CPU kernels to train under: native, the ones torch picks on this CPU (about twice "
+                             "as fast here; a state resumes only under the same kernels), or pinned, the numerics "
+                             "pin's (the same bits on every x86-64 CPU, so a run can move to another machine; "
+                             "docs/training.md) (default: native)")
     add_device_argument(parser)
     parser.add_argument("--fresh", action="store_true", help="start over instead of resuming")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -52,6 +57,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.core.numerics import pinned_in_effect
+
+    if args.kernels == "pinned" and not pinned_in_effect():
+        raise GraspBenchError("--kernels pinned trains under the numerics pin, which this process runs without "
+                              "(unset GRASP_BENCH_NUMERICS=native and run grasp-bench as a command)")
+    if args.kernels == "native" and pinned_in_effect():
+        from grasp_bench.bench.runner.native_latency import rerun_natively
+
+        return rerun_natively()  # the pin is chosen when the process starts
     from grasp_bench.bench.core import registry
     from grasp_bench.bench.core.atomic import check_writable
     from grasp_bench.bench.core.devices import resolve_device

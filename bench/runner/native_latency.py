@@ -31,7 +31,7 @@ from grasp_bench.bench.core.numerics import GLIBC_MASK, MODE_VARIABLE, PINNED_EN
 from grasp_bench.bench.runner.machine_load import LoadReading
 from grasp_bench.bench.runner.metrics import LatencyStats
 
-__all__ = ["LatencyRequest", "native_environment", "time_natively"]
+__all__ = ["LatencyRequest", "native_environment", "rerun_natively", "time_natively"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,14 @@ def native_environment(environ: dict[str, str] | None = None) -> dict[str, str]:
         env["GLIBC_TUNABLES"] = ":".join(tunables)
     env[MODE_VARIABLE] = "native"
     return env
+
+
+def rerun_natively() -> int:
+    """Run this process's own `grasp-bench` command again under torch's own kernels and return
+    its exit status (the pin is decided before the command line is read, so a command that
+    must not run pinned starts itself again)."""
+    return subprocess.run([sys.executable, "-m", "grasp_bench.bench", *sys.argv[1:]],
+                          env=native_environment()).returncode
 
 
 def time_natively(requests: list[LatencyRequest], device: str, warmup: int, repeats: int,

@@ -13,12 +13,13 @@ appended to `<name>.validation.csv` beside the checkpoint every K steps and at t
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
@@ -29,6 +30,7 @@ from torch import Tensor, nn
 from grasp_bench.bench.core.atomic import atomic_path, remove_stale_files
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.interface import TrainOptions
+from grasp_bench.bench.core.numerics import numerics_key
 from grasp_bench.bench.core.observation import OBSERVATIONS
 from grasp_bench.bench.core.threads import pinned_threads
 from grasp_bench.methods.common.checkpoint import load_torch_file, save_checkpoint, save_torch_file
@@ -39,6 +41,7 @@ __all__ = [
     "LossFn",
     "NonFiniteLossError",
     "train",
+    "training_step",
     "state_path",
     "validation_path",
 ]
@@ -193,11 +196,18 @@ def _load_state(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(state, dict) or set(state) != _STATE_KEYS:
         raise GraspBenchError(f"{path} is not a grasp-bench training state; train with --fresh to "
                               "start over, or choose another --out")  # fmt: skip
-    if _current_identity(state["identity"]) != identity:
+    stored = _current_identity(state["identity"])
+    if stored != identity:
         # A schedule may depend on the total steps, so even a longer run of the same model is a
         # different run: never resume it silently, never overwrite it silently.
+        differ = sorted(k for k in {*stored, *identity} if stored.get(k) != identity.get(k))
+        hint = ""
+        if differ == ["kernels"]:
+            hint = (f" (made under kernels {stored.get('kernels', 'unrecorded')}, this process runs "
+                    f"{identity['kernels']}: resume where those kernels run, e.g. with --kernels pinned "
+                    "if it was made so)")
         raise GraspBenchError(
-            f"{path} holds a run with other settings (model, training config, seed or dataset); "
+            f"{path} holds a run with other settings ({', '.join(differ)} differ){hint}; "
             "train with --fresh to start over, or choose another --out"
         )
     return state
@@ -221,6 +231,56 @@ def _grad_norm(net: nn.Module) -> Tensor:
     if not grads:
         return torch.zeros(())
     return torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
+
+
+
+class _NoClock:
+    """Stands in for a `PhaseClock` when a step is not being timed."""
+
+    @contextlib.contextmanager
+    def phase(self, name: str) -> Iterator[None]:
+        yield
+
+
+def training_step(net: nn.Module, optimizer: torch.optim.Optimizer, loss_fn: LossFn, batch: dict[str, Any],
+                  step: int, config: TrainConfig, method: str = "", before_update: Callable[[], None] | None = None,
+                  clock: Any = None) -> tuple[float, dict[str, float]]:
+    """One optimisation step, as `train` runs it: loss, backward, finite check, clip, Adam update.
+
+    Args:
+        step: the step's 0-based index (the loss's schedules and the learning rate read it).
+        before_update: called just before the parameters change (the trainer marks its state
+            as half-applied there).
+        clock: a `PhaseClock` (`bench.runner.train_step`) that times the phases; None: untimed.
+    Returns:
+        The loss value and the loss's log.
+    Raises:
+        NonFiniteLossError: the loss or a gradient is NaN or infinite (nothing was updated).
+    """
+    clock = clock or _NoClock()
+    with clock.phase("loss (rest)"):
+        try:
+            total, log = _total_and_log(loss_fn(net, batch, step, config.steps))
+        except torch.linalg.LinAlgError as exc:  # e.g. an SVD of non-finite network outputs
+            total, log = torch.tensor(math.nan), {"linalg_error": math.nan}
+            print(f"{method}: {str(exc).splitlines()[0]}", file=sys.stderr)
+    with clock.phase("backward"):
+        optimizer.zero_grad(set_to_none=True)
+        if torch.isfinite(total):
+            total.backward()
+    with clock.phase("check"):
+        if not (torch.isfinite(total) and torch.isfinite(_grad_norm(net))):
+            terms = ", ".join(f"{k}={v:.4g}" for k, v in log.items())
+            raise NonFiniteLossError(f"{method}: non-finite loss or gradient at step {step + 1} ({terms})")
+    with clock.phase("optimiser"):
+        if config.grad_clip is not None:
+            nn.utils.clip_grad_norm_(net.parameters(), config.grad_clip)
+        for group in optimizer.param_groups:
+            group["lr"] = config.lr_at(step)
+        if before_update is not None:
+            before_update()
+        optimizer.step()
+    return float(total.detach()), log
 
 
 class _ValidationLog:
@@ -261,8 +321,10 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                                observation=config.observation, seed=options.seed)  # fmt: skip
         if len(dataset) == 0:
             raise GraspBenchError("the train split has no object with a successful grasp")
+        # The kernels decide the bits of every step: a state resumes only under the ones it was made
+        # with (`pinned-1` on any x86-64 CPU, else this CPU's own choice).
         identity = {"method": run.method, "config": run.config.to_dict(), "train": config.identity(),
-                    "seed": options.seed, "manifest": dataset.manifest_hash}  # fmt: skip
+                    "seed": options.seed, "manifest": dataset.manifest_hash, "kernels": numerics_key()}  # fmt: skip
         torch.manual_seed(options.seed)
         device = torch.device(options.device)
         net = run.build_network().to(device)  # initial weights drawn on the CPU: the same everywhere
@@ -304,8 +366,13 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
             validate()  # where the curve starts: the untrained network
         net.train()
         started = time.perf_counter() - seconds
+        safe_rng: Tensor | None = torch.get_rng_state()  # None while an update is half-applied
+
+        def before_update() -> None:
+            nonlocal safe_rng
+            safe_rng = None  # from here until the step is counted
+
         try:
-            safe_rng: Tensor | None = torch.get_rng_state()  # None while an update is half-applied
             while step < config.steps and seconds < budget:
                 epoch, skip = divmod(step, batches_per_epoch)
                 dataset.set_epoch(epoch)
@@ -315,27 +382,12 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                     batch = _to_device(batch, device)
                     rng_at_start = torch.get_rng_state()
                     try:
-                        total, log = _total_and_log(loss_fn(net, batch, step, config.steps))
-                    except torch.linalg.LinAlgError as exc:  # e.g. an SVD of non-finite network outputs
-                        total, log = torch.tensor(math.nan), {"linalg_error": math.nan}
-                        print(f"{run.method}: {str(exc).splitlines()[0]}", file=sys.stderr)
-                    optimizer.zero_grad(set_to_none=True)
-                    if torch.isfinite(total):
-                        total.backward()
-                    if not (torch.isfinite(total) and torch.isfinite(_grad_norm(net))):
+                        _, log = training_step(net, optimizer, loss_fn, batch, step, config, method=run.method,
+                                               before_update=before_update)  # fmt: skip
+                    except NonFiniteLossError as exc:
                         save_state(rng_at_start)
-                        terms = ", ".join(f"{k}={v:.4g}" for k, v in log.items())
-                        raise NonFiniteLossError(
-                            f"{run.method}: non-finite loss or gradient at step {step + 1} ({terms}); "
-                            f"training stopped before that update, the last good state (step {step}) "
-                            f"is in {state_file}"
-                        )
-                    if config.grad_clip is not None:
-                        nn.utils.clip_grad_norm_(net.parameters(), config.grad_clip)
-                    for group in optimizer.param_groups:
-                        group["lr"] = config.lr_at(step)
-                    safe_rng = None
-                    optimizer.step()
+                        raise NonFiniteLossError(f"{exc}; training stopped before that update, the last good "
+                                                 f"state (step {step}) is in {state_file}") from None
                     step += 1
                     seconds = time.perf_counter() - started
                     safe_rng = torch.get_rng_state()
