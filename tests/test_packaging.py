@@ -95,3 +95,8 @@ def test_every_checkpoint_path_the_docs_name_is_in_the_wheel(wheel_files):
         if not any(fnmatch.fnmatch(f, pattern) or f.startswith(f"{pattern}/") for f in wheel_files):
             unmatched.append(f"{page}: {path}")
     assert not unmatched, f"named by the docs, not in the wheel: {unmatched}"
+
+
+def test_the_wheel_ships_the_large_sets_labels(wheel_files):
+    """`data restore` (and `train` on a fresh install) reads the labels pack from the package."""
+    assert "bench/data/large_labels.h5" in wheel_files

@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 
 from grasp_bench.bench.core.atomic import atomic_path, check_writable
@@ -20,6 +21,11 @@ from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.limits import positive_int
 from grasp_bench.bench.core.paths import PACKAGE_ROOT
 from grasp_bench.bench.core.renamed_options import add_renamed
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from grasp_bench.bench.core.interface import ObjectObservation
 
 _DATA = PACKAGE_ROOT / "tests" / "fixtures" / "acronym"  # present in a clone, not in a wheel
 _MUG_H5 = _DATA / "grasps" / "Mug_10f6e09036350e92b3f21f1137c3c347_0.0002682457830986903.h5"
@@ -272,6 +278,10 @@ def _configure_latency(parser: argparse.ArgumentParser) -> None:
                         help="time every call under torch's own CPU kernels, under each half of the numerics "
                              "pin alone and under the pin (one process each, in one run) and print the "
                              "latencies and their ratios to the native ones (docs/determinism.md)")
+    parser.add_argument("--breakdown", action="store_true",
+                        help="also split one call per (method, T) into encoder, network, Lie maps and the rest, "
+                             "beside the network's multiply-adds per step and a bare chain of its matmul shapes "
+                             "(x_bare = step / bare matmuls); with --out, into OUT.breakdown.csv too")
 
 
 def _run_latency(args: argparse.Namespace) -> int:
@@ -281,6 +291,8 @@ def _run_latency(args: argparse.Namespace) -> int:
     import sys
 
     if args.numerics_cost:
+        if args.breakdown:
+            raise GraspBenchError("--breakdown and --numerics-cost are separate runs: give one of them")
         return _run_numerics_cost(args)
     from grasp_bench.bench.core.numerics import pinned_in_effect
 
@@ -305,6 +317,7 @@ def _run_latency(args: argparse.Namespace) -> int:
     )
     from grasp_bench.bench.runner.machine_load import LoadReading, busy_warning, machine_cores
     from grasp_bench.bench.runner.objects import load_bench_object
+    from grasp_bench.bench.runner.sampling_breakdown import breakdown_path
 
     try:
         budgets = tuple(int(t) for t in args.budgets.split(","))
@@ -319,6 +332,8 @@ def _run_latency(args: argparse.Namespace) -> int:
     device = resolve_device(args.device)
     if args.out:
         check_writable(args.out)  # before timing, not after
+        if args.breakdown:
+            check_writable(breakdown_path(args.out))
     manifest = load_manifest(args.data)
     split = "id" if manifest.files("id") else manifest.split_names()[0]
     obj = load_bench_object(read_grasp_file(manifest.files(split)[0], manifest.mesh_root), split)
@@ -338,6 +353,7 @@ def _run_latency(args: argparse.Namespace) -> int:
         print(f"x_against left out: {against[0]} T={against[1]} was not timed in this run")
     for line in [*format_shares(frame), *format_ratios(frame)]:
         print(line)
+    parts = _print_breakdown(args, methods, budgets, obj.observation, device) if args.breakdown else None
     busy = frame[frame.busy]
     if len(busy):
         worst = LoadReading(float(busy.other_load.max()), machine_cores(), "")
@@ -346,7 +362,29 @@ def _run_latency(args: argparse.Namespace) -> int:
     if args.out:
         with atomic_path(args.out) as tmp:
             frame.to_csv(tmp, index=False)
+        if parts is not None:
+            with atomic_path(breakdown_path(args.out)) as tmp:
+                parts.to_csv(tmp, index=False)
     return 0
+
+
+def _print_breakdown(args: argparse.Namespace, methods: list[str] | None, budgets: tuple[int, ...],
+                     observation: ObjectObservation, device: str) -> pd.DataFrame:
+    """`--breakdown`: time the phases of one call per (method, T) and print them; the frame."""
+    from grasp_bench.bench.runner.sampling_breakdown import breakdown_frame, breakdown_methods, format_breakdown
+
+    parts = breakdown_frame(breakdown_methods(methods, budgets, observation, args.checkpoints, args.grasps, warmup=10,
+                                              repeats=args.repeats, threads=args.threads, device=device))  # fmt: skip
+    print(f"\nbreakdown of one call ({args.grasps} grasps, {args.threads} torch thread(s); ms, means over the calls "
+          "between the quartiles of their wall time): encoder, "
+          "network (its forward calls, and the backward of a gradient sampler), lie (Lie maps and projections, "
+          "inside the network too), other (the rest); step_ms = (call - encoder) / T; mmacs_per_step: the "
+          "network's multiply-adds per step; bare_matmul_ms: its matmul shapes alone, per step, timed beside "
+          "each call; x_bare = step / bare")
+    print(parts.drop(columns="torch_threads").round(3).to_string(index=False))
+    for line in format_breakdown(parts):
+        print(line)
+    return parts
 
 
 def _configure_memorisation(parser: argparse.ArgumentParser) -> None:

@@ -1,5 +1,5 @@
-"""`grasp-bench data {build,prepare,info,show,subset}`: make, prepare, summarise, look at and subset
-grasp datasets."""
+"""`grasp-bench data {build,restore,pack-labels,prepare,info,show,subset}`: make, restore, prepare,
+summarise, look at and subset grasp datasets."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from grasp_bench.bench.data.build import LARGE_TRAIN_CANDIDATES, LARGE_TRAIN_INSTANCES, BuildConfig
-from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES
+from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES, LARGE_SET_RESTORE_MINUTES
 from grasp_bench.bench.data.prepare import HELD_OUT_FRACTION, PrepareConfig
 from grasp_bench.bench.core.errors import GraspBenchError
 
@@ -44,6 +44,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--wide-instances", type=int, default=None, metavar="N",
                    help=f"large set: wide-shape train instances per ID category "
                         f"(default {LARGE_TRAIN_INSTANCES})")  # fmt: skip
+
+    r = sub.add_parser("restore", help="write the large training set from its shipped labels (minutes, resumable)",
+                       description="Write the large training set (the shipped checkpoints' training set) from "
+                       "the labels pack shipped in the package: the same files and manifest as `data build "
+                       f"--train-set large`, in about {LARGE_SET_RESTORE_MINUTES} min on 2 cores instead of "
+                       f"{LARGE_SET_BUILD_MINUTES}. Rerunning it resumes.")  # fmt: skip
+    r.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: $GRASP_BENCH_CACHE/data/large, else ~/.cache/grasp_bench/data/large)")
+    r.add_argument("--workers", type=int, default=None, help="objects restored at once (default: CPU count)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    k = sub.add_parser("pack-labels", help="write the labels pack of a full large-set build (what `restore` reads)",
+                       description="Replay every train object of a full `data build --train-set large` (its "
+                       "candidates, cloud, SDF and views drawn again and compared with its file) and write what "
+                       "a restore cannot draw again: meshes, candidates, verdicts, generator states, ray hits. "
+                       "Prints the pack's sha256, which bench/data/restore.py must name.")  # fmt: skip
+    k.add_argument("data", type=Path, metavar="DIR", help="the full build")
+    k.add_argument("--out", type=Path, required=True, help="pack file to write")
+    k.add_argument("--workers", type=int, default=None, help="objects replayed at once (default: CPU count)")
 
     p = sub.add_parser("prepare", help="make a raw ACRONYM download into a dataset (resumable)",
                        description="Copy each object of a raw ACRONYM folder (grasps/*.h5 and meshes/) "
@@ -97,8 +116,8 @@ def run(args: argparse.Namespace) -> int:
     if action is None:
         args._parser.print_help()
         return 2
-    return {"build": _build, "prepare": _prepare, "info": _info, "show": _show,
-            "subset": _subset}[action](args)
+    return {"build": _build, "restore": _restore, "pack-labels": _pack_labels, "prepare": _prepare,
+            "info": _info, "show": _show, "subset": _subset}[action](args)
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -111,6 +130,39 @@ def _build(args: argparse.Namespace) -> int:
 
     manifest = build_dataset(out, config, workers=args.workers or os.cpu_count() or 1)
     print(f"wrote {out} (manifest {manifest.hash[:16]})")
+    return 0
+
+
+def _workers(args: argparse.Namespace) -> int:
+    import os
+
+    if args.workers is not None and args.workers < 1:
+        raise GraspBenchError("--workers must be >= 1")
+    return args.workers or os.cpu_count() or 1
+
+
+def _restore(args: argparse.Namespace) -> int:
+    import time
+
+    from grasp_bench.bench.core.atomic import make_out_dir
+    from grasp_bench.bench.data.restore import restore_large_set
+
+    workers = _workers(args)
+    out = make_out_dir(args.out) if args.out is not None else _default_out("large")
+    started = time.perf_counter()
+    manifest = restore_large_set(out, workers=workers, progress=not args.no_progress)
+    print(f"wrote {out} (manifest {manifest.hash[:16]}, the full build's) in {time.perf_counter() - started:.0f} s")
+    return 0
+
+
+def _pack_labels(args: argparse.Namespace) -> int:
+    from grasp_bench.bench.core.atomic import check_writable
+    from grasp_bench.bench.data.restore import pack_labels
+
+    workers = _workers(args)
+    check_writable(args.out)
+    sha = pack_labels(args.data, args.out, workers=workers)
+    print(f"wrote {args.out} ({args.out.stat().st_size / 1e6:.2f} MB), sha256 {sha}")
     return 0
 
 

@@ -1,5 +1,5 @@
 """`grasp-bench bench train-step METHOD...`: milliseconds per training step per method, split
-into data, encoder, head, loss, backward and optimiser (`bench.runner.train_step`)."""
+into data, encoder, head, loss, backward and optimiser (`methods.common.step_profile`)."""
 
 from __future__ import annotations
 
@@ -25,6 +25,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data-workers", type=int, default=0,
                         help="loader processes making the items ahead of the step (default 0: in this one)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    parser.add_argument("--arithmetic", action="store_true",
+                        help="also count a step's multiply-adds (forward and backward) and time its matrix "
+                             "products alone on random tensors of the same shapes: the step against its arithmetic")
     parser.add_argument("--out", type=Path, default=None, help="CSV: method, threads, steps/s and every phase")
 
 
@@ -43,7 +46,7 @@ def default_methods() -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench.core import registry
     from grasp_bench.bench.core.atomic import atomic_path, check_writable
-    from grasp_bench.bench.runner.train_step import PHASES, profile_training_steps
+    from grasp_bench.methods.common.step_profile import PHASES, profile_training_steps
 
     if args.warmup < 0 or args.data_workers < 0:
         raise GraspBenchError("--warmup and --data-workers must be >= 0")
@@ -56,24 +59,34 @@ def run(args: argparse.Namespace) -> int:
           f"{args.threads} torch thread(s), {args.data_workers} data worker(s), "
           f"data: {args.data or 'embedded'}")
     header = f"{'method':<14} {'steps/s':>7} {'step':>7}" + "".join(f" {p:>{max(7, len(p))}}" for p in PHASES)
+    if args.arithmetic:
+        header += f" {'GMAC':>6} {'bare mm':>7} {'step/mm':>7}"
     print(header)
     rows = []
     for name in methods:
         prof = profile_training_steps(name, args.data, steps=args.steps, warmup=args.warmup,
-                                      threads=args.threads, seed=args.seed, data_workers=args.data_workers)
+                                      threads=args.threads, seed=args.seed, data_workers=args.data_workers,
+                                      arithmetic=args.arithmetic)  # fmt: skip
         rows.append(prof)
-        print(f"{name:<14} {prof.steps_per_second:7.2f} {prof.step_ms:7.1f}"
-              + "".join(f" {prof.phase_ms[p]:>{max(7, len(p))}.1f}" for p in PHASES), flush=True)
+        line = f"{name:<14} {prof.steps_per_second:7.2f} {prof.step_ms:7.1f}"
+        line += "".join(f" {prof.phase_ms[p]:>{max(7, len(p))}.1f}" for p in PHASES)
+        if prof.macs is not None:
+            line += f" {prof.macs / 1e9:6.2f} {prof.bare_matmul_ms:7.1f} {prof.step_ms / prof.bare_matmul_ms:7.2f}"
+        print(line, flush=True)
     print("data includes its surface sample; head (no grad): network calls that make a loss's targets "
           "(GraspMF has no JVP: its semigroup target is two such calls); loss (rest): Lie maps, "
-          "interpolants, draws and reductions; check: the finite-gradient test")
+          "interpolants, draws and reductions; check: the finite-gradient test"
+          + ("; GMAC: multiply-adds of a step (forward and backward), bare mm: its matrix products alone"
+             if args.arithmetic else ""))
     if args.out is not None:
         with atomic_path(args.out) as tmp, open(tmp, "w", newline="") as f:
             writer = csv.writer(f)
             writer.writerow(["method", "threads", "data_workers", "steps_per_s", "step_ms",
-                             *[f"{p.replace(' ', '_').replace('(', '').replace(')', '')}_ms" for p in PHASES]])
+                             *[f"{p.replace(' ', '_').replace('(', '').replace(')', '')}_ms" for p in PHASES],
+                             "macs", "bare_matmul_ms"])  # fmt: skip
             for prof in rows:
                 writer.writerow([prof.method, prof.threads, args.data_workers, round(prof.steps_per_second, 3),
-                                 round(prof.step_ms, 3), *[round(prof.phase_ms[p], 3) for p in PHASES]])
+                                 round(prof.step_ms, 3), *[round(prof.phase_ms[p], 3) for p in PHASES],
+                                 prof.macs, None if prof.bare_matmul_ms is None else round(prof.bare_matmul_ms, 3)])
         print(f"wrote {args.out}")
     return 0

@@ -111,6 +111,10 @@ class TrainOptions:
             is exact on the CPU; on a GPU the random draws of the loss come from the CUDA
             generator, which the state does not hold, so a resumed run continues but is not
             bit-identical to an uninterrupted one.
+        shards: the equal shards each batch is cut into, each with a random stream of its own,
+            the gradients averaged over them (`methods.common.distributed`): one per process under
+            torchrun, or taken in turn by one process, which then trains the same run as that
+            many processes. None: one per process (the world size; 1 outside torchrun).
     """
 
     out: Path
@@ -127,6 +131,7 @@ class TrainOptions:
     validate_every: int | None = None
     observation: str | None = None
     device: str = "cpu"
+    shards: int | None = None
 
 
 class GraspSampler(abc.ABC):

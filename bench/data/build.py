@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import zlib
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -46,7 +47,8 @@ from grasp_bench.bench.core.errors import GraspBenchError
 
 __all__ = [
     "BuildConfig", "ObjectSpec", "LARGE_TRAIN_INSTANCES", "LARGE_TRAIN_CANDIDATES", "plan_objects",
-    "build_object", "check_build_stamp",
+    "build_object", "write_object", "LabelledObject", "object_rng", "source_mesh", "copy_object",
+    "for_each_object", "check_build_stamp",
     "build_dataset",
 ]  # fmt: skip
 
@@ -124,12 +126,12 @@ def plan_objects(config: BuildConfig) -> list[ObjectSpec]:
     return specs
 
 
-def _rng(config: BuildConfig, spec: ObjectSpec) -> np.random.Generator:
+def object_rng(config: BuildConfig, spec: ObjectSpec) -> np.random.Generator:
     words = [config.seed, zlib.crc32(spec.category.encode()), spec.index]
     return np.random.default_rng(words + [_WIDE_STREAM] if spec.wide else words)
 
 
-def _source_mesh(spec: ObjectSpec, rng: np.random.Generator) -> tuple[trimesh.Trimesh, str]:
+def source_mesh(spec: ObjectSpec, rng: np.random.Generator) -> tuple[trimesh.Trimesh, str]:
     if spec.split == "real":
         obj = next(o for o in REAL_OBJECTS if o.name == spec.category)
         return load_real_mesh(obj), f"pybullet_data:{obj.file}"
@@ -147,34 +149,73 @@ def build_object(
     spec: ObjectSpec, out: Path, config: BuildConfig, workers: int | None = 1
 ) -> dict[str, object]:
     """Make, label and write one object; returns its manifest summary."""
-    rng = _rng(config, spec)
-    mesh0, source = _source_mesh(spec, rng)
+    rng = object_rng(config, spec)
+    mesh0, source = source_mesh(spec, rng)
     mesh_rel = f"meshes/{spec.category}/{spec.stem}.obj"
     _write_mesh(mesh0, out / mesh_rel)
     mesh = load_mesh(out / mesh_rel)
     if not mesh.is_watertight:
         raise DataFileError(f"{out / mesh_rel}: written mesh is not watertight")
-    mass = DENSITY * float(mesh.volume)
     grasps = antipodal_candidates(mesh, config.candidates, rng, config.orientations)
     grasps = grasps.astype(np.float32).astype(np.float64)  # label exactly what is stored
     success, reasons = label_grasps(
-        mesh, grasps, name=spec.stem, mass=mass, friction=FRICTION, workers=workers
+        mesh, grasps, name=spec.stem, mass=DENSITY * float(mesh.volume), friction=FRICTION, workers=workers
     )
+    return write_object(spec, out, LabelledObject(mesh_rel, mesh, source, grasps, success, reasons), rng, config)
+
+
+@dataclass(frozen=True)
+class LabelledObject:
+    """What only the simulator and the mesh generator make of one object.
+
+    Attributes:
+        mesh_rel: the mesh file, relative to the dataset folder (written already).
+        mesh: that file, as loaders read it.
+        source: `object/source`, e.g. `procedural-wide:Mug`.
+        grasps: (n, 4, 4) candidates, float32 values.
+        success: (n,) simulator verdicts; reasons: (n,) their failure reasons.
+    """
+
+    mesh_rel: str
+    mesh: trimesh.Trimesh
+    source: str
+    grasps: np.ndarray
+    success: np.ndarray
+    reasons: list[str]
+
+
+ViewMaker = Callable[[trimesh.Trimesh, np.ndarray, np.random.Generator], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def write_object(spec: ObjectSpec, out: Path, obj: LabelledObject, rng: np.random.Generator, config: BuildConfig,
+                 views: ViewMaker | None = None) -> dict[str, object]:  # fmt: skip
+    """Draw an object's surface cloud, SDF samples and single views from `rng` (in that order)
+    and write its h5 file; returns its manifest summary.
+
+    Args:
+        rng: the object's generator, as the candidates left it.
+        views: `(mesh, grasps, rng) -> (directions, points, observed)` (default: `single_views`
+            with the config's sizes); a restore passes one that reuses stored ray hits.
+    """
+    mesh, grasps = obj.mesh, obj.grasps
     cloud = surface_cloud(mesh, config.cloud_points, rng)
     sdf_p, sdf_v = sdf_samples(mesh, config.sdf_points, rng)
-    view_dirs, view_pts, observed = single_views(mesh, grasps, config.views, config.view_points, rng)
-
+    if views is None:
+        view_dirs, view_pts, observed = single_views(mesh, grasps, config.views, config.view_points, rng)
+    else:
+        view_dirs, view_pts, observed = views(mesh, grasps, rng)
+    mass = DENSITY * float(mesh.volume)
     path = out / "grasps" / f"{spec.stem}.h5"
     z = {"compression": "gzip", "shuffle": True}
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         # float32 keeps R orthonormal to ~1e-7, far inside the simulator's 1e-4 tolerance.
         f.create_dataset("grasps/transforms", data=grasps.astype(np.float32), **z)
         q = "grasps/qualities/pybullet/"
-        f.create_dataset(q + "object_in_gripper", data=success.astype(np.int8), **z)
-        f.create_dataset(q + "reason", data=np.array(reasons, dtype="S24"), **z)
+        f.create_dataset(q + "object_in_gripper", data=obj.success.astype(np.int8), **z)
+        f.create_dataset(q + "reason", data=np.array(obj.reasons, dtype="S24"), **z)
         f["gripper/type"] = "panda"
         f["gripper/configuration"] = np.array([0.04])
-        f["object/file"] = mesh_rel
+        f["object/file"] = obj.mesh_rel
         f["object/scale"] = 1.0
         f["object/mass"] = mass
         f["object/density"] = DENSITY
@@ -182,9 +223,9 @@ def build_object(
         f["object/volume"] = float(mesh.volume)
         f["object/com"] = np.asarray(mesh.center_mass)
         f["object/category"] = spec.category
-        f["object/source"] = source
+        f["object/source"] = obj.source
         write_training_arrays(f, cloud, (sdf_p, sdf_v), (view_dirs, view_pts, observed))
-    return _summary(spec, len(grasps), int(success.sum()))
+    return _summary(spec, len(grasps), int(obj.success.sum()))
 
 
 def _summary(spec: ObjectSpec, n: int, n_pos: int) -> dict[str, object]:
@@ -220,7 +261,7 @@ def check_build_stamp(out: Path, stamp: dict[str, object], *, name: str = BUILD_
     path.write_text(json.dumps(stamp, sort_keys=True, indent=1) + "\n")
 
 
-def _copy_object(spec: ObjectSpec, out: Path, source: Manifest) -> dict[str, object]:
+def copy_object(spec: ObjectSpec, out: Path, source: Manifest) -> dict[str, object]:
     """Copy one of `source`'s objects (h5 file and mesh, byte for byte); its manifest summary.
 
     Raises:
@@ -236,24 +277,26 @@ def _copy_object(spec: ObjectSpec, out: Path, source: Manifest) -> dict[str, obj
     return dict(source.data["objects"][rel])
 
 
-def _build_objects(todo: list[ObjectSpec], out: Path, config: BuildConfig, workers: int,
-                   progress: bool) -> dict[str, dict[str, object]]:
-    """Build `todo` into `out`, `workers` objects at a time, each labelled by one simulator
-    process; every object depends on (seed, object) alone, so the files do not depend on
-    `workers`. Returns each object's manifest summary by its h5 path."""
+def for_each_object(make: Callable[..., dict[str, object]], todo: list[ObjectSpec], workers: int, progress: bool,
+                    desc: str = "data build", one_process_args: tuple = (),
+                    pool_args: tuple = ()) -> dict[str, dict[str, object]]:  # fmt: skip
+    """`make(spec, *args)` for every object of `todo`, `workers` objects at a time in as many
+    processes (1: in this process, with `one_process_args`; else with `pool_args`); every object
+    depends on (seed, object) alone, so the files do not depend on `workers`. Returns each
+    object's manifest summary by its h5 path."""
     objects: dict[str, dict[str, object]] = {}
-    bar = tqdm(total=len(todo), desc="data build", unit="obj", disable=not progress or not todo)
+    bar = tqdm(total=len(todo), desc=desc, unit="obj", disable=not progress or not todo)
     try:
         if workers == 1 or len(todo) <= 1:
             for spec in todo:
                 bar.set_postfix_str(spec.stem)
-                objects[f"grasps/{spec.stem}.h5"] = build_object(spec, out, config, workers)
+                objects[f"grasps/{spec.stem}.h5"] = make(spec, *one_process_args)
                 bar.update()
             return objects
         from grasp_bench.sim.pool import WorkerPool
 
         with WorkerPool(workers) as pool:
-            futures = [(spec, pool.submit(build_object, spec, out, config, 1)) for spec in todo]
+            futures = [(spec, pool.submit(make, spec, *pool_args)) for spec in todo]
             for spec, future in futures:
                 objects[f"grasps/{spec.stem}.h5"] = future.result()  # an object's h5 is written
                 bar.set_postfix_str(spec.stem)  # before its future completes: a rerun resumes
@@ -291,14 +334,16 @@ def build_dataset(
     for spec in specs:
         rel = f"grasps/{spec.stem}.h5"
         if source is not None and spec.split != "train":
-            objects[rel] = _copy_object(spec, out, source)
+            objects[rel] = copy_object(spec, out, source)
             continue
         try:
             g = read_grasp_file(out / rel, out, load_extras=False)
             objects[rel] = _summary(spec, len(g.success), int(g.success.sum()))
         except DataFileError:
             todo.append(spec)
-    objects.update(_build_objects(todo, out, config, workers or 1, progress))
+    # One simulator process per object labels it; alone, the object may use every worker.
+    objects.update(for_each_object(build_object, todo, workers or 1, progress,
+                                   one_process_args=(out, config, workers or 1), pool_args=(out, config, 1)))
     splits = {s: sorted(f"grasps/{p.stem}.h5" for p in specs if p.split == s)
               for s in ("train", "id", "ood", "real")}  # fmt: skip
     data = {

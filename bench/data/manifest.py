@@ -38,6 +38,7 @@ __all__ = [
     "Manifest",
     "default_data_dir",
     "LARGE_SET_BUILD_MINUTES",
+    "LARGE_SET_RESTORE_MINUTES",
     "large_data_dir",
     "large_set_build_hint",
     "train_data_dir",
@@ -64,6 +65,10 @@ LARGE_SET_BUILD_MINUTES = 39
 (38 min 48 s measured, bench/data/README.md). Every printed duration of the build reads this
 constant, and the README and bench/data/README.md quote it (tests/test_project_text.py)."""
 
+LARGE_SET_RESTORE_MINUTES = 4
+"""Wall time of `grasp-bench data restore` (the large set from its shipped labels) on an idle
+2-core machine (bench/data/README.md)."""
+
 
 def default_data_dir() -> Path:
     """The embedded dataset shipped inside the package (used wherever `--data` is not given)."""
@@ -78,11 +83,12 @@ def large_data_dir() -> Path:
 
 
 def large_set_build_hint(out: Path | None = None) -> str:
-    """The command that builds the large training set (into `out`, else its default folder),
-    with its run time: the one wording every message that points at the build uses."""
+    """The commands that make the large training set (into `out`, else its default folder), with
+    their run times: the one wording every message that points at them uses."""
     target = f" --out {out}" if out is not None else ""
-    return (f"`grasp-bench data build --train-set large{target}` "
-            f"(about {LARGE_SET_BUILD_MINUTES} min on 2 cores, resumable)")
+    return (f"`grasp-bench data restore{target}` (from the shipped labels, about {LARGE_SET_RESTORE_MINUTES} min "
+            f"on 2 cores) or `grasp-bench data build --train-set large{target}` (about {LARGE_SET_BUILD_MINUTES} "
+            "min on 2 cores); both resume")
 
 
 def train_data_dir(train_set: str | None, data: str | Path | None) -> Path | None:
@@ -105,7 +111,7 @@ def train_data_dir(train_set: str | None, data: str | Path | None) -> Path | Non
     root = Path(data) if data is not None else large_data_dir()
     if not (root / MANIFEST_NAME).is_file():
         other = "; or train on the 40 embedded objects with --train-set embedded" if default else ""
-        raise DataFileError(f"no large training set at {root}; build it with "
+        raise DataFileError(f"no large training set at {root}; make it with "
                             f"{large_set_build_hint(root if data is not None else None)}{other}")
     return root
 

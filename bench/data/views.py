@@ -32,6 +32,9 @@ __all__ = [
     "sdf_samples",
     "fibonacci_sphere",
     "render_view",
+    "view_rays",
+    "first_hits",
+    "views_from_hit_rays",
     "visible_points",
     "observed_grasps",
     "single_views",
@@ -79,14 +82,14 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
-def render_view(mesh: trimesh.Trimesh, direction: np.ndarray, resolution: int = 64) -> np.ndarray:
-    """Observed points of an orthographic camera looking at the centroid from `direction`.
+def view_rays(mesh: trimesh.Trimesh, direction: np.ndarray, resolution: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """The ray grid of an orthographic camera looking at the centroid from `direction`.
 
     Args:
         direction: (3,) unit vector from the centroid towards the camera.
         resolution: rays per side of the square ray grid.
     Returns:
-        (k, 3) float64 first-hit points.
+        origins (resolution**2, 3) and the common ray direction (3,), float64.
     """
     centre = mesh.bounding_sphere.primitive.center
     radius = mesh.bounding_sphere.primitive.radius
@@ -97,12 +100,30 @@ def render_view(mesh: trimesh.Trimesh, direction: np.ndarray, resolution: int = 
     v = np.cross(d, u)
     s = np.linspace(-radius, radius, resolution)
     gu, gv = np.meshgrid(s, s, indexing="ij")
-    origins = centre - 2.0 * radius * d + gu.reshape(-1, 1) * u + gv.reshape(-1, 1) * v
+    return centre - 2.0 * radius * d + gu.reshape(-1, 1) * u + gv.reshape(-1, 1) * v, d
+
+
+def first_hits(mesh: trimesh.Trimesh, origins: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First hits of parallel rays: points (k, 3) float64 and the index (k,) of the ray each
+    belongs to, ascending. Each ray's hit is computed on its own, so a subset of the rays gives
+    the same points as the whole grid."""
     locs, ray_idx, _ = mesh.ray.intersects_location(
-        origins, np.broadcast_to(d, origins.shape), multiple_hits=False
+        origins, np.broadcast_to(direction, origins.shape), multiple_hits=False
     )
     order = np.argsort(ray_idx, kind="stable")  # the ray engine's hit order is not fixed
-    return locs[order]
+    return locs[order], ray_idx[order]
+
+
+def render_view(mesh: trimesh.Trimesh, direction: np.ndarray, resolution: int = 64) -> np.ndarray:
+    """Observed points of an orthographic camera looking at the centroid from `direction`.
+
+    Args:
+        direction: (3,) unit vector from the centroid towards the camera.
+        resolution: rays per side of the square ray grid.
+    Returns:
+        (k, 3) float64 first-hit points, in ray order.
+    """
+    return first_hits(mesh, *view_rays(mesh, direction, resolution))[0]
 
 
 def visible_points(points: np.ndarray, direction: np.ndarray, exponent: float = 2.0) -> np.ndarray:
@@ -154,8 +175,9 @@ def observed_grasps(
 
 
 def single_views(
-    mesh: trimesh.Trimesh, grasps: np.ndarray, n_views: int, n_points: int, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    mesh: trimesh.Trimesh, grasps: np.ndarray, n_views: int, n_points: int, rng: np.random.Generator,
+    with_hit_rays: bool = False,
+) -> tuple[np.ndarray, ...]:
     """The stored single views of an object (`views/*` of a dataset's h5 files).
 
     Cameras on `fibonacci_sphere(n_views)`; each view's first hits (`render_view`) are resampled
@@ -164,20 +186,57 @@ def single_views(
 
     Args:
         grasps: (n, 4, 4) the object's grasps, for the observed masks.
+        with_hit_rays: also return which rays of each view's grid hit (what `views_from_hit_rays`
+            rebuilds the points from).
     Returns:
         (directions (V, 3) float32, points (V, P, 3) float32, observed (V, n) bool:
-        `observed_grasps` of each grasp in each view).
+        `observed_grasps` of each grasp in each view), and with `with_hit_rays` (V, R) bool.
     """
     dirs = fibonacci_sphere(n_views)
     points = np.zeros((n_views, n_points, 3), dtype=np.float32)
     observed = np.zeros((n_views, len(grasps)), dtype=bool)
+    hit_rays = None
     for v, d in enumerate(dirs):
-        hits = render_view(mesh, d)
+        origins, ray_dir = view_rays(mesh, d)
+        hits, rays = first_hits(mesh, origins, ray_dir)
+        if hit_rays is None:
+            hit_rays = np.zeros((n_views, len(origins)), dtype=bool)
+        hit_rays[v, rays] = True
         observed[v] = observed_grasps(grasps, hits)
         if len(hits):
             pick = rng.choice(len(hits), n_points, replace=len(hits) < n_points)
             points[v] = hits[np.sort(pick)]
-    return dirs.astype(np.float32), points, observed
+    out = (dirs.astype(np.float32), points, observed)
+    return (*out, hit_rays) if with_hit_rays else out
+
+
+def views_from_hit_rays(
+    mesh: trimesh.Trimesh, hit_rays: np.ndarray, n_points: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """`single_views`' directions and points without casting the whole ray grids: given which
+    rays hit (V, R) bool, the same draws pick the same hits, and only the picked rays are cast.
+
+    Returns:
+        directions (V, 3) float32 and points (V, P, 3) float32, equal to `single_views`' for the
+        mesh and generator state that `hit_rays` came from (the observed masks need every hit
+        and are not rebuilt here).
+    """
+    n_views = len(hit_rays)
+    dirs = fibonacci_sphere(n_views)
+    points = np.zeros((n_views, n_points, 3), dtype=np.float32)
+    for v, d in enumerate(dirs):
+        rays = np.flatnonzero(hit_rays[v])
+        if not len(rays):
+            continue
+        pick = rng.choice(len(rays), n_points, replace=len(rays) < n_points)
+        wanted = rays[np.sort(pick)]
+        origins, ray_dir = view_rays(mesh, d)
+        unique, inverse = np.unique(wanted, return_inverse=True)
+        hits, cast = first_hits(mesh, origins[unique], ray_dir)
+        if not np.array_equal(cast, np.arange(len(unique))):
+            raise ValueError(f"view {v}: {len(unique) - len(cast)} of the rays that hit the mesh miss it now")
+        points[v] = hits[inverse]
+    return dirs.astype(np.float32), points
 
 
 def write_training_arrays(

@@ -9,6 +9,9 @@ so resuming skips the batches an epoch already consumed. A non-finite loss or gr
 training with a `NonFiniteLossError` before the bad update, writing the state as of the start
 of that step (the last good state). With `validate_every`, a method's validation metrics are
 appended to `<name>.validation.csv` beside the checkpoint every K steps and at the end.
+Under torchrun (or with `TrainOptions.shards`) each batch is cut into shards with random streams
+of their own and the gradients are averaged over them (`methods.common.distributed`); rank 0
+writes the files.
 """
 
 from __future__ import annotations
@@ -33,7 +36,9 @@ from grasp_bench.bench.core.interface import TrainOptions
 from grasp_bench.bench.core.numerics import numerics_key
 from grasp_bench.bench.core.observation import OBSERVATIONS
 from grasp_bench.bench.core.threads import pinned_threads
+from grasp_bench.methods.common import distributed
 from grasp_bench.methods.common.checkpoint import load_torch_file, save_checkpoint, save_torch_file
+from grasp_bench.methods.common.distributed import ShardedBatch
 
 __all__ = [
     "TrainConfig",
@@ -206,6 +211,10 @@ def _load_state(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
             hint = (f" (made under kernels {stored.get('kernels', 'unrecorded')}, this process runs "
                     f"{identity['kernels']}: resume where those kernels run, e.g. with --kernels pinned "
                     "if it was made so)")
+        if differ == ["data_parallel"]:
+            n = stored.get("data_parallel", 1)
+            hint = (f" (trained in {n} shards, this run in {identity.get('data_parallel', 1)}: resume it with "
+                    f"--data-parallel {n}, torchrun --nproc-per-node {n} or --shards {n})")
         raise GraspBenchError(
             f"{path} holds a run with other settings ({', '.join(differ)} differ){hint}; "
             "train with --fresh to start over, or choose another --out"
@@ -219,8 +228,10 @@ def _total_and_log(out: Any) -> tuple[Tensor, dict[str, float]]:
     return out.total, out.log()
 
 
-def _to_device(batch: dict[str, Any], device: torch.device) -> dict[str, Any]:
+def _to_device(batch: Any, device: torch.device) -> Any:
     """The batch with its tensors on `device` (other entries, e.g. object ids, as they are)."""
+    if isinstance(batch, ShardedBatch):
+        return batch.map(lambda part: _to_device(part, device))
     if device.type == "cpu":
         return batch
     return {k: v.to(device, non_blocking=True) if isinstance(v, Tensor) else v for k, v in batch.items()}
@@ -242,32 +253,44 @@ class _NoClock:
         yield
 
 
-def training_step(net: nn.Module, optimizer: torch.optim.Optimizer, loss_fn: LossFn, batch: dict[str, Any],
+def _loss(loss_fn: LossFn, net: nn.Module, batch: dict[str, Any], step: int, total_steps: int,
+          method: str) -> tuple[Tensor, dict[str, float]]:
+    try:
+        return _total_and_log(loss_fn(net, batch, step, total_steps))
+    except torch.linalg.LinAlgError as exc:  # e.g. an SVD of non-finite network outputs
+        print(f"{method}: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return torch.tensor(math.nan), {"linalg_error": math.nan}
+
+
+def training_step(net: nn.Module, optimizer: torch.optim.Optimizer, loss_fn: LossFn, batch: Any,
                   step: int, config: TrainConfig, method: str = "", before_update: Callable[[], None] | None = None,
                   clock: Any = None) -> tuple[float, dict[str, float]]:
     """One optimisation step, as `train` runs it: loss, backward, finite check, clip, Adam update.
 
     Args:
+        batch: a batch of `make_loader`, or a `ShardedBatch` (the mean over its shards, with the
+            other ranks'; `methods.common.distributed`).
         step: the step's 0-based index (the loss's schedules and the learning rate read it).
         before_update: called just before the parameters change (the trainer marks its state
             as half-applied there).
-        clock: a `PhaseClock` (`bench.runner.train_step`) that times the phases; None: untimed.
+        clock: a `PhaseClock` (`bench.runner.phase_clock`) that times the phases; None: untimed.
     Returns:
         The loss value and the loss's log.
     Raises:
         NonFiniteLossError: the loss or a gradient is NaN or infinite (nothing was updated).
     """
     clock = clock or _NoClock()
-    with clock.phase("loss (rest)"):
-        try:
-            total, log = _total_and_log(loss_fn(net, batch, step, config.steps))
-        except torch.linalg.LinAlgError as exc:  # e.g. an SVD of non-finite network outputs
-            total, log = torch.tensor(math.nan), {"linalg_error": math.nan}
-            print(f"{method}: {str(exc).splitlines()[0]}", file=sys.stderr)
-    with clock.phase("backward"):
+    if isinstance(batch, ShardedBatch):
         optimizer.zero_grad(set_to_none=True)
-        if torch.isfinite(total):
-            total.backward()
+        total, log = distributed.sharded_backward(
+            net, batch, step, lambda part: _loss(loss_fn, net, part, step, config.steps, method), clock)
+    else:
+        with clock.phase("loss (rest)"):
+            total, log = _loss(loss_fn, net, batch, step, config.steps, method)
+        with clock.phase("backward"):
+            optimizer.zero_grad(set_to_none=True)
+            if torch.isfinite(total):
+                total.backward()
     with clock.phase("check"):
         if not (torch.isfinite(total) and torch.isfinite(_grad_norm(net))):
             terms = ", ".join(f"{k}={v:.4g}" for k, v in log.items())
@@ -315,7 +338,8 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
 
     config = config.with_options(options)
     out = Path(options.out)
-    with pinned_threads(config.threads):
+    sharding = distributed.sharding(options.shards, config.objects_per_batch, options.seed)
+    with pinned_threads(config.threads), distributed.process_group(options.device) as device:
         dataset = GraspDataset(options.data, "train", n_grasps=config.grasps_per_object,
                                n_points=config.cloud_points, n_sdf=config.sdf_points, rotate=True,
                                observation=config.observation, seed=options.seed)  # fmt: skip
@@ -325,15 +349,17 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
         # with (`pinned-1` on any x86-64 CPU, else this CPU's own choice).
         identity = {"method": run.method, "config": run.config.to_dict(), "train": config.identity(),
                     "seed": options.seed, "manifest": dataset.manifest_hash, "kernels": numerics_key()}  # fmt: skip
+        if sharding is not None:  # another run than the plain one (whose identity stays as it was)
+            identity["data_parallel"] = sharding.count
         torch.manual_seed(options.seed)
-        device = torch.device(options.device)
         net = run.build_network().to(device)  # initial weights drawn on the CPU: the same everywhere
         optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
         loss_fn = run.build_loss()
         step, seconds = 0, 0.0
         state_file = state_path(out)
         state_file.parent.mkdir(parents=True, exist_ok=True)
-        remove_stale_files(state_file.parent)  # the partial state of a run killed mid-save
+        if distributed.is_main():
+            remove_stale_files(state_file.parent)  # the partial state of a run killed mid-save
         if options.resume and state_file.is_file():
             state = _load_state(state_file, identity)
             net.load_state_dict(state["weights"])
@@ -343,12 +369,16 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
         validation = _ValidationLog(validation_path(out), step, fresh=not options.resume)
 
         def save_state(rng: Tensor) -> None:
+            if not distributed.is_main():
+                return
             save_torch_file(state_file, {
                 "identity": identity, "weights": net.state_dict(), "optimizer": optimizer.state_dict(),
                 "rng": rng, "step": step, "train_seconds": seconds,
             })  # fmt: skip
 
         def validate() -> None:
+            if not distributed.is_main():
+                return
             net.eval()
             with torch.random.fork_rng(), torch.no_grad():
                 metrics = run.validate(net)
@@ -356,9 +386,10 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
             validation.add({"step": step, "train_seconds": round(seconds, 3), **metrics})
 
         budget = math.inf if config.budget_minutes is None else 60.0 * config.budget_minutes
-        batches_per_epoch = -(-len(dataset) // config.objects_per_batch)
+        batches_per_epoch = (-(-len(dataset) // config.objects_per_batch) if sharding is None
+                             else sharding.batches_per_epoch(len(dataset), config.objects_per_batch))
         bar = None
-        if options.progress:
+        if options.progress and distributed.is_main():
             from tqdm import tqdm
 
             bar = tqdm(total=config.steps, initial=step, unit="step", desc=f"train {run.method}")
@@ -376,7 +407,9 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
             while step < config.steps and seconds < budget:
                 epoch, skip = divmod(step, batches_per_epoch)
                 dataset.set_epoch(epoch)
-                for i, batch in enumerate(make_loader(dataset, batch_size=config.objects_per_batch)):
+                batches = (make_loader(dataset, batch_size=config.objects_per_batch) if sharding is None
+                           else distributed.shard_batches(dataset, config.objects_per_batch, sharding))
+                for i, batch in enumerate(batches):
                     if i < skip:
                         continue
                     batch = _to_device(batch, device)
@@ -390,6 +423,8 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                                                  f"state (step {step}) is in {state_file}") from None
                     step += 1
                     seconds = time.perf_counter() - started
+                    if budget < math.inf:  # every rank stops at the step rank 0's clock says
+                        seconds = distributed.agreed(seconds)
                     safe_rng = torch.get_rng_state()
                     if bar is not None:
                         bar.update(1)
@@ -404,7 +439,7 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                     if last:
                         break
         except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: keep what was trained, to resume from
-            if safe_rng is not None:
+            if safe_rng is not None and distributed.is_main():
                 save_state(safe_rng)
                 print(f"{run.method}: training state of step {step} saved in {state_file}; rerun the same "
                       "command to resume", file=sys.stderr)
@@ -412,5 +447,8 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
         if bar is not None:
             bar.close()
         net.eval()
-        return save_checkpoint(out, method=run.method, config=run.config, net=net,
-                               manifest_hash=dataset.manifest_hash, step=step, train_seconds=seconds)  # fmt: skip
+        if distributed.is_main():
+            out = save_checkpoint(out, method=run.method, config=run.config, net=net,
+                                  manifest_hash=dataset.manifest_hash, step=step, train_seconds=seconds)  # fmt: skip
+        distributed.barrier()  # every rank returns once the checkpoint is there
+        return out

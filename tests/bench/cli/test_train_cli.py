@@ -1,5 +1,6 @@
-"""`grasp-bench train` defaults: the shipped recipe (the large training set), refused in one line
-when that set is missing, and a default output in a runs folder, never over a shipped checkpoint.
+"""`grasp-bench train` defaults: the shipped recipe (the large training set), restored from the
+shipped labels when that set is missing, and a default output in a runs folder, never over a
+shipped checkpoint.
 
 The method's `train` is replaced by a spy: these tests check what the command passes to it, not
 training itself (tests/methods/test_train.py trains)."""
@@ -13,7 +14,7 @@ import pytest
 
 from grasp_bench.bench import cli
 from grasp_bench.bench.core import registry
-from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES, MANIFEST_NAME
+from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES, LARGE_SET_RESTORE_MINUTES, MANIFEST_NAME
 from grasp_bench.bench.core.paths import checkpoint_dir
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -38,12 +39,31 @@ def _large_set(tmp_path: Path) -> Path:
     return root
 
 
-def test_without_the_large_set_train_says_how_to_build_it(spy, capsys):
-    assert cli.main(["train", "graspmf", "--steps", "10"]) == 2
+def test_without_the_large_set_train_restores_it_first(spy, tmp_path, monkeypatch, capsys):
+    from grasp_bench.bench.data import restore
+
+    restored = []
+
+    def fake_restore(out, workers=1, progress=True, **_):
+        restored.append((Path(out), progress))
+        _large_set(tmp_path)
+
+    monkeypatch.setattr(restore, "restore_large_set", fake_restore)
+    assert cli.main(["train", "graspmf", "--steps", "10", "--no-progress"]) == 0
+    large = tmp_path / "cache" / "data" / "large"
+    assert restored == [(large, False)] and spy[0].data == large
+    assert f"restoring it from the shipped labels (about {LARGE_SET_RESTORE_MINUTES} min" in capsys.readouterr().out
+    assert cli.main(["train", "graspmf", "--steps", "10", "--no-progress"]) == 0
+    assert len(restored) == 1  # there now: trained on, not restored again
+
+
+def test_a_damaged_labels_pack_stops_train_in_one_line(spy, monkeypatch, capsys):
+    from grasp_bench.bench.data import restore
+
+    monkeypatch.setattr(restore, "LABELS_SHA256", "f" * 64)
+    assert cli.main(["train", "graspmf", "--steps", "10", "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and not spy
-    assert "grasp-bench data build --train-set large`" in err
-    assert f"about {LARGE_SET_BUILD_MINUTES} min on 2 cores" in err and "--train-set embedded" in err
+    assert err.count("\n") == 1 and "damaged" in err and not spy
 
 
 def test_the_default_training_set_is_the_large_one(spy, tmp_path):
@@ -82,4 +102,5 @@ def test_the_docs_quote_the_build_time_constant(page):
     """The build time printed by `train` and `data build --help` is the one the docs quote."""
     text = (ROOT / page).read_text()
     quoted = set(re.findall(r"(\d+) min on 2 cores", text))
-    assert quoted == {str(LARGE_SET_BUILD_MINUTES)}, f"{page} quotes {quoted}"
+    assert str(LARGE_SET_BUILD_MINUTES) in quoted, f"{page} quotes {quoted}"
+    assert quoted <= {str(LARGE_SET_BUILD_MINUTES), str(LARGE_SET_RESTORE_MINUTES)}, f"{page} quotes {quoted}"

@@ -18,13 +18,14 @@ from grasp_bench.bench.data.build import (
     LARGE_TRAIN_INSTANCES,
     BuildConfig,
     ObjectSpec,
-    _rng,
-    _source_mesh,
+    object_rng,
+    source_mesh,
     build_dataset,
     plan_objects,
 )
 from grasp_bench.bench.data.label import simulator_fingerprint
-from grasp_bench.bench.data.manifest import default_data_dir
+from grasp_bench.bench.data.acronym import DataFileError
+from grasp_bench.bench.data.manifest import default_data_dir, train_data_dir
 from grasp_bench.bench.data.shapes import ID_FAMILIES, make_object
 from grasp_bench.bench.data.shapes_wide import WIDE_FAMILIES
 
@@ -35,7 +36,7 @@ BOOLEAN = [ObjectSpec("Mug", 4, "id"), ObjectSpec("Scissors", 4, "id"),
 
 
 def _narrow(spec: ObjectSpec) -> tuple[trimesh.Trimesh, Path]:
-    mesh, _ = _source_mesh(spec, _rng(BuildConfig(), spec))
+    mesh, _ = source_mesh(spec, object_rng(BuildConfig(), spec))
     return mesh, EMBEDDED / "meshes" / spec.category / f"{spec.stem}.obj"
 
 
@@ -132,10 +133,10 @@ def test_cli_names_the_large_set(tmp_path: Path, capsys: pytest.CaptureFixture) 
                  "--out", str(tmp_path)]) == 2  # fmt: skip
     assert "--wide-instances" in capsys.readouterr().err
     missing = tmp_path / "large"
-    assert main(["train", "graspmf", "--train-set", "large", "--data", str(missing)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1
-    assert f"grasp-bench data build --train-set large --out {missing}" in err
+    with pytest.raises(DataFileError) as caught:
+        train_data_dir("large", missing)
+    assert f"grasp-bench data restore --out {missing}" in str(caught.value)
+    assert f"grasp-bench data build --train-set large --out {missing}" in str(caught.value)
 
 
 def test_each_set_has_its_candidate_default() -> None:

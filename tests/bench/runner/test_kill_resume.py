@@ -115,6 +115,49 @@ def test_train_killed_with_sigkill_resumes_to_the_weights_of_a_run_never_killed(
     assert not stale.exists() and not list(out.parent.glob("*.tmp"))
 
 
+
+def _fresh_copy(dest: Path) -> Path:
+    """The package's Python files that git tracks or would (what a fresh clone holds of the code) under
+    `dest/grasp_bench`; returns the folder to put on PYTHONPATH."""
+    root = Path(__file__).resolve().parents[3]
+    tracked = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "*.py"], cwd=root,
+                             capture_output=True, text=True, check=True)  # fmt: skip
+    for rel in tracked.stdout.split():
+        target = dest / "grasp_bench" / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes((root / rel).read_bytes())
+    return dest
+
+
+def test_a_state_carried_to_a_fresh_clone_resumes_to_the_weights_of_a_run_never_stopped(train_data, tmp_path,
+                                                                                         monkeypatch):  # fmt: skip
+    """A training whose machine goes away: its state file, copied beside the same --out in a fresh
+    clone elsewhere, with the dataset at another path, finishes it bit for bit."""
+    import shutil
+
+    from grasp_bench.methods.graspmf.sampler import GraspMFSampler
+
+    for name in ("default_config", "train_config"):
+        monkeypatch.setattr(GraspMFSampler, name, getattr(GraspMFSampler, name))
+    first = tmp_path / "machine-a" / "graspmf.pt"
+    _kill_when([sys.executable, "-c", _TRAIN_SCRIPT, *_train_argv(train_data, first)],
+               lambda: state_path(first).is_file() and time.sleep(0.5) is None)
+    clone = _fresh_copy(tmp_path / "machine-b" / "clone")
+    data = tmp_path / "machine-b" / "data"
+    shutil.copytree(train_data, data)
+    moved = tmp_path / "machine-b" / "runs" / "graspmf.pt"
+    moved.parent.mkdir(parents=True)
+    shutil.copy(state_path(first), state_path(moved))
+    env = {**ENV, "PYTHONPATH": str(clone)}
+    done = subprocess.run([sys.executable, "-c", _TRAIN_SCRIPT, *_train_argv(data, moved)], env=env,
+                          cwd=tmp_path / "machine-b", capture_output=True, text=True)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    _train_here(_train_argv(train_data, tmp_path / "straight" / "graspmf.pt"))
+    resumed, straight = read_checkpoint(moved), read_checkpoint(tmp_path / "straight" / "graspmf.pt")
+    assert resumed.step == straight.step == 24
+    assert all(np.array_equal(resumed.weights[k], straight.weights[k]) for k in straight.weights)
+
+
 # -- data build -------------------------------------------------------------------------------
 
 _BUILD = BuildConfig(seed=3, candidates=16, sdf_points=128, views=1, view_points=32)

@@ -1,6 +1,6 @@
 """Where a training step's time goes, per method: `grasp-bench bench train-step`.
 
-A step is timed exactly as the shared trainer runs it (`methods.common.trainer.training_step`):
+A step is timed exactly as the shared trainer runs it (`trainer.training_step`):
 the next batch from the loader, the method's loss, backward, the finite-gradient check and the
 Adam update. The loss is split by wrapping the network's entry points for the duration of the
 measurement (the loss code itself is untouched):
@@ -35,41 +35,14 @@ import torch
 from torch import nn
 
 from grasp_bench.bench.core.threads import pinned_threads
+from grasp_bench.bench.runner.phase_clock import PhaseClock
 
-__all__ = ["PHASES", "StepProfile", "PhaseClock", "profile_training_steps"]
+__all__ = ["PHASES", "StepProfile", "profile_training_steps"]
 
 PHASES = ("data", "surface sample", "encoder", "head", "head (no grad)", "loss (rest)", "backward",
           "check", "optimiser")  # fmt: skip
 # Network entry points a loss calls, by the phase they count as (methods name them alike).
 _ENTRY_POINTS = {"encode": "encoder", "sdf": "head", "decode_sdf": "head"}
-
-
-class PhaseClock:
-    """Exclusive wall-clock time per phase: entering a phase pauses the one it interrupts."""
-
-    def __init__(self) -> None:
-        self.totals: dict[str, float] = {}
-        self._stack: list[list[Any]] = []  # [phase, started]
-
-    @contextlib.contextmanager
-    def phase(self, name: str) -> Iterator[None]:
-        now = time.perf_counter()
-        if self._stack:
-            outer = self._stack[-1]
-            self.totals[outer[0]] = self.totals.get(outer[0], 0.0) + now - outer[1]
-        self._stack.append([name, now])
-        try:
-            yield
-        finally:
-            now = time.perf_counter()
-            self.totals[name] = self.totals.get(name, 0.0) + now - self._stack.pop()[1]
-            if self._stack:
-                self._stack[-1][1] = now  # the outer phase runs again from here
-
-    def reset(self) -> dict[str, float]:
-        """The totals so far (seconds), then zero."""
-        totals, self.totals = self.totals, {}
-        return totals
 
 
 @dataclass(frozen=True)
@@ -83,6 +56,10 @@ class StepProfile:
         step_ms: median wall time of a whole step.
         phase_ms: median ms per phase (`PHASES`; `data` includes `surface sample`).
         losses: the loss of every step, warm-up included (a fixed seed gives the same values).
+        macs: multiply-adds of one step, forward and backward (FlopCounterMode FLOPs / 2), or
+            None when not counted.
+        bare_matmul_ms: the step's matrix products alone, on random tensors of the same shapes and
+            layouts (`sampling_breakdown.bare_matmul_ms`): what its arithmetic costs here.
     """
 
     method: str
@@ -91,6 +68,8 @@ class StepProfile:
     step_ms: float
     phase_ms: dict[str, float]
     losses: tuple[float, ...]
+    macs: int | None = None
+    bare_matmul_ms: float | None = None
 
     @property
     def steps_per_second(self) -> float:
@@ -143,13 +122,15 @@ def _surface_samples_timed(clock: PhaseClock) -> Iterator[None]:
 
 
 def profile_training_steps(method: str, data: Path | None, steps: int = 30, warmup: int = 5,
-                           threads: int = 1, seed: int = 0, data_workers: int = 0) -> StepProfile:
+                           threads: int = 1, seed: int = 0, data_workers: int = 0,
+                           arithmetic: bool = False) -> StepProfile:
     """Run `warmup + steps` training steps of `method` with its shipped settings and time them.
 
     Args:
         data: dataset folder (None: the embedded dataset).
         data_workers: loader worker processes (0: items are made in this process; their time
             then shows as `data`).
+        arithmetic: also count one more step's multiply-adds and time its matrix products alone.
     """
     from grasp_bench.bench.core import registry
     from grasp_bench.bench.data.torch_dataset import GraspDataset, make_loader
@@ -194,5 +175,13 @@ def profile_training_steps(method: str, data: Path | None, steps: int = 30, warm
                 epoch += 1
         phase_ms = {p: statistics.median(v) for p, v in phases.items()}
         phase_ms["data"] += phase_ms["surface sample"]  # data includes its surface sample
+        macs = bare = None
+        if arithmetic:
+            from grasp_bench.bench.runner.sampling_breakdown import bare_matmul_ms, count_arithmetic
+
+            dataset.set_epoch(epoch)
+            batch = next(iter(make_loader(dataset, batch_size=config.objects_per_batch)))
+            macs, matmuls = count_arithmetic(lambda: training_step(net, optimizer, loss_fn, batch, step, config))
+            bare = bare_matmul_ms(matmuls, threads=threads)
         return StepProfile(cls.name, torch.get_num_threads(), steps, statistics.median(step_ms), phase_ms,
-                           tuple(losses))  # fmt: skip
+                           tuple(losses), macs, bare)  # fmt: skip
