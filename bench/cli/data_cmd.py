@@ -53,6 +53,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     r.add_argument("--out", type=Path, default=None,
                    help="output folder (default: $GRASP_BENCH_CACHE/data/large, else ~/.cache/grasp_bench/data/large)")
     r.add_argument("--workers", type=int, default=None, help="objects restored at once (default: CPU count)")
+    r.add_argument("--exact", action="store_true",
+                   help="refuse a file whose cloud, SDF or views this machine draws in other last bits than "
+                        "the build's machine (default: keep it, its labels exact, and list it in restore.json)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     k = sub.add_parser("pack-labels", help="write the labels pack of a full large-set build (what `restore` reads)",
@@ -145,12 +148,19 @@ def _restore(args: argparse.Namespace) -> int:
     import time
 
     from grasp_bench.bench.core.atomic import make_out_dir
+    from grasp_bench.bench.core.numerics import pinned_in_effect
     from grasp_bench.bench.data.restore import restore_large_set
 
     workers = _workers(args)
+    if pinned_in_effect():
+        # The set was built under this CPU's own kernels (the ray casts of its views round with
+        # them), so a restore redraws under them too, as training reads it.
+        from grasp_bench.bench.runner.native_latency import rerun_natively
+
+        return rerun_natively()
     out = make_out_dir(args.out) if args.out is not None else _default_out("large")
     started = time.perf_counter()
-    manifest = restore_large_set(out, workers=workers, progress=not args.no_progress)
+    manifest = restore_large_set(out, workers=workers, progress=not args.no_progress, exact=args.exact)
     print(f"wrote {out} (manifest {manifest.hash[:16]}, the full build's) in {time.perf_counter() - started:.0f} s")
     return 0
 

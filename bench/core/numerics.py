@@ -24,6 +24,7 @@ depend on the CPU, and jobs are keyed apart).
 from __future__ import annotations
 
 import ctypes
+import json
 import os
 import platform
 import re
@@ -32,7 +33,7 @@ from collections.abc import MutableMapping
 from functools import cache
 from typing import Any
 
-__all__ = ["MODES", "PINNED_ENV", "PINNED_KEY", "COST_VARIANTS", "GLIBC_MASK", "SAMPLING_THREADS",
+__all__ = ["MODES", "PINNED_ENV", "PINNED_KEY", "UNPINNED_VARIABLE", "unpinned_environment", "COST_VARIANTS", "GLIBC_MASK", "SAMPLING_THREADS",
            "numerics_mode", "pin_cpu_numerics", "restart_pinned", "numerics_record", "numerics_key",
            "pinned_in_effect"]
 
@@ -48,6 +49,10 @@ PINNED_ENV = {
     "OPENBLAS_CORETYPE": "Nehalem",
     "NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR AVX512_SKX AVX512F AVX2 FMA3",
 }
+# The values the pin replaced (JSON: variable -> the process's own value, or null where it had
+# none), so that a command that must run under this machine's own kernels starts its child with
+# exactly the environment it was given (a user's own OPENBLAS_CORETYPE, say), not a guess.
+UNPINNED_VARIABLE = "GRASP_BENCH_UNPINNED_ENV"
 # mkl_cbwr.h: the branch codes `mkl_cbwr_get(MKL_CBWR_BRANCH)` returns.
 _MKL_BRANCHES = {0: "OFF", 1: "BRANCH_OFF", 2: "AUTO", 3: "COMPATIBLE", 4: "SSE2", 6: "SSSE3", 7: "SSE4_1",
                  8: "SSE4_2", 9: "AVX", 10: "AVX2", 11: "AVX512_MIC", 12: "AVX512", 13: "AVX512_MIC_E1",
@@ -96,12 +101,28 @@ def pin_cpu_numerics(environ: MutableMapping[str, str] | None = None) -> bool:
         environ = os.environ
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return False
+    if UNPINNED_VARIABLE not in environ:  # a restart under the pin keeps the first record
+        environ[UNPINNED_VARIABLE] = json.dumps({k: environ.get(k) for k in [*PINNED_ENV, "GLIBC_TUNABLES"]})
     environ.update(PINNED_ENV)
     if sys.platform.startswith("linux"):
         tunables = [t for t in environ.get("GLIBC_TUNABLES", "").split(":") if t and t != GLIBC_MASK]
         tunables = [t for t in tunables if not t.startswith("glibc.cpu.hwcaps=")]  # ours decides
         environ["GLIBC_TUNABLES"] = ":".join([*tunables, GLIBC_MASK])
     return True
+
+
+def unpinned_environment(environ: MutableMapping[str, str]) -> dict[str, str]:
+    """A copy of `environ` as it was before `pin_cpu_numerics` changed it: the replaced values
+    put back (the variables it had none of removed) and the record itself dropped. An
+    environment with no record is copied as it is."""
+    env = dict(environ)
+    record = env.pop(UNPINNED_VARIABLE, None)
+    for key, value in (json.loads(record) if record else {}).items():
+        if value is None:
+            env.pop(key, None)
+        else:
+            env[key] = value
+    return env
 
 
 def restart_pinned() -> None:

@@ -65,7 +65,7 @@ LARGE_SET_BUILD_MINUTES = 39
 (38 min 48 s measured, bench/data/README.md). Every printed duration of the build reads this
 constant, and the README and bench/data/README.md quote it (tests/test_project_text.py)."""
 
-LARGE_SET_RESTORE_MINUTES = 4
+LARGE_SET_RESTORE_MINUTES = 2
 """Wall time of `grasp-bench data restore` (the large set from its shipped labels) on an idle
 2-core machine (bench/data/README.md)."""
 

@@ -12,7 +12,7 @@ ray grids. The labels pack (`LABELS_FILE`, made by `pack_labels` from a full bui
   SDF samples and views that follow are the same draws;
 * which rays of each view's grid hit the mesh, and each grasp's observed mask (both need every
   ray cast; with them only the picked rays are cast again, `views.views_from_hit_rays`);
-* a digest of the full build's arrays, so every restored file is checked against the build.
+* a digest of each of the full build's arrays, so every restored file is checked against the build.
 
 `restore_large_set` writes the same folder as a full build: the same h5 arrays and mesh bytes,
 the same `build.json` and the same manifest (its hash is checked against the pack's), the `id`,
@@ -52,27 +52,33 @@ from grasp_bench.bench.data.build import (
 from grasp_bench.bench.data.manifest import Manifest, default_data_dir, load_manifest, write_manifest
 from grasp_bench.bench.data.views import sdf_samples, single_views, surface_cloud, views_from_hit_rays
 
-__all__ = ["LABELS_FILE", "LABELS_SHA256", "PACK_FORMAT", "pack_labels", "restore_large_set", "check_labels_file",
-           "array_digest"]
+__all__ = ["LABELS_FILE", "LABELS_SHA256", "PACK_FORMAT", "LABEL_ARRAYS", "DRAWN_ARRAYS", "REPORT_NAME", "pack_labels",
+           "write_pack", "restore_large_set", "check_labels_file", "array_digests"]
 
 LABELS_FILE = Path(__file__).resolve().parent / "large_labels.h5"
 # sha256 of LABELS_FILE: a pack that is not this file is refused (damaged, or another build's).
-LABELS_SHA256 = "0" * 64
+LABELS_SHA256 = "43f95e93cac43086d57ebd2f563f04562ac7dc3cdb0b4e82ae863b8a7133b5e4"
 PACK_FORMAT = "grasp-bench-large-labels/1"
-_ARRAYS = ("cloud/points", "sdf/points", "sdf/values", "views/directions", "views/points", "views/observed",
-           "grasps/transforms", "grasps/qualities/pybullet/object_in_gripper", "grasps/qualities/pybullet/reason")
+# What a restore copies from the pack (it can only differ by a fault) and what it draws again
+# (it can differ where this machine's arithmetic differs from the build's, in the last bits).
+LABEL_ARRAYS = ("grasps/transforms", "grasps/qualities/pybullet/object_in_gripper", "grasps/qualities/pybullet/reason",
+                "views/observed")
+DRAWN_ARRAYS = ("cloud/points", "sdf/points", "sdf/values", "views/directions", "views/points")
+_ARRAYS = LABEL_ARRAYS + DRAWN_ARRAYS
+REPORT_NAME = "restore.json"
 
 
-def array_digest(h5_path: Path) -> str:
-    """sha256 over an object file's arrays (`_ARRAYS`, dtype, shape and bytes): what a restore
-    must reproduce of a full build's file (h5 containers may differ in layout, never in data)."""
-    digest = hashlib.sha256()
+def array_digests(h5_path: Path) -> dict[str, str]:
+    """sha256 of each of an object file's arrays (`_ARRAYS`: dtype, shape and bytes), what a
+    restore must reproduce of a full build's file (h5 containers may differ in layout, never in data)."""
+    digests = {}
     with h5py.File(h5_path, "r") as f:
         for key in _ARRAYS:
             data = np.ascontiguousarray(f[key][()])
-            digest.update(f"{key}:{data.dtype.str}:{data.shape};".encode())
+            digest = hashlib.sha256(f"{data.dtype.str}:{data.shape};".encode())
             digest.update(data.tobytes())
-    return digest.hexdigest()
+            digests[key] = digest.hexdigest()
+    return digests
 
 
 def _file_sha256(path: Path) -> str:
@@ -133,7 +139,7 @@ def _pack_object(spec: ObjectSpec, data_dir: Path, config: BuildConfig) -> dict[
         "transforms": stored["grasps/transforms"][:, :3, :], "success": stored["grasps/qualities/pybullet/object_in_gripper"],
         "reason": stored["grasps/qualities/pybullet/reason"], "rng_state": json.dumps(state),
         "hit_rays": np.packbits(hit_rays, axis=1), "observed": np.packbits(views[2], axis=1),
-        "digest": array_digest(path),
+        "digest": json.dumps(array_digests(path), sort_keys=True),
     }  # fmt: skip
 
 
@@ -152,21 +158,37 @@ def pack_labels(data_dir: str | Path, out: str | Path, workers: int = 1, progres
     specs = [_spec_of(Path(rel).stem, config) for rel in manifest.data["splits"]["train"]]
     packed = for_each_object(_pack_object, specs, workers, progress, desc="pack labels",
                              one_process_args=(data_dir, config), pool_args=(data_dir, config))  # fmt: skip
+    write_pack(out, manifest, [packed[f"grasps/{spec.stem}.h5"] for spec in specs])
+    return _file_sha256(out)
+
+
+# Per-object fields of the pack, each one flat dataset over all objects (an h5 group per object
+# would cost more in h5 bookkeeping than its data): strings, and arrays cut by offsets.
+_STRINGS = ("stem", "mesh_rel", "source", "rng_state", "digest")
+_PER_GRASP = ("transforms", "success", "reason")
+
+
+def write_pack(out: Path, manifest: Manifest, items: list[dict[str, Any]]) -> None:
+    """Write the pack of `items` (`_pack_object`'s, in manifest order) atomically; the same items
+    give the same bytes."""
     z = {"compression": "gzip", "shuffle": True, "compression_opts": 9}
     with atomic_path(out) as tmp, h5py.File(tmp, "w", track_order=True) as f:
         f.attrs["format"] = PACK_FORMAT
         f.attrs["manifest"] = json.dumps(manifest.data, sort_keys=True)
         f.attrs["manifest_hash"] = manifest.hash
-        for spec in specs:
-            item = packed[f"grasps/{spec.stem}.h5"]
-            g = f.create_group(f"objects/{spec.stem}")
-            g.attrs.update({k: item[k] for k in ("mesh_rel", "source", "rng_state", "digest")})
-            g.attrs["n_views"], g.attrs["n_grasps"] = len(item["hit_rays"]), len(item["success"])
-            g.attrs["rays_per_view"] = 8 * item["hit_rays"].shape[1]
-            g.create_dataset("mesh_xz", data=np.frombuffer(item["mesh_xz"], dtype=np.uint8))
-            for key in ("transforms", "success", "reason", "hit_rays", "observed"):
-                g.create_dataset(key, data=item[key], **z)
-    return _file_sha256(out)
+        for key in _STRINGS:
+            f.create_dataset(key, data=np.array([item[key].encode() for item in items], dtype=bytes), **z)
+        meshes = [np.frombuffer(item["mesh_xz"], dtype=np.uint8) for item in items]
+        f.create_dataset("mesh_xz", data=np.concatenate(meshes))  # xz already
+        f.create_dataset("mesh_offsets", data=np.cumsum([0] + [len(m) for m in meshes]), **z)
+        f.create_dataset("grasp_offsets", data=np.cumsum([0] + [len(item["success"]) for item in items]), **z)
+        for key in _PER_GRASP:
+            f.create_dataset(key, data=np.concatenate([item[key] for item in items]), **z)
+        # (sum n, V): grasp i's observed flag in each view; (objects, V, R / 8): the hit rays, packed.
+        f.create_dataset("observed", data=np.concatenate([np.unpackbits(item["observed"], axis=1,
+                         count=len(item["success"])).T for item in items]), **z)  # fmt: skip
+        f.create_dataset("hit_rays", data=np.stack([item["hit_rays"] for item in items]), **z)
+        f.attrs["rays_per_view"] = 8 * items[0]["hit_rays"].shape[1]
 
 
 # -- restoring ------------------------------------------------------------------------------------------
@@ -186,30 +208,35 @@ class _PackedObject:
     rng_state: dict[str, Any]
     hit_rays: np.ndarray  # (V, R) bool
     observed: np.ndarray  # (V, n) bool
-    digest: str
+    digests: dict[str, str]
 
 
 def _read_packed(pack: Path, stem: str) -> _PackedObject:
     with h5py.File(pack, "r") as f:
-        g = f[f"objects/{stem}"]
-        n, rays = int(g.attrs["n_grasps"]), int(g.attrs["rays_per_view"])
-        top = g["transforms"][()].astype(np.float32)
+        i = int(np.flatnonzero(f["stem"][()] == stem.encode())[0])
+        strings = {key: f[key][i].decode() for key in _STRINGS}
+        a, b = f["mesh_offsets"][i : i + 2]
+        g0, g1 = f["grasp_offsets"][i : i + 2]
+        top = f["transforms"][g0:g1].astype(np.float32)
         grasps = np.zeros((len(top), 4, 4), dtype=np.float32)
         grasps[:, :3], grasps[:, 3, 3] = top, 1.0
+        rays = int(f.attrs["rays_per_view"])
         return _PackedObject(
-            stem, str(g.attrs["mesh_rel"]), str(g.attrs["source"]), lzma.decompress(g["mesh_xz"][()].tobytes()),
-            grasps.astype(np.float64), g["success"][()], [r.decode() for r in g["reason"][()]],
-            json.loads(g.attrs["rng_state"]), np.unpackbits(g["hit_rays"][()], axis=1, count=rays).astype(bool),
-            np.unpackbits(g["observed"][()], axis=1, count=n).astype(bool), str(g.attrs["digest"]),
+            stem, strings["mesh_rel"], strings["source"], lzma.decompress(f["mesh_xz"][a:b].tobytes()),
+            grasps.astype(np.float64), f["success"][g0:g1], [r.decode() for r in f["reason"][g0:g1]],
+            json.loads(strings["rng_state"]), np.unpackbits(f["hit_rays"][i], axis=1, count=rays).astype(bool),
+            f["observed"][g0:g1].T.astype(bool), json.loads(strings["digest"]),
         )  # fmt: skip
 
 
-def _restore_object(spec: ObjectSpec, out: Path, pack: Path, config: BuildConfig) -> dict[str, object]:
-    """Write one object's mesh and h5 file from the pack; returns its manifest summary.
+def _restore_object(spec: ObjectSpec, out: Path, pack: Path, config: BuildConfig,
+                    exact: bool) -> dict[str, object]:  # fmt: skip
+    """Write one object's mesh and h5 file from the pack; returns its manifest summary, with
+    `drawn_otherwise`: the drawn arrays that differ from the full build's (`DRAWN_ARRAYS`).
 
     Raises:
-        GraspBenchError: the written file's arrays are not the full build's (other library
-            builds draw or cast differently; the file is removed again).
+        GraspBenchError: a copied array differs (a fault), or with `exact` a drawn one does (this
+            machine's arithmetic differs from the build's); the file is removed again.
     """
     item = _read_packed(pack, spec.stem)
     mesh_path = out / item.mesh_rel
@@ -226,12 +253,15 @@ def _restore_object(spec: ObjectSpec, out: Path, pack: Path, config: BuildConfig
     summary = write_object(spec, out, LabelledObject(item.mesh_rel, mesh, item.source, item.grasps, item.success,
                                                      item.reasons), rng, config, views=views)  # fmt: skip
     path = out / "grasps" / f"{spec.stem}.h5"
-    if array_digest(path) != item.digest:
+    found = array_digests(path)
+    differ = [k for k in _ARRAYS if found[k] != item.digests[k]]
+    if any(k in LABEL_ARRAYS for k in differ) or (exact and differ):
         path.unlink()
-        raise GraspBenchError(f"{path}: the restored arrays differ from the full build's (this machine's numpy, "
-                              "trimesh or ray caster draw them otherwise); build the set with "
-                              "`grasp-bench data build --train-set large` instead")
-    return summary
+        raise GraspBenchError(f"{path}: restored {', '.join(differ)} differ from the full build's"
+                              + ("" if any(k in LABEL_ARRAYS for k in differ) else
+                                 " (this machine draws them otherwise in the last bits; leave out --exact to keep "
+                                 "them, or build the set with `grasp-bench data build --train-set large`)"))
+    return {**summary, "drawn_otherwise": differ}
 
 
 def check_labels_file(pack: Path, expected: str | None) -> dict[str, Any]:
@@ -255,13 +285,15 @@ def check_labels_file(pack: Path, expected: str | None) -> dict[str, Any]:
 
 
 def restore_large_set(out: str | Path, workers: int = 1, progress: bool = True, pack: Path | None = None,
-                      expected_sha256: str | None = None) -> Manifest:  # fmt: skip
+                      expected_sha256: str | None = None, exact: bool = False) -> Manifest:  # fmt: skip
     """Write the large training set into `out` from the labels pack (resumable); its manifest,
     whose hash is the full build's.
 
     Args:
         pack: the labels pack (default: the shipped `LABELS_FILE`, checked against `LABELS_SHA256`).
         expected_sha256: the sha256 another `pack` must have (None: any).
+        exact: refuse a file whose drawn arrays differ from the build's in the last bits (another
+            CPU's or library's arithmetic; the default keeps it and lists it in `restore.json`).
 
     Raises:
         GraspBenchError: a damaged pack, an embedded dataset other than the one the pack was made
@@ -290,15 +322,24 @@ def restore_large_set(out: str | Path, workers: int = 1, progress: bool = True, 
                 test_spec = next(s for s in plan_objects(config) if f"grasps/{s.stem}.h5" == rel)
                 objects[rel] = copy_object(test_spec, out, source)
                 continue
-            try:
-                if array_digest(out / rel) == _read_packed(pack, spec.stem).digest:
-                    objects[rel] = dict(data["objects"][rel])
-                    continue
+            try:  # restored before: its copied arrays are the pack's
+                found, wanted = array_digests(out / rel), _read_packed(pack, spec.stem).digests
+                if all(found[k] == wanted[k] for k in LABEL_ARRAYS):
+                    differ = [k for k in DRAWN_ARRAYS if found[k] != wanted[k]]
+                    if not (exact and differ):
+                        objects[rel] = {**data["objects"][rel], "drawn_otherwise": differ}
+                        continue
             except (OSError, KeyError, DataFileError):
                 pass
             todo.append(spec)
+    args = (out, pack, config, exact)
     objects.update(for_each_object(_restore_object, todo, workers, progress, desc="restore large set",
-                                   one_process_args=(out, pack, config), pool_args=(out, pack, config)))  # fmt: skip
+                                   one_process_args=args, pool_args=args))  # fmt: skip
+    otherwise = {Path(rel).stem: o.pop("drawn_otherwise") for rel, o in objects.items() if "drawn_otherwise" in o}
+    report = {"objects": len(otherwise), "identical": sum(not v for v in otherwise.values()),
+              "drawn_otherwise": {stem: keys for stem, keys in sorted(otherwise.items()) if keys}}
+    with atomic_path(out / REPORT_NAME) as tmp:
+        tmp.write_text(json.dumps(report, indent=1) + "\n")
     manifest = write_manifest(out, {**data, "objects": {k: objects[k] for k in sorted(objects)}})
     if manifest.hash != expected_hash:
         raise GraspBenchError(f"{out}: the restored manifest's hash {manifest.hash[:16]}... is not the full "

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.bench.core.numerics import GLIBC_MASK, MODE_VARIABLE, PINNED_ENV
+from grasp_bench.bench.core.numerics import GLIBC_MASK, MODE_VARIABLE, PINNED_ENV, UNPINNED_VARIABLE, unpinned_environment
 from grasp_bench.bench.runner.machine_load import LoadReading
 from grasp_bench.bench.runner.metrics import LatencyStats
 
@@ -54,12 +54,17 @@ class LatencyRequest:
 
 
 def native_environment(environ: dict[str, str] | None = None) -> dict[str, str]:
-    """`environ` (default: this process's) without the pin: its variables and glibc mask removed,
-    `GRASP_BENCH_NUMERICS=native`."""
-    env = {k: v for k, v in (os.environ if environ is None else environ).items() if k not in PINNED_ENV}
-    tunables = [t for t in env.pop("GLIBC_TUNABLES", "").split(":") if t and t != GLIBC_MASK]
-    if tunables:
-        env["GLIBC_TUNABLES"] = ":".join(tunables)
+    """`environ` (default: this process's) without the pin, `GRASP_BENCH_NUMERICS=native`: the
+    values the pin replaced put back where the pin recorded them (`UNPINNED_VARIABLE`), else its
+    variables and glibc mask removed."""
+    environ = dict(os.environ if environ is None else environ)
+    if UNPINNED_VARIABLE in environ:
+        env = unpinned_environment(environ)
+    else:
+        env = {k: v for k, v in environ.items() if k not in PINNED_ENV}
+        tunables = [t for t in env.pop("GLIBC_TUNABLES", "").split(":") if t and t != GLIBC_MASK]
+        if tunables:
+            env["GLIBC_TUNABLES"] = ":".join(tunables)
     env[MODE_VARIABLE] = "native"
     return env
 

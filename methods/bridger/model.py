@@ -14,7 +14,6 @@ from __future__ import annotations
 from torch import Tensor, nn
 
 from grasp_bench.methods.api import (
-    MLP,
     SE3DIF_KEYPOINTS,
     KeypointEmbedding,
     TimeEmbedding,

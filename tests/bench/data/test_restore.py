@@ -12,7 +12,7 @@ import pytest
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.data import load_manifest
 from grasp_bench.bench.data.build import BuildConfig, ObjectSpec, build_dataset
-from grasp_bench.bench.data.restore import array_digest, check_labels_file, pack_labels, restore_large_set
+from grasp_bench.bench.data.restore import REPORT_NAME, array_digests, check_labels_file, pack_labels, restore_large_set
 
 CONFIG = BuildConfig(seed=5, candidates=12, sdf_points=128, views=2, view_points=48, wide_instances=1)
 SPECS = [ObjectSpec("Bottle", 0, "train", wide=True), ObjectSpec("Book", 0, "train", wide=True),
@@ -37,6 +37,8 @@ def test_a_restore_is_the_full_build(full_build: tuple[Path, Path, str], tmp_pat
     restored = restore_large_set(tmp_path, progress=False, pack=pack, expected_sha256=sha)
     assert restored.hash == load_manifest(full).hash
     built, made = _files(full), _files(tmp_path)
+    report = json.loads(made.pop(REPORT_NAME))
+    assert report == {"objects": 2, "identical": 2, "drawn_otherwise": {}}
     assert sorted(built) == sorted(made)
     for rel in built:  # h5 files, meshes, manifest.json, build.json: byte for byte
         assert made[rel] == built[rel], rel
@@ -74,7 +76,7 @@ def test_an_interrupted_restore_resumes_and_redoes_only_what_is_missing_or_wrong
     bottle.write_bytes(b"not an h5 file")
     again = restore_large_set(tmp_path, progress=False, pack=pack, expected_sha256=sha)
     assert again.hash == load_manifest(full).hash
-    assert array_digest(bottle) == array_digest(full / "grasps" / "Bottle_w000_1.0.h5")
+    assert array_digests(bottle) == array_digests(full / "grasps" / "Bottle_w000_1.0.h5")
     assert (tmp_path / "grasps" / "Mug_04_1.0.h5").stat().st_mtime_ns == kept_stamp
 
 
@@ -97,3 +99,40 @@ def test_a_pack_of_another_embedded_dataset_is_refused(full_build: tuple[Path, P
         f.attrs["manifest"] = json.dumps(manifest)
     with pytest.raises(GraspBenchError, match="another embedded dataset"):
         restore_large_set(tmp_path / "large", progress=False, pack=other, expected_sha256=None)
+
+
+def _with_digest(pack: Path, out: Path, stem: str, key: str) -> Path:
+    """A copy of `pack` whose digest of `stem`'s array `key` is another one's."""
+    import h5py
+
+    shutil.copy(pack, out)
+    with h5py.File(out, "a") as f:
+        i = list(f["stem"][()]).index(stem.encode())
+        digests = json.loads(f["digest"][i])
+        digests[key] = "0" * 64
+        values = list(f["digest"][()])
+        values[i] = json.dumps(digests, sort_keys=True).encode()
+        del f["digest"]
+        f.create_dataset("digest", data=values)
+    return out
+
+
+def test_drawn_arrays_another_machine_rounds_otherwise_are_kept_and_listed(full_build, tmp_path: Path) -> None:
+    """Where this machine draws a cloud, SDF or view in other last bits than the build, the file
+    is kept (labels exact) and `restore.json` names it; `exact` refuses it instead."""
+    _, pack, _ = full_build
+    other = _with_digest(pack, tmp_path / "labels.h5", "Book_w000_1.0", "views/points")
+    restore_large_set(tmp_path / "large", progress=False, pack=other, expected_sha256=None)
+    report = json.loads((tmp_path / "large" / REPORT_NAME).read_text())
+    assert report == {"objects": 2, "identical": 1, "drawn_otherwise": {"Book_w000_1.0": ["views/points"]}}
+    with pytest.raises(GraspBenchError, match="views/points differ"):
+        restore_large_set(tmp_path / "exact", progress=False, pack=other, expected_sha256=None, exact=True)
+    assert not (tmp_path / "exact" / "grasps" / "Book_w000_1.0.h5").exists()
+
+
+def test_a_copied_array_that_differs_always_stops_the_restore(full_build, tmp_path: Path) -> None:
+    _, pack, _ = full_build
+    other = _with_digest(pack, tmp_path / "labels.h5", "Bottle_w000_1.0", "grasps/transforms")
+    with pytest.raises(GraspBenchError, match="grasps/transforms differ"):
+        restore_large_set(tmp_path / "large", progress=False, pack=other, expected_sha256=None)
+    assert not (tmp_path / "large" / "manifest.json").exists()

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
+import platform
 
-from grasp_bench.bench.core.numerics import GLIBC_MASK, MODE_VARIABLE, PINNED_ENV
+import numpy as np
+import pytest
+
+from grasp_bench.bench.core.numerics import GLIBC_MASK, MODE_VARIABLE, PINNED_ENV, pin_cpu_numerics
 from grasp_bench.bench.runner.metrics import LatencyStats
 from grasp_bench.bench.runner.native_latency import LatencyRequest, native_environment, time_natively
 
@@ -16,6 +19,18 @@ def test_the_native_environment_drops_the_pin_and_keeps_the_rest():
     assert not set(PINNED_ENV) & set(env)
     assert env == {"GLIBC_TUNABLES": "glibc.malloc.check=1", "PATH": "/bin", MODE_VARIABLE: "native"}
     assert "GLIBC_TUNABLES" not in native_environment({"GLIBC_TUNABLES": GLIBC_MASK})
+
+
+@pytest.mark.skipif(platform.machine().lower() not in ("x86_64", "amd64"), reason="the pin is x86-64's")
+def test_the_native_environment_is_the_one_the_pin_was_given():
+    """A user's own OPENBLAS_CORETYPE (or glibc tunable) comes back, not the pin's and not none."""
+    given = {"OPENBLAS_CORETYPE": "Haswell", "GLIBC_TUNABLES": "glibc.malloc.check=1", "PATH": "/bin"}
+    pinned = dict(given)
+    assert pin_cpu_numerics(pinned)
+    assert pinned["OPENBLAS_CORETYPE"] == PINNED_ENV["OPENBLAS_CORETYPE"]
+    again = dict(pinned)
+    pin_cpu_numerics(again)  # the restart under the glibc mask pins once more
+    assert native_environment(again) == {**given, MODE_VARIABLE: "native"}
 
 
 def test_each_request_gets_its_latency_or_its_error():

@@ -14,7 +14,7 @@ from torch import nn
 from grasp_bench.bench.core import registry
 from grasp_bench.bench.core.interface import GraspSampler
 from grasp_bench.bench.runner import sampling_breakdown as sb
-from grasp_bench.bench.runner.train_step import PhaseClock
+from grasp_bench.bench.runner.phase_clock import PhaseClock
 from grasp_bench.bench.testing.contract import contract_observation
 
 
