@@ -45,7 +45,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     ),
     "grasp_bench.methods.common.time_embedding": ("GaussianFourierFeatures", "TimeEmbedding"),
     "grasp_bench.methods.common.mlp": ("MLP",),
-    "grasp_bench.methods.common.keypoint_trunk": ("PointTrunk", "trunk_input"),
+    "grasp_bench.methods.common.keypoint_trunk": ("trunk_input",),
     "grasp_bench.methods.common.object_frame": (
         "FrameMode", "context_dim", "object_context", "pose_into_frame", "pose_out_of_frame",
         "principal_frame",

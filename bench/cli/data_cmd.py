@@ -148,16 +148,15 @@ def _restore(args: argparse.Namespace) -> int:
     import time
 
     from grasp_bench.bench.core.atomic import make_out_dir
-    from grasp_bench.bench.core.numerics import pinned_in_effect
     from grasp_bench.bench.data.restore import restore_large_set
+    from grasp_bench.bench.runner.native_latency import run_under_kernels
 
     workers = _workers(args)
-    if pinned_in_effect():
-        # The set was built under this CPU's own kernels (the ray casts of its views round with
-        # them), so a restore redraws under them too, as training reads it.
-        from grasp_bench.bench.runner.native_latency import rerun_natively
-
-        return rerun_natively()
+    # The set was built under this CPU's own kernels (the ray casts of its views round with
+    # them), so a restore draws under them too, as `train` runs by default.
+    status = run_under_kernels("native", "restores")
+    if status is not None:
+        return status
     out = make_out_dir(args.out) if args.out is not None else _default_out("large")
     started = time.perf_counter()
     manifest = restore_large_set(out, workers=workers, progress=not args.no_progress, exact=args.exact)

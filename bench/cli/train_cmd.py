@@ -85,15 +85,11 @@ def _restore_missing_large_set(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from grasp_bench.bench.core.numerics import pinned_in_effect
+    from grasp_bench.bench.runner.native_latency import run_under_kernels
 
-    if args.kernels == "pinned" and not pinned_in_effect():
-        raise GraspBenchError("--kernels pinned trains under the numerics pin, which this process runs without "
-                              "(unset GRASP_BENCH_NUMERICS=native and run grasp-bench as a command)")
-    if args.kernels == "native" and pinned_in_effect():
-        from grasp_bench.bench.runner.native_latency import rerun_natively
-
-        return rerun_natively()  # the pin is chosen when the process starts
+    status = run_under_kernels(args.kernels, "trains")
+    if status is not None:
+        return status
     from grasp_bench.bench.core import registry
     from grasp_bench.bench.core.atomic import check_writable
     from grasp_bench.bench.core.devices import resolve_device

@@ -25,6 +25,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data-workers", type=int, default=0,
                         help="loader processes making the items ahead of the step (default 0: in this one)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    parser.add_argument("--kernels", choices=("native", "pinned"), default="native",
+                        help="CPU kernels to time the steps under, as `train --kernels` (default: native, "
+                             "what `train` runs by default)")
     parser.add_argument("--arithmetic", action="store_true",
                         help="also count a step's multiply-adds (forward and backward) and time its matrix "
                              "products alone on random tensors of the same shapes: the step against its arithmetic")
@@ -46,6 +49,7 @@ def default_methods() -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench.core import registry
     from grasp_bench.bench.core.atomic import atomic_path, check_writable
+    from grasp_bench.bench.runner.native_latency import run_under_kernels
     from grasp_bench.methods.common.step_profile import PHASES, profile_training_steps
 
     if args.warmup < 0 or args.data_workers < 0:
@@ -55,8 +59,11 @@ def run(args: argparse.Namespace) -> int:
         registry.load_class(name).check_trainable()  # every bad name refused before any timing
     if args.out is not None:
         check_writable(args.out)
+    status = run_under_kernels(args.kernels, "times the steps")
+    if status is not None:
+        return status
     print(f"ms per training step (median of {args.steps} after {args.warmup} warm-up steps), "
-          f"{args.threads} torch thread(s), {args.data_workers} data worker(s), "
+          f"{args.threads} torch thread(s), {args.kernels} kernels, {args.data_workers} data worker(s), "
           f"data: {args.data or 'embedded'}")
     header = f"{'method':<14} {'steps/s':>7} {'step':>7}" + "".join(f" {p:>{max(7, len(p))}}" for p in PHASES)
     if args.arithmetic:

@@ -31,7 +31,10 @@ from grasp_bench.bench.core.numerics import GLIBC_MASK, MODE_VARIABLE, PINNED_EN
 from grasp_bench.bench.runner.machine_load import LoadReading
 from grasp_bench.bench.runner.metrics import LatencyStats
 
-__all__ = ["LatencyRequest", "native_environment", "rerun_natively", "time_natively"]
+__all__ = ["LatencyRequest", "KERNELS", "native_environment", "rerun_natively", "run_under_kernels", "time_natively"]
+
+# What `--kernels` of `train` and `bench train-step` chooses between.
+KERNELS = ("native", "pinned")
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,29 @@ def rerun_natively() -> int:
     must not run pinned starts itself again)."""
     return subprocess.run([sys.executable, "-m", "grasp_bench.bench", *sys.argv[1:]],
                           env=native_environment()).returncode
+
+
+def run_under_kernels(kernels: str, doing: str) -> int | None:
+    """Where this process runs other kernels than `kernels` asks for, run its command again
+    under them and return that exit status; None where it runs them already.
+
+    `native` restarts a pinned process natively (`rerun_natively`); `pinned` cannot be reached
+    from a process that started without the pin, so that is refused, `doing` naming the work.
+
+    Raises:
+        GraspBenchError: `pinned` in an unpinned process.
+    """
+    from grasp_bench.bench.core.numerics import pinned_in_effect
+
+    if kernels not in KERNELS:
+        raise GraspBenchError(f"unknown kernels {kernels!r} (one of {', '.join(KERNELS)})")
+    pinned = pinned_in_effect()
+    if kernels == "pinned" and not pinned:
+        raise GraspBenchError(f"--kernels pinned {doing} under the numerics pin, which this process runs without "
+                              "(unset GRASP_BENCH_NUMERICS=native and run grasp-bench as a command)")
+    if kernels == "native" and pinned:
+        return rerun_natively()  # the pin is chosen when the process starts
+    return None
 
 
 def time_natively(requests: list[LatencyRequest], device: str, warmup: int, repeats: int,

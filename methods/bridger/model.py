@@ -14,6 +14,7 @@ from __future__ import annotations
 from torch import Tensor, nn
 
 from grasp_bench.methods.api import (
+    MLP,
     SE3DIF_KEYPOINTS,
     KeypointEmbedding,
     TimeEmbedding,
@@ -21,7 +22,7 @@ from grasp_bench.methods.api import (
     context_dim,
     object_context,
     so3_exp,
-    PointTrunk,
+    trunk_input,
 )
 from grasp_bench.methods.bridger.config import BridgerModelConfig, CVAESourceConfig
 from grasp_bench.methods.bridger.cvae import GraspCVAE
@@ -51,8 +52,8 @@ class BridgerNet(nn.Module):
         self.encoder = VNPointEncoder(config.encoder)
         self.keypoints = KeypointEmbedding(d, SE3DIF_KEYPOINTS * config.scale)
         self.embed_t = TimeEmbedding(d, config.fourier_dim, config.fourier_scale, seed=0)
-        self.trunk = PointTrunk(context_dim(config.encoder.out_channels, config.frame), d, config.trunk_dims,
-                                config.feature_dim)
+        trunk_in = context_dim(config.encoder.out_channels, config.frame) + d + 3
+        self.trunk = nn.Sequential(MLP(trunk_in, config.trunk_dims, config.feature_dim), nn.SiLU())
         head_in = self.keypoints.num_keypoints * config.feature_dim
         self.heads = nn.ModuleDict({name: _head(head_in, config.head_dim) for name in HEADS})
         self.sdf_head = nn.Linear(config.feature_dim, 1)
@@ -66,7 +67,7 @@ class BridgerNet(nn.Module):
     def point_features(self, z: Tensor, points: Tensor, t: Tensor) -> Tensor:
         """Per-point features (..., M, F) of points (..., M, 3) at times t (...,); z (..., D_z)."""
         emb = self.keypoints.embed(points) + self.embed_t(t)[..., None, :]
-        return self.trunk(z, emb, points)
+        return self.trunk(trunk_input(z, emb, points))
 
     def forward(self, z: Tensor, x: Tensor, t: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """One network evaluation.

@@ -6,7 +6,7 @@ load, seeded `for_tests`, NFE counting, device, gradient mode, `train`), `traine
 training loop), `distributed` (its data-parallel shards and processes), `checkpoint` (the one checkpoint format and the safe torch-file loader),
 `config_io` (`SerialisableConfig`), `validation` (the validation curve), `frame` (the x8
 normalised frame, cloud resampling), `se3` (prior, geodesic interpolant, Lie-Euler step),
-`keypoint_trunk` (the per-point trunk of keypoint networks) and `object_frame` (the backbone's object code: unit-RMS VN vectors, the cloud's second moment and
+`keypoint_trunk` (the per-point trunk input of keypoint networks) and `object_frame` (the backbone's object code: unit-RMS VN vectors, the cloud's second moment and
 the switchable principal object frame).
 
 Network pieces, re-exported here: a Vector-Neuron point-cloud encoder, gripper keypoints and

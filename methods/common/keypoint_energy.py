@@ -15,7 +15,8 @@ from collections.abc import Sequence
 from torch import Tensor, nn
 
 from grasp_bench.methods.common.gripper_keypoints import SE3DIF_KEYPOINTS, KeypointEmbedding
-from grasp_bench.methods.common.keypoint_trunk import PointTrunk
+from grasp_bench.methods.common.keypoint_trunk import trunk_input
+from grasp_bench.methods.common.mlp import MLP
 from grasp_bench.methods.common.object_frame import pose_into_frame
 from grasp_bench.methods.common.time_embedding import TimeEmbedding
 
@@ -49,7 +50,7 @@ class KeypointEnergy(nn.Module):
         """Registers keypoints, embed_t, trunk, energy_head and (`with_sdf`) sdf_head, in this order."""
         self.keypoints = KeypointEmbedding(embed_dim, SE3DIF_KEYPOINTS * scale)
         self.embed_t = TimeEmbedding(embed_dim, fourier_dim, fourier_scale, seed=0)
-        self.trunk = PointTrunk(code_dim, embed_dim, trunk_dims, feature_dim)
+        self.trunk = nn.Sequential(MLP(code_dim + embed_dim + 3, trunk_dims, feature_dim), nn.SiLU())
         head_in = self.keypoints.num_keypoints * feature_dim
         self.energy_head = nn.Sequential(
             nn.Linear(head_in, head_dim), nn.LayerNorm(head_dim), nn.ReLU(), nn.Linear(head_dim, 1)
@@ -59,7 +60,7 @@ class KeypointEnergy(nn.Module):
     def point_features(self, z: Tensor, points: Tensor, t: Tensor) -> Tensor:
         """Per-point features (..., M, F) of points (..., M, 3) at times t (...,); z (..., D_z)."""
         emb = self.keypoints.embed(points) + self.embed_t(t)[..., None, :]
-        return self.trunk(z, emb, points)
+        return self.trunk(trunk_input(z, emb, points))
 
     def forward(self, z: Tensor, F: Tensor | None, R: Tensor, p: Tensor, t: Tensor) -> Tensor:
         """E(H, t): one network evaluation.

@@ -26,7 +26,7 @@ from grasp_bench.methods.api import (
     pose_into_frame,
     pose_out_of_frame,
     project_to_so3,
-    PointTrunk,
+    trunk_input,
 )
 from grasp_bench.methods.graspmf.config import ModelConfig
 
@@ -50,8 +50,8 @@ class GraspMFNet(nn.Module):
         self.keypoints = KeypointEmbedding(d, SE3DIF_KEYPOINTS * config.scale)
         self.embed_s = TimeEmbedding(d, config.fourier_dim, config.fourier_scale, seed=0)
         self.embed_t = TimeEmbedding(d, config.fourier_dim, config.fourier_scale, seed=1)
-        self.trunk = PointTrunk(context_dim(config.encoder.out_channels, config.frame), d, config.trunk_dims,
-                                config.feature_dim)
+        trunk_in = context_dim(config.encoder.out_channels, config.frame) + d + 3
+        self.trunk = nn.Sequential(MLP(trunk_in, config.trunk_dims, config.feature_dim), nn.SiLU())
         head_in = self.keypoints.num_keypoints * config.feature_dim
         self.pose_head = MLP(head_in, config.head_dims, _ROTATION_DIMS[config.rotation_head] + 3)
         self.sdf_head = nn.Linear(config.feature_dim, 1)
@@ -77,7 +77,7 @@ class GraspMFNet(nn.Module):
             (..., M, F).
         """
         emb = self.keypoints.embed(points) + (self.embed_s(s) + self.embed_t(t))[..., None, :]
-        return self.trunk(z, emb, points)
+        return self.trunk(trunk_input(z, emb, points))
 
     def forward(
         self, z: Tensor, F: Tensor | None, R: Tensor, p: Tensor, s: Tensor, t: Tensor

@@ -1,4 +1,4 @@
-"""`grasp-bench bench memorisation / endpoint / tolerance / encoder / labels`: every bad argument
+"""`grasp-bench bench memorisation / endpoint / tolerance / encoder / labels / train-step`: every bad argument
 (a zero or negative count, an unknown method or split, a missing checkpoint or dataset) stops
 before any work with exit status 2 and one error line naming the argument."""
 
@@ -46,6 +46,10 @@ COMMAND = [  # refused by the command before it loads, samples or simulates anyt
     (["labels", "--split", "nosuch"], "no split 'nosuch' (splits: id, ood, real, train)"),
     (["labels", "--data", MISSING], f"{MISSING}/manifest.json: manifest not found"),
     (["latency", "--kernels", "pinned"], "--kernels pinned times under the numerics pin, which this process runs"),
+    (["train-step", "nosuch"], "unknown method 'nosuch'"),
+    (["train-step", "oracle"], "method 'oracle' has no trainer (it needs no weights)"),
+    (["train-step", "vsigd", "--warmup", "-1"], "--warmup and --data-workers must be >= 0"),
+    (["train-step", "vsigd", "--kernels", "pinned"], "--kernels pinned times the steps under the numerics pin"),
 ]
 
 
