@@ -36,6 +36,7 @@ import numpy as np
 
 from grasp_bench.bench.core.atomic import atomic_path, remove_stale_files
 from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.hashing import file_sha256
 from grasp_bench.bench.data.acronym import DataFileError, load_mesh
 from grasp_bench.bench.data.build import (
     BuildConfig,
@@ -79,14 +80,6 @@ def array_digests(h5_path: Path) -> dict[str, str]:
             digest.update(data.tobytes())
             digests[key] = digest.hexdigest()
     return digests
-
-
-def _file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def _config_of(stamp: dict[str, Any]) -> BuildConfig:
@@ -159,7 +152,7 @@ def pack_labels(data_dir: str | Path, out: str | Path, workers: int = 1, progres
     packed = for_each_object(_pack_object, specs, workers, progress, desc="pack labels",
                              one_process_args=(data_dir, config), pool_args=(data_dir, config))  # fmt: skip
     write_pack(out, manifest, [packed[f"grasps/{spec.stem}.h5"] for spec in specs])
-    return _file_sha256(out)
+    return file_sha256(out)
 
 
 # Per-object fields of the pack, each one flat dataset over all objects (an h5 group per object
@@ -274,7 +267,7 @@ def check_labels_file(pack: Path, expected: str | None) -> dict[str, Any]:
     if not pack.is_file():
         raise GraspBenchError(f"no labels pack at {pack}; build the large set with "
                               "`grasp-bench data build --train-set large` instead")
-    if expected is not None and (found := _file_sha256(pack)) != expected:
+    if expected is not None and (found := file_sha256(pack)) != expected:
         raise GraspBenchError(f"{pack} is damaged or not this version's labels pack (sha256 {found[:16]}..., "
                               f"expected {expected[:16]}...); restore the file from the repository "
                               "(`git checkout -- bench/data/large_labels.h5`) or build the set")

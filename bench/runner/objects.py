@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import trimesh
@@ -13,18 +11,9 @@ from grasp_bench.bench.data.acronym import GraspFile
 from grasp_bench.bench.core.interface import ObjectObservation
 from grasp_bench.sim.objects import SimObject
 
-__all__ = ["BenchObject", "load_bench_object", "file_sha256"]
+__all__ = ["BenchObject", "load_bench_object"]
 
 CLOUD_POINTS = 1024
-
-
-def file_sha256(path: Path) -> str:
-    """Content hash of a file (keys results to the exact data they came from)."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 @dataclass(frozen=True, eq=False)

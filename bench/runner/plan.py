@@ -20,7 +20,7 @@ from grasp_bench.bench.core.observation import CLOUD_VERSION, DEFAULT_VIEWS, OBS
 from grasp_bench.bench.data.acronym import read_grasp_file
 from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.runner.filtering import row_name
-from grasp_bench.bench.runner.objects import file_sha256
+from grasp_bench.bench.core.hashing import file_sha256
 from grasp_bench.bench.runner.orientation import ORIENTATIONS
 from grasp_bench.bench.runner.store import JobSpec, job_key
 from grasp_bench.sim.cloud_filter import DEFAULT_MARGIN_M, DEFAULT_MIN_POINTS, NO_FILTER, CloudFilter, parse_filter

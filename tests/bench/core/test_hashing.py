@@ -4,7 +4,7 @@ import hashlib
 import json
 
 from grasp_bench.bench.data.manifest import manifest_hash
-from grasp_bench.bench.core.hashing import canonical_json, sha256_json
+from grasp_bench.bench.core.hashing import canonical_json, file_sha256, sha256_json
 from grasp_bench.bench.runner.store import job_key
 from grasp_bench.sim.config import SimConfig
 
@@ -21,3 +21,11 @@ def test_every_hash_is_the_one_hasher_and_unchanged_from_before():
     config = SimConfig()
     text = json.dumps(config.to_dict(), sort_keys=True, separators=(",", ":"))
     assert config.fingerprint() == hashlib.sha256(text.encode()).hexdigest() == sha256_json(config.to_dict())
+
+
+def test_a_file_is_hashed_whole_across_its_read_blocks(tmp_path):
+    data = bytes(range(256)) * (5 * 4096 + 7)  # 5 MiB and a bit: several 1 MiB blocks and a tail
+    (tmp_path / "f").write_bytes(data)
+    assert file_sha256(tmp_path / "f") == hashlib.sha256(data).hexdigest()
+    (tmp_path / "empty").write_bytes(b"")
+    assert file_sha256(str(tmp_path / "empty")) == hashlib.sha256(b"").hexdigest()

@@ -45,16 +45,9 @@ def test_every_timing_runs_on_the_pinned_thread_count(plugin_path, monkeypatch):
     assert {r.torch_threads for r in rows} == {1} and torch.get_num_threads() == before
 
 
-def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch, fake_load):
+def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch, fake_load, contract_box_as_dataset):
     import grasp_bench.bench.cli.bench_cmd as bench_cmd
-    from grasp_bench.bench.runner import objects
 
-    class _Obj:  # the dataset is replaced by the contract box: this test is about the command
-        object_id, observation = "box", contract_observation()
-
-    monkeypatch.setattr(objects, "load_bench_object", lambda *a, **k: _Obj())
-    monkeypatch.setattr("grasp_bench.bench.data.load_manifest", lambda data: _Manifest())
-    monkeypatch.setattr("grasp_bench.bench.data.read_grasp_file", lambda *a, **k: None)
     from grasp_bench.bench.runner import metrics
     from grasp_bench.bench.runner.machine_load import LoadMonitor
 
@@ -89,13 +82,6 @@ def test_cli_writes_the_csv(plugin_path, tmp_path, capsys, monkeypatch, fake_loa
     assert frame.x_against[1] == round(frame.latency_ms_median[1] / frame.latency_ms_median[4], 3)
     printed = capsys.readouterr().out
     assert "x_against: latency / latency(towards-centroid T=4)" in printed and " cores), torch pinned" in printed
-
-
-class _Manifest:
-    mesh_root = "."
-
-    def files(self, split):
-        return ["box.h5"]
 
 
 def test_the_bound_counts_network_evaluations_not_steps():

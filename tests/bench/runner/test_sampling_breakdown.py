@@ -130,22 +130,9 @@ def test_a_gradient_sampler_counts_forward_and_backward_to_the_pose():
     assert "network" in clock.reset() and torch.autograd.grad is not None
 
 
-def test_cli_breakdown_end_to_end(plugin_path, tmp_path, capsys, monkeypatch):
+def test_cli_breakdown_end_to_end(plugin_path, tmp_path, capsys, contract_box_as_dataset):
     from grasp_bench.bench.cli import main
-    from grasp_bench.bench.runner import objects
 
-    class _Obj:  # the contract box instead of the dataset: this test is about the command
-        object_id, observation = "box", contract_observation()
-
-    class _Manifest:
-        mesh_root = "."
-
-        def files(self, split):
-            return ["box.h5"]
-
-    monkeypatch.setattr(objects, "load_bench_object", lambda *a, **k: _Obj())
-    monkeypatch.setattr("grasp_bench.bench.data.load_manifest", lambda data: _Manifest())
-    monkeypatch.setattr("grasp_bench.bench.data.read_grasp_file", lambda *a, **k: None)
     out = tmp_path / "lat.csv"
     # Without the option: the output as before, no breakdown file.
     assert main(["bench", "latency", "--methods", "towards-centroid", "--T", "1", "--repeats", "1",
