@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from grasp_bench.bench.data.manifest import LARGE_SET_BUILD_MINUTES, LARGE_SET_RESTORE_MINUTES
+from grasp_bench.bench.cli.sweep_cmd import comma_separated
 from grasp_bench.bench.core.devices import add_device_argument
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.observation import OBSERVATIONS
@@ -37,6 +38,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--objects-per-batch", type=int, default=None, help="objects per batch")
     parser.add_argument("--grasps-per-object", type=int, default=None, help="grasps per object per batch")
     parser.add_argument("--threads", type=int, default=None, help="torch threads while training")
+    parser.add_argument("--keep-steps", type=comma_separated(int, "step"), default=(), metavar="S1,S2,...",
+                        help="also keep the checkpoint at these steps, increasing and none beyond --steps, as "
+                             "DIR/steps/STEP/NAME.pt beside --out (a run's weights along the way; they change "
+                             "nothing of the training)")
     parser.add_argument("--budget-minutes", type=float, default=None,
                         help="stop after this much training time (resumes count what was spent)")
     parser.add_argument("--validate-every", type=int, default=None,
@@ -98,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench.core.interface import TrainOptions
     from grasp_bench.bench.core.paths import default_train_out
     from grasp_bench.methods.common import distributed
-    from grasp_bench.methods.common.trainer import validation_path
+    from grasp_bench.methods.common.trainer import check_keep_steps, validation_path
 
     cls = registry.load_class(args.method)
     cls.check_trainable()
@@ -109,6 +114,9 @@ def run(args: argparse.Namespace) -> int:
         raise GraspBenchError("--lr and --budget-minutes must be positive")
     if args.validate_every is not None and args.validate_every < 0:
         raise GraspBenchError("--validate-every must be >= 0")
+    shipped = getattr(cls, "train_config", None)  # a plugin trainer checks its own list
+    if shipped is not None:
+        check_keep_steps(args.keep_steps, args.steps or shipped.steps)  # before any restore or training
     partial = args.observation == "partial"
     device = resolve_device(args.device)
     world = _check_layout(args, cls, device)
@@ -126,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         grasps_per_object=args.grasps_per_object, threads=args.threads,
         budget_minutes=args.budget_minutes, validate_every=args.validate_every,
         observation="partial" if partial else None, device=device,  # None: the shipped full clouds
-        shards=args.shards,
+        shards=args.shards, keep_steps=args.keep_steps,
     )  # fmt: skip
     if not distributed.is_main():  # a torchrun rank besides rank 0: trains, writes and says nothing
         cls.train(options)

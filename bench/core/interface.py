@@ -115,6 +115,9 @@ class TrainOptions:
             the gradients averaged over them (`methods.common.distributed`): one per process under
             torchrun, or taken in turn by one process, which then trains the same run as that
             many processes. None: one per process (the world size; 1 outside torchrun).
+        keep_steps: steps at which a copy of the checkpoint is kept along the way
+            (`methods.common.trainer.kept_checkpoint_path`), increasing, none beyond the run's
+            steps; they change nothing of the training itself.
     """
 
     out: Path
@@ -132,6 +135,7 @@ class TrainOptions:
     observation: str | None = None
     device: str = "cpu"
     shards: int | None = None
+    keep_steps: tuple[int, ...] = ()
 
 
 class GraspSampler(abc.ABC):

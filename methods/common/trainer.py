@@ -49,6 +49,8 @@ __all__ = [
     "training_step",
     "state_path",
     "validation_path",
+    "kept_checkpoint_path",
+    "check_keep_steps",
 ]
 
 
@@ -168,6 +170,23 @@ class TrainingRun:
 
 class NonFiniteLossError(GraspBenchError):
     """Training met a NaN or infinite loss or gradient and stopped before applying it."""
+
+
+def kept_checkpoint_path(checkpoint: Path, step: int) -> Path:
+    """Where the copy of `checkpoint` kept at `step` goes: `steps/STEP/NAME.pt` beside it, one
+    folder per step, so that `sweep --checkpoints DIR/steps/STEP` sweeps every method kept there."""
+    checkpoint = Path(checkpoint)
+    return checkpoint.parent / "steps" / str(step) / checkpoint.name
+
+
+def check_keep_steps(keep_steps: tuple[int, ...], steps: int) -> None:
+    """Refuse, in one line, a kept-checkpoint list that is not increasing, holds a step < 1 or
+    one beyond the run's `steps`."""
+    if any(b <= a for a, b in zip(keep_steps, keep_steps[1:])):
+        raise GraspBenchError(f"--keep-steps must be increasing, got {','.join(map(str, keep_steps))}")
+    if keep_steps and (keep_steps[0] < 1 or keep_steps[-1] > steps):
+        raise GraspBenchError(f"--keep-steps must lie in 1..{steps} (the run's --steps), got "
+                              f"{','.join(map(str, keep_steps))}")
 
 
 def state_path(checkpoint: Path) -> Path:
@@ -337,6 +356,7 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
     from grasp_bench.bench.data.torch_dataset import GraspDataset, make_loader
 
     config = config.with_options(options)
+    check_keep_steps(tuple(options.keep_steps), config.steps)
     out = Path(options.out)
     sharding = distributed.sharding(options.shards, config.objects_per_batch, options.seed)
     with pinned_threads(config.threads), distributed.process_group(options.device) as device:
@@ -375,6 +395,17 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                 "identity": identity, "weights": net.state_dict(), "optimizer": optimizer.state_dict(),
                 "rng": rng, "step": step, "train_seconds": seconds,
             })  # fmt: skip
+
+        def keep(at: int) -> None:
+            """The checkpoint of step `at` (the weights now), written once."""
+            path = kept_checkpoint_path(out, at)
+            if distributed.is_main() and not path.is_file():
+                path.parent.mkdir(parents=True, exist_ok=True)
+                save_checkpoint(path, method=run.method, config=run.config, net=net,
+                                manifest_hash=dataset.manifest_hash, step=at, train_seconds=seconds)  # fmt: skip
+
+        if step in options.keep_steps:  # a run stopped right after such a step, before keeping it
+            keep(step)
 
         def validate() -> None:
             if not distributed.is_main():
@@ -434,6 +465,8 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                         step % config.validate_every == 0 or last
                     ):
                         validate()
+                    if step in options.keep_steps:
+                        keep(step)
                     if step % config.save_every == 0 or last:
                         save_state(torch.get_rng_state())
                     if last:

@@ -10,7 +10,7 @@ from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.interface import TrainOptions
 from grasp_bench.methods.common import VNEncoderConfig
 from grasp_bench.methods.common.checkpoint import read_checkpoint
-from grasp_bench.methods.common.trainer import TrainConfig, state_path
+from grasp_bench.methods.common.trainer import TrainConfig, kept_checkpoint_path, state_path
 from grasp_bench.methods.graspmf import loss as loss_module
 from grasp_bench.methods.graspmf.config import GraspMFConfig
 from grasp_bench.methods.graspmf.sampler import GraspMFSampler
@@ -109,3 +109,49 @@ def test_a_second_training_into_the_same_out_stops_before_training(tmp_path, cap
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and f"{out} is being trained by another process (pid" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["graspmf.pt.lock"]
+
+
+def test_checkpoints_kept_along_the_way_are_the_run_at_those_steps(train_data, tmp_path, monkeypatch):
+    """`keep_steps` writes steps/STEP/NAME.pt of the run itself; an interrupted and resumed run
+    keeps the same ones, one lost in the interruption included."""
+    keep = (2, 4, 6)
+    straight = GraspMFSampler.train(TrainOptions(out=tmp_path / "a" / "graspmf.pt", data=train_data,
+                                                 progress=False, keep_steps=keep), config=SMALL, train_config=TRAIN)
+    kept = {s: kept_checkpoint_path(straight, s) for s in keep}
+    assert kept[4] == tmp_path / "a" / "steps" / "4" / "graspmf.pt"
+    assert [read_checkpoint(p).step for p in kept.values()] == list(keep)
+    final, two, four = _weights(straight), _weights(kept[2]), _weights(kept[4])
+    assert all(torch.equal(final[k], _weights(kept[6])[k]) for k in final)
+    assert not all(torch.equal(two[k], four[k]) for k in two)
+
+    original = loss_module.GraspMFLoss.__call__
+
+    def interrupt_at_step_5(self, net, batch, step, total):
+        if step == 4:
+            raise KeyboardInterrupt
+        return original(self, net, batch, step, total)
+
+    out = tmp_path / "b" / "graspmf.pt"
+    options = TrainOptions(out=out, data=train_data, progress=False, keep_steps=keep)
+    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", interrupt_at_step_5)
+    with pytest.raises(KeyboardInterrupt):
+        GraspMFSampler.train(options, config=SMALL, train_config=TRAIN)
+    kept_there = kept_checkpoint_path(out, 4)
+    assert read_checkpoint(kept_there).step == 4
+    kept_there.unlink()  # as if the run had stopped right after step 4, before keeping it
+    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", original)
+    GraspMFSampler.train(options, config=SMALL, train_config=TRAIN)
+    for s in keep:
+        a, b = _weights(kept[s]), _weights(kept_checkpoint_path(out, s))
+        assert all(torch.equal(a[k], b[k]) for k in a), s
+
+
+@pytest.mark.parametrize(("keep", "message"), [((4, 2), "must be increasing, got 4,2"),
+                                               ((2, 7), r"must lie in 1\.\.6 \(the run's --steps\), got 2,7"),
+                                               ((0, 3), r"must lie in 1\.\.6")])
+def test_a_kept_step_list_that_is_not_increasing_or_beyond_the_run_is_refused_before_training(
+        train_data, tmp_path, keep, message):  # fmt: skip
+    options = TrainOptions(out=tmp_path / "graspmf.pt", data=train_data, progress=False, keep_steps=keep)
+    with pytest.raises(GraspBenchError, match=message):
+        GraspMFSampler.train(options, config=SMALL, train_config=TRAIN)
+    assert not any(tmp_path.iterdir())

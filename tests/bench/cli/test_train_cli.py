@@ -66,6 +66,26 @@ def test_a_damaged_labels_pack_stops_train_in_one_line(spy, monkeypatch, capsys)
     assert err.count("\n") == 1 and "damaged" in err and not spy
 
 
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--keep-steps", "5000,2500"], "--keep-steps must be increasing, got 5000,2500"),
+    (["--keep-steps", "2500,20000"], "--keep-steps must lie in 1..10000 (the run's --steps), got 2500,20000"),
+    (["--steps", "100", "--keep-steps", "50,150"], "--keep-steps must lie in 1..100 (the run's --steps)"),
+])  # fmt: skip
+def test_a_bad_kept_step_list_is_one_line_before_any_restore(spy, monkeypatch, capsys, argv, message):
+    from grasp_bench.bench.data import restore
+
+    monkeypatch.setattr(restore, "restore_large_set", lambda *a, **k: pytest.fail("restored"))
+    assert cli.main(["train", "graspmf", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and not spy
+
+
+def test_kept_steps_reach_the_trainer(spy, tmp_path):
+    _large_set(tmp_path)
+    assert cli.main(["train", "graspmf", "--steps", "40", "--keep-steps", "10,20,40", "--no-progress"]) == 0
+    assert spy[0].keep_steps == (10, 20, 40)
+
+
 def test_the_default_training_set_is_the_large_one(spy, tmp_path):
     large = _large_set(tmp_path)
     assert cli.main(["train", "graspmf", "--no-progress"]) == 0
