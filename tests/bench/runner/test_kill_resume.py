@@ -33,9 +33,9 @@ pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="kills with SIGK
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_DISABLE": "1"}
 
 
-def _kill_when(argv: list[str], ready, timeout: float = 60) -> None:
+def _kill_when(argv: list[str], ready, timeout: float = 60, env: dict[str, str] = ENV) -> None:
     """Run `argv`, wait until `ready()` holds, then SIGKILL it (it must not have finished)."""
-    proc = subprocess.Popen(argv, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + timeout
         while not ready():
@@ -62,11 +62,20 @@ def _planted_temp(folder: Path, name: str) -> Path:
 
 # -- train ------------------------------------------------------------------------------------
 
+# The killed child trains each step at least STEP_DELAY seconds (a sleep before the loss, which
+# changes no weight), so that on a fast machine the run cannot end between the state the test
+# waits for and the kill; the runs in this process train at full speed.
+STEP_DELAY = 0.1
 _TRAIN_SCRIPT = """
-import dataclasses, sys
+import dataclasses, os, sys, time
 from grasp_bench.bench import cli
 from grasp_bench.methods.common import VNEncoderConfig
+from grasp_bench.methods.graspmf import loss as _loss
 from grasp_bench.methods.graspmf.sampler import GraspMFSampler
+
+if os.environ.get("GRASP_BENCH_TEST_STEP_DELAY"):
+    _call, _delay = _loss.GraspMFLoss.__call__, float(os.environ["GRASP_BENCH_TEST_STEP_DELAY"])
+    _loss.GraspMFLoss.__call__ = lambda self, *args: time.sleep(_delay) or _call(self, *args)
 
 GraspMFSampler.default_config = GraspMFSampler.default_config.with_changes(
     num_points=128, encoder=VNEncoderConfig(hidden_channels=8, out_channels=8, k=8, num_blocks=1),
@@ -75,6 +84,9 @@ GraspMFSampler.train_config = dataclasses.replace(GraspMFSampler.train_config, c
                                                   sdf_points=64, save_every=2)
 sys.exit(cli.main(sys.argv[1:]))
 """
+
+
+SLOW_ENV = {**ENV, "GRASP_BENCH_TEST_STEP_DELAY": str(STEP_DELAY)}
 
 
 def _train_argv(data: Path, out: Path) -> list[str]:
@@ -97,7 +109,7 @@ def test_train_killed_with_sigkill_resumes_to_the_weights_of_a_run_never_killed(
     out = tmp_path / "killed" / "graspmf.pt"
     state = state_path(out)
     _kill_when([sys.executable, "-c", _TRAIN_SCRIPT, *_train_argv(train_data, out)],
-               lambda: state.is_file() and state.stat().st_size > 0 and time.sleep(0.5) is None)
+               lambda: state.is_file() and state.stat().st_size > 0 and time.sleep(0.5) is None, env=SLOW_ENV)
     assert not out.exists()  # killed before its checkpoint
     saved = load_torch_file(state, "training state")  # whole: written atomically
     assert 2 <= saved["step"] < 24
@@ -141,7 +153,7 @@ def test_a_state_carried_to_a_fresh_clone_resumes_to_the_weights_of_a_run_never_
         monkeypatch.setattr(GraspMFSampler, name, getattr(GraspMFSampler, name))
     first = tmp_path / "machine-a" / "graspmf.pt"
     _kill_when([sys.executable, "-c", _TRAIN_SCRIPT, *_train_argv(train_data, first)],
-               lambda: state_path(first).is_file() and time.sleep(0.5) is None)
+               lambda: state_path(first).is_file() and time.sleep(0.5) is None, env=SLOW_ENV)
     clone = _fresh_copy(tmp_path / "machine-b" / "clone")
     data = tmp_path / "machine-b" / "data"
     shutil.copytree(train_data, data)
