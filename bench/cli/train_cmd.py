@@ -75,12 +75,10 @@ def _restore_missing_large_set(args: argparse.Namespace) -> None:
     labels (`grasp-bench data restore`), with progress, into the folder training reads."""
     import os
 
-    from grasp_bench.bench.data.manifest import MANIFEST_NAME, large_data_dir
+    from grasp_bench.bench.data.manifest import MANIFEST_NAME, large_set_root
 
-    if not (args.train_set == "large" or (args.train_set is None and args.data is None)):
-        return
-    root = Path(args.data) if args.data is not None else large_data_dir()
-    if (root / MANIFEST_NAME).is_file():
+    root = large_set_root(args.train_set, args.data)
+    if root is None or (root / MANIFEST_NAME).is_file():
         return
     from grasp_bench.bench.data.restore import restore_large_set
 

@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     from grasp_bench.bench.core import registry
     from grasp_bench.bench.core.atomic import atomic_path, check_writable
     from grasp_bench.bench.runner.native_latency import run_under_kernels
-    from grasp_bench.methods.common.step_profile import PHASES, profile_training_steps
+    from grasp_bench.methods.common.step_profile import PHASES, phase_column, profile_training_steps
 
     if args.warmup < 0 or args.data_workers < 0:
         raise GraspBenchError("--warmup and --data-workers must be >= 0")
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         with atomic_path(args.out) as tmp, open(tmp, "w", newline="") as f:
             writer = csv.writer(f)
             writer.writerow(["method", "threads", "data_workers", "steps_per_s", "step_ms",
-                             *[f"{p.replace(' ', '_').replace('(', '').replace(')', '')}_ms" for p in PHASES],
+                             *[phase_column(p) for p in PHASES],
                              "macs", "bare_matmul_ms"])  # fmt: skip
             for prof in rows:
                 writer.writerow([prof.method, prof.threads, args.data_workers, round(prof.steps_per_second, 3),

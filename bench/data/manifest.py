@@ -37,6 +37,7 @@ __all__ = [
     "OOD_CATEGORIES",
     "Manifest",
     "default_data_dir",
+    "large_set_root",
     "LARGE_SET_BUILD_MINUTES",
     "LARGE_SET_RESTORE_MINUTES",
     "large_data_dir",
@@ -91,6 +92,21 @@ def large_set_build_hint(out: Path | None = None) -> str:
             "min on 2 cores); both resume")
 
 
+def large_set_root(train_set: str | None, data: str | Path | None) -> Path | None:
+    """The large set's folder that `train --train-set/--data` names, None where they name another
+    dataset: `train_set` None (the shipped recipe) or `large` without `data` is `large_data_dir()`,
+    `large` with `data` is `data`.
+
+    Raises:
+        DataFileError: unknown set.
+    """
+    if train_set not in (None, "embedded", "large"):
+        raise DataFileError(f"unknown training set {train_set!r} (embedded, large)")
+    if train_set == "embedded" or (train_set is None and data is not None):
+        return None
+    return Path(data) if data is not None else large_data_dir()
+
+
 def train_data_dir(train_set: str | None, data: str | Path | None) -> Path | None:
     """The dataset folder that `train --train-set/--data` names (None: the embedded dataset).
 
@@ -101,16 +117,11 @@ def train_data_dir(train_set: str | None, data: str | Path | None) -> Path | Non
     Raises:
         DataFileError: unknown set, or the large set is not built (the message says how).
     """
-    default = train_set is None and data is None
-    if train_set is None:
-        train_set = "embedded" if data is not None else "large"
-    if train_set == "embedded":
+    root = large_set_root(train_set, data)
+    if root is None:
         return Path(data) if data is not None else None
-    if train_set != "large":
-        raise DataFileError(f"unknown training set {train_set!r} (embedded, large)")
-    root = Path(data) if data is not None else large_data_dir()
     if not (root / MANIFEST_NAME).is_file():
-        other = "; or train on the 40 embedded objects with --train-set embedded" if default else ""
+        other = "; or train on the 40 embedded objects with --train-set embedded" if train_set is None else ""
         raise DataFileError(f"no large training set at {root}; make it with "
                             f"{large_set_build_hint(root if data is not None else None)}{other}")
     return root

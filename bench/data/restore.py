@@ -88,11 +88,21 @@ def _config_of(stamp: dict[str, Any]) -> BuildConfig:
     return BuildConfig(**{k: v for k, v in stamp.items() if k in names})
 
 
-def _spec_of(stem: str, config: BuildConfig) -> ObjectSpec:
-    for spec in plan_objects(config):
-        if spec.stem == stem and spec.split == "train":
-            return spec
-    raise GraspBenchError(f"the labels pack lists {stem}, which no build with its settings makes")
+def _planned_files(config: BuildConfig) -> dict[str, ObjectSpec]:
+    """Every object a build with `config` makes, by its file (`grasps/STEM.h5`)."""
+    return {f"grasps/{spec.stem}.h5": spec for spec in plan_objects(config)}
+
+
+def _train_spec(rel: str, planned: dict[str, ObjectSpec]) -> ObjectSpec:
+    spec = planned.get(rel)
+    if spec is None or spec.split != "train":
+        raise GraspBenchError(f"the labels pack lists {Path(rel).stem}, which no build with its settings makes")
+    return spec
+
+
+def _differing(found: dict[str, str], wanted: dict[str, str]) -> tuple[list[str], list[str]]:
+    """(the copied arrays, the drawn arrays) whose digests in `found` are not those in `wanted`."""
+    return ([k for k in LABEL_ARRAYS if found[k] != wanted[k]], [k for k in DRAWN_ARRAYS if found[k] != wanted[k]])
 
 
 # -- making the pack from a full build ---------------------------------------------------------------
@@ -148,7 +158,8 @@ def pack_labels(data_dir: str | Path, out: str | Path, workers: int = 1, progres
         raise GraspBenchError(f"{data_dir} is not a large training set build (manifest name "
                               f"{manifest.data.get('name')!r})")
     config = _config_of(manifest.data["build"])
-    specs = [_spec_of(Path(rel).stem, config) for rel in manifest.data["splits"]["train"]]
+    planned = _planned_files(config)
+    specs = [_train_spec(rel, planned) for rel in manifest.data["splits"]["train"]]
     packed = for_each_object(_pack_object, specs, workers, progress, desc="pack labels",
                              one_process_args=(data_dir, config), pool_args=(data_dir, config))  # fmt: skip
     write_pack(out, manifest, [packed[f"grasps/{spec.stem}.h5"] for spec in specs])
@@ -246,15 +257,14 @@ def _restore_object(spec: ObjectSpec, out: Path, pack: Path, config: BuildConfig
     summary = write_object(spec, out, LabelledObject(item.mesh_rel, mesh, item.source, item.grasps, item.success,
                                                      item.reasons), rng, config, views=views)  # fmt: skip
     path = out / "grasps" / f"{spec.stem}.h5"
-    found = array_digests(path)
-    differ = [k for k in _ARRAYS if found[k] != item.digests[k]]
-    if any(k in LABEL_ARRAYS for k in differ) or (exact and differ):
+    copied, drawn = _differing(array_digests(path), item.digests)
+    if copied or (exact and drawn):
         path.unlink()
-        raise GraspBenchError(f"{path}: restored {', '.join(differ)} differ from the full build's"
-                              + ("" if any(k in LABEL_ARRAYS for k in differ) else
+        raise GraspBenchError(f"{path}: restored {', '.join(copied + drawn)} differ from the full build's"
+                              + ("" if copied else
                                  " (this machine draws them otherwise in the last bits; leave out --exact to keep "
                                  "them, or build the set with `grasp-bench data build --train-set large`)"))
-    return {**summary, "drawn_otherwise": differ}
+    return {**summary, "drawn_otherwise": drawn}
 
 
 def check_labels_file(pack: Path, expected: str | None) -> dict[str, Any]:
@@ -308,20 +318,18 @@ def restore_large_set(out: str | Path, workers: int = 1, progress: bool = True, 
         remove_stale_files(out / folder, recursive=True)
     objects: dict[str, dict[str, object]] = {}
     todo = []
+    planned = _planned_files(config)
     for split, rels in data["splits"].items():
         for rel in rels:
-            spec = _spec_of(Path(rel).stem, config) if split == "train" else None
-            if spec is None:
-                test_spec = next(s for s in plan_objects(config) if f"grasps/{s.stem}.h5" == rel)
-                objects[rel] = copy_object(test_spec, out, source)
+            if split != "train":
+                objects[rel] = copy_object(planned[rel], out, source)
                 continue
+            spec = _train_spec(rel, planned)
             try:  # restored before: its copied arrays are the pack's
-                found, wanted = array_digests(out / rel), _read_packed(pack, spec.stem).digests
-                if all(found[k] == wanted[k] for k in LABEL_ARRAYS):
-                    differ = [k for k in DRAWN_ARRAYS if found[k] != wanted[k]]
-                    if not (exact and differ):
-                        objects[rel] = {**data["objects"][rel], "drawn_otherwise": differ}
-                        continue
+                copied, drawn = _differing(array_digests(out / rel), _read_packed(pack, spec.stem).digests)
+                if not copied and not (exact and drawn):
+                    objects[rel] = {**data["objects"][rel], "drawn_otherwise": drawn}
+                    continue
             except (OSError, KeyError, DataFileError):
                 pass
             todo.append(spec)

@@ -37,12 +37,17 @@ from torch import nn
 from grasp_bench.bench.core.threads import pinned_threads
 from grasp_bench.bench.runner.phase_clock import PhaseClock
 
-__all__ = ["PHASES", "StepProfile", "profile_training_steps"]
+__all__ = ["PHASES", "StepProfile", "phase_column", "profile_training_steps"]
 
 PHASES = ("data", "surface sample", "encoder", "head", "head (no grad)", "loss (rest)", "backward",
           "check", "optimiser")  # fmt: skip
 # Network entry points a loss calls, by the phase they count as (methods name them alike).
 _ENTRY_POINTS = {"encode": "encoder", "sdf": "head", "decode_sdf": "head"}
+
+
+def phase_column(phase: str) -> str:
+    """The CSV column of a phase's milliseconds: "head (no grad)" -> "head_no_grad_ms"."""
+    return phase.replace(" ", "_").replace("(", "").replace(")", "") + "_ms"
 
 
 @dataclass(frozen=True)

@@ -263,7 +263,6 @@ def _grad_norm(net: nn.Module) -> Tensor:
     return torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
 
 
-
 class _NoClock:
     """Stands in for a `PhaseClock` when a step is not being timed."""
 

@@ -32,6 +32,21 @@ def _weights(path):
     return read_checkpoint(path).weights
 
 
+def _interrupted(monkeypatch, at: int, train) -> None:
+    """Run `train()` with Ctrl-C arriving in the loss of the step with 0-based index `at`."""
+    original = loss_module.GraspMFLoss.__call__
+
+    def interrupt(self, net, batch, step, total):
+        if step == at:
+            raise KeyboardInterrupt
+        return original(self, net, batch, step, total)
+
+    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        train()
+    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", original)
+
+
 def test_training_writes_a_checkpoint_the_sampler_loads(train_data, tmp_path):
     ckpt = _train(train_data, tmp_path / "graspmf.pt")
     meta = read_checkpoint(ckpt)
@@ -44,22 +59,10 @@ def test_training_writes_a_checkpoint_the_sampler_loads(train_data, tmp_path):
 def test_interrupted_training_resumes_to_the_same_weights(train_data, tmp_path, monkeypatch):
     straight = _train(train_data, tmp_path / "a" / "graspmf.pt")
 
-    calls = {"n": 0}
-    original = loss_module.GraspMFLoss.__call__
-
-    def crash_at_step_5(self, net, batch, step, total):
-        calls["n"] += 1
-        if step == 4:
-            raise KeyboardInterrupt
-        return original(self, net, batch, step, total)
-
     out = tmp_path / "b" / "graspmf.pt"
-    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", crash_at_step_5)
-    with pytest.raises(KeyboardInterrupt):
-        _train(train_data, out)
+    _interrupted(monkeypatch, 4, lambda: _train(train_data, out))
     # saved on the interrupt: the 4 steps done, not only the 3 of the last periodic save
     assert torch.load(state_path(out), weights_only=True)["step"] == 4 and not out.exists()
-    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", original)
     resumed = _train(train_data, out)
     a, b = _weights(straight), _weights(resumed)
     assert all(torch.equal(a[k], b[k]) for k in a)
@@ -70,20 +73,10 @@ def test_a_run_interrupted_before_its_first_periodic_save_resumes(train_data, tm
     config = dataclasses.replace(TRAIN, save_every=100)  # longer than the run
     straight = GraspMFSampler.train(TrainOptions(out=tmp_path / "a" / "graspmf.pt", data=train_data,
                                                  progress=False), config=SMALL, train_config=config)
-    original = loss_module.GraspMFLoss.__call__
-
-    def interrupt_at_step_2(self, net, batch, step, total):
-        if step == 2:
-            raise KeyboardInterrupt
-        return original(self, net, batch, step, total)
-
     out = tmp_path / "b" / "graspmf.pt"
     options = TrainOptions(out=out, data=train_data, progress=False)
-    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", interrupt_at_step_2)
-    with pytest.raises(KeyboardInterrupt):
-        GraspMFSampler.train(options, config=SMALL, train_config=config)
+    _interrupted(monkeypatch, 2, lambda: GraspMFSampler.train(options, config=SMALL, train_config=config))
     assert torch.load(state_path(out), weights_only=True)["step"] == 2
-    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", original)
     resumed = GraspMFSampler.train(options, config=SMALL, train_config=config)
     a, b = _weights(straight), _weights(resumed)
     assert all(torch.equal(a[k], b[k]) for k in a)
@@ -124,22 +117,12 @@ def test_checkpoints_kept_along_the_way_are_the_run_at_those_steps(train_data, t
     assert all(torch.equal(final[k], _weights(kept[6])[k]) for k in final)
     assert not all(torch.equal(two[k], four[k]) for k in two)
 
-    original = loss_module.GraspMFLoss.__call__
-
-    def interrupt_at_step_5(self, net, batch, step, total):
-        if step == 4:
-            raise KeyboardInterrupt
-        return original(self, net, batch, step, total)
-
     out = tmp_path / "b" / "graspmf.pt"
     options = TrainOptions(out=out, data=train_data, progress=False, keep_steps=keep)
-    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", interrupt_at_step_5)
-    with pytest.raises(KeyboardInterrupt):
-        GraspMFSampler.train(options, config=SMALL, train_config=TRAIN)
+    _interrupted(monkeypatch, 4, lambda: GraspMFSampler.train(options, config=SMALL, train_config=TRAIN))
     kept_there = kept_checkpoint_path(out, 4)
     assert read_checkpoint(kept_there).step == 4
     kept_there.unlink()  # as if the run had stopped right after step 4, before keeping it
-    monkeypatch.setattr(loss_module.GraspMFLoss, "__call__", original)
     GraspMFSampler.train(options, config=SMALL, train_config=TRAIN)
     for s in keep:
         a, b = _weights(kept[s]), _weights(kept_checkpoint_path(out, s))

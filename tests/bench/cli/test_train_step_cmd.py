@@ -6,7 +6,7 @@ import csv
 from pathlib import Path
 
 from grasp_bench.bench import cli
-from grasp_bench.methods.common.step_profile import PHASES
+from grasp_bench.methods.common.step_profile import PHASES, phase_column
 
 
 def test_a_step_is_split_into_its_phases_and_set_against_its_arithmetic(tmp_path: Path, capsys) -> None:
@@ -17,7 +17,7 @@ def test_a_step_is_split_into_its_phases_and_set_against_its_arithmetic(tmp_path
     assert "1 torch thread(s), native kernels" in printed and printed.count("\nvsigd ") == 1
     (row,) = list(csv.DictReader(out.open()))
     assert row["method"] == "vsigd" and row["threads"] == "1"
-    phases = {p: float(row[f"{p.replace(' ', '_').replace('(', '').replace(')', '')}_ms"]) for p in PHASES}
+    phases = {p: float(row[phase_column(p)]) for p in PHASES}
     step = float(row["step_ms"])
     for phase in ("data", "encoder", "head", "backward", "optimiser"):
         assert 0 < phases[phase] < step, phase
