@@ -33,17 +33,24 @@ _PARENT_POLL_S = 0.5
 _READY = "ready"
 
 
-def exit_with_parent(parent_pid: int, poll_s: float = _PARENT_POLL_S) -> None:
+def exit_with_parent(parent_pid: int, poll_s: float = _PARENT_POLL_S,
+                     on_orphan: Callable[[], None] | None = None) -> None:  # fmt: skip
     """Start a daemon thread that ends this process as soon as `parent_pid` is no longer its parent.
 
     Polling `os.getppid()` works on every POSIX system and for any parent thread (unlike
     `PR_SET_PDEATHSIG`, which fires when the spawning *thread* exits).
+
+    Args:
+        on_orphan: how to end it (default: at once, `os._exit(1)`); e.g. a SIGTERM to itself,
+            for a process that saves its work when interrupted.
     """
 
     def watch() -> None:
         while os.getppid() == parent_pid:
             time.sleep(poll_s)
-        os._exit(1)
+        if on_orphan is None:
+            os._exit(1)
+        on_orphan()
 
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 

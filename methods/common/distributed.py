@@ -17,7 +17,6 @@ nccl on CUDA with rank r on cuda:LOCAL_RANK. Only rank 0 (`is_main`) writes file
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -38,9 +37,6 @@ from grasp_bench.bench.core.errors import GraspBenchError
 __all__ = ["world_size", "rank", "local_rank", "is_main", "check_layout", "Sharding", "sharding",
            "ShardedBatch", "shard_batches", "shard_seed", "shard_rng", "backend", "process_group",
            "sharded_backward", "mean_loss", "average_gradients", "agreed", "barrier", "launch"]  # fmt: skip
-
-
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def world_size() -> int:
@@ -307,15 +303,13 @@ def _rank_main(fn: Callable[..., Any], args: tuple[Any, ...], env: dict[str, str
 
 
 def _stop_with_launcher() -> None:
-    """On Linux, have a SIGTERM sent to this rank when `launch`'s process ends, however it ends
-    (a rank left behind would train on, unseen, holding no lock)."""
+    """Have a SIGTERM sent to this rank when `launch`'s process ends, however it ends (a rank
+    left behind would train on, unseen, holding no lock)."""
+    from grasp_bench.sim.pool import exit_with_parent
+
     parent = multiprocessing.parent_process()
-    if not sys.platform.startswith("linux") or parent is None:
-        return
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    if os.getppid() != parent.pid:  # it ended before the line above
-        raise KeyboardInterrupt
+    if parent is not None:
+        exit_with_parent(parent.pid, on_orphan=lambda: os.kill(os.getpid(), signal.SIGTERM))
 
 
 def _stop(procs: list[Any], signum: int, wait: float) -> None:
