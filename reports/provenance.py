@@ -36,7 +36,9 @@ def sweep_command(config: dict) -> str:
     folders it read and wrote, and the latency settings. Left out: what changes no stored
     figure (workers, backend, progress)."""
     parts = ["grasp-bench", "sweep"]
-    resolved = [m for m, info in config.get("method_info", {}).items() if not info.get("filter")]  # not METHOD+FILTER
+    resolved = [info.get("series_of", m) for m, info in config.get("method_info", {}).items()
+                if not info.get("filter")]  # not METHOD+FILTER; a series row NAME@STEP by its method
+    resolved = list(dict.fromkeys(resolved))
     methods = config.get("methods") or resolved or list(config.get("native_T", {}))
     if methods:
         parts += ["--methods", _joined(methods)]
@@ -54,7 +56,7 @@ def sweep_command(config: dict) -> str:
                   "--filter-min-points", str(config["filter_min_points"])]
     if config.get("device", "cpu") != "cpu":
         parts += ["--device", str(config["device"])]
-    for flag in ("data", "checkpoints", "out"):
+    for flag in ("data", "checkpoints", "series", "out"):
         if config.get(flag) is not None:
             parts += [f"--{flag}", str(config[flag])]
     for key, flag in (("latency_repeats", "--latency-repeats"), ("latency_threads", "--latency-threads")):

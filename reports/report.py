@@ -11,7 +11,7 @@ import pandas as pd
 
 from grasp_bench.bench.core.atomic import atomic_dir
 from grasp_bench.bench.core.errors import GraspBenchError
-from grasp_bench.reports import plots, tables
+from grasp_bench.reports import compute_curve, plots, tables
 from grasp_bench.reports.paper_results import PAPER_SOURCE, paper_table
 from grasp_bench.reports.provenance import numerics_line, provenance_lines
 from grasp_bench.reports.completeness import (
@@ -20,6 +20,7 @@ from grasp_bench.reports.completeness import (
     mark_partial_rows,
     missing_jobs,
 )
+from grasp_bench.reports.compute_curve import is_series_row
 from grasp_bench.reports.summary import (
     is_main_row,
     load_frames,
@@ -101,11 +102,14 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     """
     result = ReportResult(folder)
     config = _latest_config(every["runs"])
+    info = store_method_info(every["runs"])
+    whole = every
+    every, series = _split_series(whole, info)  # the series rows (`sweep --series`) have their own page
+    compute_lines = _write_compute(folder, series, info, result) if series is not None else []
     frames = select_observation(every, "full")
     objects = per_object(frames["trials"], frames["samples"])
     budgets = per_budget(objects)
 
-    info = store_method_info(every["runs"])
     main = mark_partial_rows(tables.main_table(budgets, info), budgets, frames["planned"], frames["jobs"])
     variants = mark_partial_rows(tables.variants_table(budgets, info), budgets, frames["planned"], frames["jobs"])
     if not variants.empty:
@@ -159,12 +163,12 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     if recording and not frames["trials"].empty:
         result.files.append(_record_grasps(folder / "grasps.rrd", frames["trials"], config.get("data_dir")))
 
-    missing = missing_jobs(every["planned"], every["jobs"])
-    result.missing_jobs, result.failed_jobs = len(missing), len(failed)
-    result.notes += completeness_notes(missing, failed)
+    missing, failed_all = missing_jobs(whole["planned"], whole["jobs"]), failed_jobs(whole["jobs"])  # series too
+    result.missing_jobs, result.failed_jobs = len(missing), len(failed_all)
+    result.notes += completeness_notes(missing, failed_all)
     modes = orientations(every["runs"], every["planned"])
     sections = _MarkdownSections(variants, against_paper, provenance_lines(every["runs"], every["planned"], every["jobs"]),
-                                 filtered)
+                                 filtered, compute_lines)
     _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial, sections,
                     numerics=numerics_line(every["runs"]))
     result.files.append(folder / "report.md")
@@ -179,6 +183,7 @@ class _MarkdownSections:
     against_paper: dict[str, pd.DataFrame]
     provenance: list[str]
     filtered: pd.DataFrame | None = None  # `tables.filter_table`
+    compute: list[str] = field(default_factory=list)  # `_write_compute`'s section
 
     def table_lines(self) -> list[str]:
         """The variants' and the paper's tables, for after the main table."""
@@ -196,10 +201,53 @@ class _MarkdownSections:
             out += ["## Cloud filter (rows `METHOD+FILTER`: K x N grasps drawn, the first N the filter kept "
                     "simulated, a shortfall counted as failures; docs/filter.md)", "",
                     self.filtered.to_markdown(index=False), ""]
-        return out
+        return out + self.compute
 
     def provenance_lines(self) -> list[str]:
         return ["## Provenance (the sweeps that planned the current jobs)", "", *self.provenance, ""]
+
+
+_ROW_TABLES = ("trials", "samples", "jobs", "planned")
+
+
+def _split_series(every: dict[str, pd.DataFrame], info: dict[str, dict]
+                  ) -> tuple[dict[str, pd.DataFrame], dict[str, pd.DataFrame] | None]:
+    """`every` without its series rows, and the series rows' frames (None when there are none)."""
+    rows = {m for m in info if is_series_row(info, m)}
+    if not rows:
+        return every, None
+    inside = {t: every[t].method.isin(rows) for t in _ROW_TABLES}
+    rest = {**every, **{t: every[t][~inside[t]].reset_index(drop=True) for t in _ROW_TABLES}}
+    series = {**every, **{t: every[t][inside[t]].reset_index(drop=True) for t in _ROW_TABLES}}
+    return rest, series
+
+
+def _write_compute(folder: Path, series: dict[str, pd.DataFrame], info: dict[str, dict],
+                   result: ReportResult) -> list[str]:
+    """The compute curve's files (full-cloud series jobs) into `folder`; its report.md section."""
+    frames = select_observation(series, "full")
+    curve = compute_curve.curve_table(per_budget(per_object(frames["trials"], frames["samples"])), info)
+    if curve.empty:
+        return []
+    native = {i["series_of"]: i.get("native_T") for i in info.values() if i.get("series_of")}
+    trend = compute_curve.trend_table(curve)
+    fastest = compute_curve.fastest_table(compute_curve.native_lines(curve, native))
+    result.files += tables.write_table(curve, folder / "compute_curve", ("md", "csv"))
+    result.files += tables.write_table(trend, folder / "compute_trend", ("md", "csv"))
+    result.files += tables.write_table(fastest, folder / "compute_fastest", ("csv",))
+    result.files.append(compute_curve.compute_plot(curve, folder / "compute_curve.png"))
+    lines = ["## Success rate against training compute (series rows `NAME@STEP`: one training run's kept "
+             "checkpoints; SR in %, 95 % bootstrap interval over objects)", "",
+             curve.round(3).to_markdown(index=False), "",
+             f"Trend: SR = a + b log2(step) per line; `extrapolated` carries it to {compute_curve.PAPER_STEPS:,} "
+             "steps (the GraspMF paper's), an extrapolation with its 95 % prediction interval, not a measurement.",
+             "", trend.round(3).to_markdown(index=False) if not trend.empty else "(fewer than 3 steps per line)", ""]
+    if not fastest.empty:
+        pivot = fastest.assign(line=fastest.method + " T=" + fastest["T"].astype(str)).pivot_table(
+            index=["split", "core_hours"], columns="line", values="sr").round(1)
+        lines += ["Native budgets at equal compute (SR interpolated in log core-hours):", "",
+                  pivot.reset_index().to_markdown(index=False), ""]
+    return lines + ["![compute_curve](compute_curve.png)", ""]
 
 
 def _partial_table(frames: dict[str, pd.DataFrame], info: dict[str, dict]) -> pd.DataFrame | None:

@@ -16,7 +16,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Read RUN/results.sqlite and write RUN/report/ (or --out): main_table.{md,csv,tex}, "
         "variants_table and the tables against the paper when the store has those rows, "
         "latency_table.{md,csv}, budget_table.csv, per_object.csv, failures.csv, the budget and "
-        "Pareto plots, grasps.rrd and report.md (with the commands and revisions behind the numbers). "
+        "Pareto plots, grasps.rrd and report.md (with the commands and revisions behind the numbers); "
+        "with series rows (sweep --series), compute_curve.{md,csv,png}, compute_trend.{md,csv} and "
+        "compute_fastest.csv: success rate against training steps and core-hours. "
         "Works on a partial store and says what is missing. With --compare A B, nothing is written: "
         "the job-by-job differences of two stores are printed, exit status 0 when identical, 1 otherwise.",
     )

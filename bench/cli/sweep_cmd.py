@@ -104,6 +104,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     parser.add_argument("--data", type=Path, default=None, help="dataset folder (default: the embedded dataset)")
     parser.add_argument("--checkpoints", type=Path, default=None, help="checkpoint folder (default: shipped)")
+    parser.add_argument("--series", type=Path, default=None, metavar="DIR",
+                        help="a training run's folder (`train --keep-steps … --out DIR/NAME.pt`): every "
+                             "checkpoint kept in DIR/steps/STEP/ becomes a row NAME@STEP, for success "
+                             "rate against training compute (`report` draws it); instead of --checkpoints")
     parser.add_argument("--out", type=Path, default=Path("runs/default"), help="run folder (default: runs/default)")
     parser.add_argument("--latency-repeats", type=int, default=5,
                         help="timed sampler calls per (method, T) after 10 warm-up calls, >= 1 (default: 5)")
@@ -138,7 +142,7 @@ def sweep_config(args: argparse.Namespace) -> SweepConfig:
         out=args.out, methods=args.methods, budgets=args.budgets, splits=args.splits,
         objects=args.objects, grasps=args.grasps, seeds=args.seeds, workers=args.workers,
         backend=args.backend, address=args.address, data=args.data, checkpoints=args.checkpoints,
-        latency_repeats=args.latency_repeats, latency_threads=args.latency_threads,
+        series=args.series, latency_repeats=args.latency_repeats, latency_threads=args.latency_threads,
         orientation=args.orientation, observation=args.observation, views=args.views,
         device=resolve_device(args.device), filters=args.filters, oversample=args.oversample,
         filter_margin=args.filter_margin / 1e3, filter_min_points=args.filter_min_points,
@@ -177,6 +181,8 @@ def _why_skipped(config: SweepConfig) -> str:
     """Why the learned methods of a default sweep found no checkpoint (a mistyped folder above all)."""
     from grasp_bench.bench.core.paths import checkpoint_dir
 
+    if config.series is not None:
+        return f"not kept at those steps of {config.series} (yet)"
     where = config.checkpoints if config.checkpoints is not None else checkpoint_dir()
     if not where.is_dir():
         return f"the checkpoint folder {where} does not exist; check --checkpoints"

@@ -211,6 +211,14 @@ class GraspSampler(abc.ABC):
         raise NotImplementedError(f"method {cls.name!r} has no trainer")
 
     @classmethod
+    def checkpoint_record(cls, checkpoint: Path) -> dict[str, Any] | None:
+        """What `checkpoint` says of the training that made it: `step`, `train_seconds` (None if
+        unknown) and `training` (the trainer's record of its run, None if it has none); None for
+        a method whose checkpoints record nothing of the kind. A sweep of kept checkpoints
+        (`bench.runner.series`) reads it."""
+        return None
+
+    @classmethod
     def is_trainable(cls) -> bool:
         """Whether the class overrides `train` and has weights of its own (`weights_of` is None)."""
         return cls.weights_of is None and cls.train.__func__ is not GraspSampler.train.__func__

@@ -22,6 +22,7 @@ from grasp_bench.bench.data.manifest import Manifest, load_manifest
 from grasp_bench.bench.runner.filtering import row_name
 from grasp_bench.bench.core.hashing import file_sha256
 from grasp_bench.bench.runner.orientation import ORIENTATIONS
+from grasp_bench.bench.runner.series import kept_step_folders, series_record, series_row
 from grasp_bench.bench.runner.store import JobSpec, job_key
 from grasp_bench.sim.cloud_filter import DEFAULT_MARGIN_M, DEFAULT_MIN_POINTS, NO_FILTER, CloudFilter, parse_filter
 from grasp_bench.sim.config import SimConfig
@@ -45,6 +46,7 @@ class SweepConfig:
     address: str | None = None
     data: Path | None = None
     checkpoints: Path | None = None
+    series: Path | None = None  # a training run's folder: every kept checkpoint as a row NAME@STEP
     latency_warmup: int = 10
     latency_repeats: int = 5
     latency_threads: int = 1  # torch threads while latency is timed
@@ -88,6 +90,9 @@ class SweepConfig:
             _at_least(1, objects=self.objects)
         if self.workers is not None:
             _at_least(1, workers=self.workers)
+        if self.series is not None and self.checkpoints is not None:
+            raise GraspBenchError("--series takes the checkpoints from its run's steps/ folders; leave out "
+                                  "--checkpoints")
         self._check_filters()
 
     def _check_filters(self) -> None:
@@ -122,20 +127,48 @@ def _at_least(low: int, **values: int) -> None:
 
 @dataclass
 class _Method:
+    """A row of methods the sweep runs: `name` is the row (`graspmf`, or `graspmf@2500` for a
+    series), `entry` the registered method that samples it."""
+
     name: str
     cls: type[GraspSampler]
     entry: registry.MethodEntry
     checkpoint: Path | None
     checkpoint_sha256: str | None
+    series: dict[str, Any] | None = None  # a series row's `bench.runner.series.series_record`
 
 
 def _resolve_methods(config: SweepConfig, skipped: list[str]) -> list[_Method]:
     """The methods to run; without `--methods`, those lacking a checkpoint go to `skipped`."""
+    if config.series is not None:
+        return _series_methods(config, skipped)
     found, left_out = registry.runnable(config.methods, config.checkpoints)
     skipped += left_out
     if not found:
         raise GraspBenchError("no method to run: none has a checkpoint")
     return [_Method(e.name, cls, e, ckpt, file_sha256(ckpt) if ckpt else None) for e, cls, ckpt in found]
+
+
+def _series_methods(config: SweepConfig, skipped: list[str]) -> list[_Method]:
+    """One row `NAME@STEP` per method and kept step of `config.series` (methods that need no
+    checkpoint have no series). A method asked for but not kept at a step (its training has not
+    reached it yet) goes to `skipped` as that row."""
+    from grasp_bench.bench.core.errors import CheckpointMissingError
+
+    rows = []
+    for step, folder in kept_step_folders(config.series):
+        for name in config.methods if config.methods and config.methods != (registry.ALL,) else [None]:
+            try:
+                found, left_out = registry.runnable(config.methods if name is None else (name,), folder)
+            except CheckpointMissingError:
+                found, left_out = [], [name]
+            skipped += [series_row(n, step) for n in left_out]
+            rows += [_Method(series_row(e.name, step), cls, e, ckpt, file_sha256(ckpt),
+                             series_record(cls, e.name, step, ckpt)) for e, cls, ckpt in found if ckpt is not None]
+    if not rows:
+        raise GraspBenchError(f"--series {config.series}: no kept checkpoint of "
+                              f"{', '.join(config.methods) if config.methods else 'any method'} there")
+    return rows
 
 
 def _object_digest(path: Path, manifest: Manifest) -> str:

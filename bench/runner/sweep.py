@@ -199,8 +199,8 @@ def _time_natively(jobs: list[JobSpec], presented: Callable, by_name: dict[str, 
     for job in jobs:
         observation = presented(job)[1]
         check = None if job.filter is None else dataclasses.asdict(config.cloud_filter(job.filter))
-        checkpoint = by_name[job.sampler].checkpoint
-        requests.append(LatencyRequest(job.sampler, None if checkpoint is None else str(checkpoint), job.T,
+        row = by_name[job.sampler]  # its registered method, loaded from its own checkpoint
+        requests.append(LatencyRequest(row.entry.name, None if row.checkpoint is None else str(row.checkpoint), job.T,
                                        config.grasps, observation.object_id, observation.cloud,
                                        observation.reference_grasps, check, config.oversample))
     try:
@@ -233,7 +233,8 @@ def run_sweep(
             return result
         rows = [(m, row_name(m.name, f), f) for m in methods for f in config.filters]
         described = {**config.describe(), "native_T": {name: m.cls.native_T for m, name, _ in rows},
-                     "method_info": {name: {**m.cls.report_info(), **({"filter": f} if name != m.name else {})}
+                     "method_info": {name: {**m.cls.report_info(), **(m.series or {}),
+                                            **({"filter": f} if name != m.name else {})}
                                      for m, name, f in rows},
                      "data_dir": str(manifest.root.resolve()), "manifest_hash": manifest.hash,
                      "numerics": numerics_record()}

@@ -2,13 +2,17 @@
 
 A checkpoint is `torch.save` of a dict:
 
-    format          "grasp-bench-checkpoint/1"
+    format          "grasp-bench-checkpoint/2" (format 1, without `training`, is read too)
     method          the registered method name the weights belong to
     config          the method's config as a plain nested dict (`SerialisableConfig.to_dict`)
     weights         the network's state_dict (CPU tensors)
     manifest_hash   sha256 of the training dataset's manifest (None if not trained on one)
     step            optimisation steps taken
     train_seconds   wall-clock training time (None if unknown)
+    training        what the trainer ran: the method config, its settings (`TrainConfig.identity`),
+                    seed, training-set manifest, kernels, shard count and processes (None if not
+                    recorded);
+                    what `bench.runner.series` reads to tell one recipe from another
 
 Every torch file (checkpoints and `<checkpoint>.state.pt` training states) is read with
 `weights_only=True`, so a file holding other objects is refused, never unpickled, and every
@@ -42,8 +46,9 @@ __all__ = [
     "weights_mismatch",
 ]
 
-CHECKPOINT_FORMAT = "grasp-bench-checkpoint/1"
-_KEYS = frozenset({"format", "method", "config", "weights", "manifest_hash", "step", "train_seconds"})
+CHECKPOINT_FORMAT = "grasp-bench-checkpoint/2"
+_KEYS_V1 = frozenset({"format", "method", "config", "weights", "manifest_hash", "step", "train_seconds"})
+_KEYS = _KEYS_V1 | {"training"}
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,7 @@ class Checkpoint:
     manifest_hash: str | None
     step: int
     train_seconds: float | None
+    training: dict[str, Any] | None = None
 
 
 def save_torch_file(path: Path | str, data: Any) -> Path:
@@ -109,14 +115,16 @@ def save_checkpoint(
     manifest_hash: str | None,
     step: int,
     train_seconds: float | None = None,
+    training: dict[str, Any] | None = None,
 ) -> Path:
-    """Write the checkpoint format above for `net`; `config` has `to_dict()` or is a dict."""
+    """Write the checkpoint format above for `net`; `config` has `to_dict()` or is a dict;
+    `training` is the trainer's record of the run (plain data)."""
     weights = {k: v.detach().cpu() for k, v in net.state_dict().items()}
     config_dict = config if isinstance(config, dict) else config.to_dict()
     return save_torch_file(path, {
         "format": CHECKPOINT_FORMAT, "method": method, "config": config_dict, "weights": weights,
         "manifest_hash": manifest_hash, "step": int(step),
-        "train_seconds": None if train_seconds is None else float(train_seconds),
+        "train_seconds": None if train_seconds is None else float(train_seconds), "training": training,
     })  # fmt: skip
 
 
@@ -140,7 +148,7 @@ def _check_format(data: Any, path: Path | str) -> None:
         raise TorchFileError(f"checkpoint {path} has format {found!r}, newer than the {CHECKPOINT_FORMAT!r} "
                              "this grasp-bench reads; upgrade grasp-bench, or retrain it with "
                              "`grasp-bench train METHOD`")  # fmt: skip
-    if found == CHECKPOINT_FORMAT and set(data) == _KEYS:
+    if (found, set(data)) in ((CHECKPOINT_FORMAT, _KEYS), ("grasp-bench-checkpoint/1", _KEYS_V1)):
         return
     what = f"format {found!r}, keys {sorted(data)}" if isinstance(data, dict) else f"a {type(data).__name__}"
     raise TorchFileError(f"{path} is not a grasp-bench checkpoint (expected format {CHECKPOINT_FORMAT!r} "
@@ -181,4 +189,4 @@ def read_checkpoint(path: Path | str, device: str = "cpu") -> Checkpoint:
     if not isinstance(data["config"], dict) or not isinstance(data["method"], str):
         raise TorchFileError(f"checkpoint {path}: `config` must be a dict and `method` a name")
     return Checkpoint(data["method"], data["config"], weights, data["manifest_hash"], int(data["step"]),
-                      data["train_seconds"])  # fmt: skip
+                      data["train_seconds"], data.get("training"))  # fmt: skip

@@ -103,6 +103,12 @@ class TorchSampler(GraspSampler):
         return cls(net, config, device)
 
     @classmethod
+    def checkpoint_record(cls, checkpoint: Path) -> dict[str, Any] | None:
+        """The step, training time and trainer's record (`training`) a checkpoint holds."""
+        ckpt = read_checkpoint(checkpoint)
+        return {"step": ckpt.step, "train_seconds": ckpt.train_seconds, "training": ckpt.training}
+
+    @classmethod
     def for_tests(cls) -> TorchSampler:
         """An untrained `test_config()` instance with fixed initial weights (seed 0)."""
         config = cls._with_sampling_changes(cls.test_config())

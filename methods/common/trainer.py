@@ -370,6 +370,7 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                     "seed": options.seed, "manifest": dataset.manifest_hash, "kernels": numerics_key()}  # fmt: skip
         if sharding is not None:  # another run than the plain one (whose identity stays as it was)
             identity["data_parallel"] = sharding.count
+        record = {**identity, "processes": distributed.world_size()}  # what a checkpoint says of its run
         torch.manual_seed(options.seed)
         net = run.build_network().to(device)  # initial weights drawn on the CPU: the same everywhere
         optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
@@ -401,7 +402,8 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
             if distributed.is_main() and not path.is_file():
                 path.parent.mkdir(parents=True, exist_ok=True)
                 save_checkpoint(path, method=run.method, config=run.config, net=net,
-                                manifest_hash=dataset.manifest_hash, step=at, train_seconds=seconds)  # fmt: skip
+                                manifest_hash=dataset.manifest_hash, step=at, train_seconds=seconds,
+                                training=record)  # fmt: skip
 
         if step in options.keep_steps:  # a run stopped right after such a step, before keeping it
             keep(step)
@@ -481,6 +483,7 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
         net.eval()
         if distributed.is_main():
             out = save_checkpoint(out, method=run.method, config=run.config, net=net,
-                                  manifest_hash=dataset.manifest_hash, step=step, train_seconds=seconds)  # fmt: skip
+                                  manifest_hash=dataset.manifest_hash, step=step, train_seconds=seconds,
+                                  training=record)  # fmt: skip
         distributed.barrier()  # every rank returns once the checkpoint is there
         return out

@@ -44,8 +44,8 @@ def _bad(kind: str, path: Path) -> tuple[Path, str]:
         data["config"] = wide.to_dict()
         message = "does not fit graspmf's network built from its config: tensor "
     elif kind == "future-format":
-        data["format"] = "grasp-bench-checkpoint/2"
-        message = f"has format 'grasp-bench-checkpoint/2', newer than the {CHECKPOINT_FORMAT!r} this grasp-bench reads"
+        data["format"] = "grasp-bench-checkpoint/3"
+        message = f"has format 'grasp-bench-checkpoint/3', newer than the {CHECKPOINT_FORMAT!r} this grasp-bench reads"
     else:
         raise AssertionError(kind)
     torch.save(data, path)

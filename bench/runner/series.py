@@ -1,0 +1,95 @@
+"""A training run's kept checkpoints as rows of one sweep: success rate against training compute.
+
+`grasp-bench train NAME --keep-steps S1,S2,… --out DIR/NAME.pt` keeps the run's weights at those
+steps as `DIR/steps/STEP/NAME.pt`. `grasp-bench sweep --series DIR` plans every method kept there
+as one row per step, named `NAME@STEP` (`series_row`), so the checkpoints of one run never
+supersede each other in the store (a row's jobs are keyed with its own checkpoint) and never mix
+with the rows of the shipped checkpoints. Each row's `method_info` in the run record carries its
+`series_record`: the base method, the step, the training recipe's digest and the compute spent,
+which is all `reports.compute_curve` needs to draw success rate against steps and core-hours.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from grasp_bench.bench.core.errors import GraspBenchError
+from grasp_bench.bench.core.hashing import sha256_json
+from grasp_bench.bench.core.interface import GraspSampler
+
+__all__ = ["SERIES_SEP", "series_row", "split_series_row", "kept_step_folders", "series_record",
+           "recipe_digest"]
+
+SERIES_SEP = "@"
+"""Joins a method and a step in a series row's name: `graspmf@2500`."""
+
+# Training settings that change a run's bits but not its recipe: which kernels ran, and on how
+# many threads (the same recipe trained on another CPU is the same point of the same curve).
+_NOT_RECIPE = ("kernels", "processes")
+_NOT_RECIPE_TRAIN = ("threads",)
+
+
+def series_row(method: str, step: int) -> str:
+    """The row name of `method`'s checkpoint kept at `step`."""
+    return f"{method}{SERIES_SEP}{int(step)}"
+
+
+def split_series_row(row: str) -> tuple[str, int] | None:
+    """(method, step) of a series row name, None for any other row."""
+    method, sep, step = row.partition(SERIES_SEP)
+    step = step.split("+", 1)[0]  # a filtered series row: `NAME@STEP+FILTER`
+    return (method, int(step)) if sep and method and step.isdigit() else None
+
+
+def kept_step_folders(run_dir: Path) -> list[tuple[int, Path]]:
+    """The folders `run_dir/steps/STEP` that `train --keep-steps` wrote, by increasing step.
+
+    Raises:
+        GraspBenchError: `run_dir` has no such folder.
+    """
+    run_dir = Path(run_dir)
+    root = run_dir / "steps"
+    found = sorted((int(p.name), p) for p in root.iterdir() if p.is_dir() and p.name.isdigit()) if root.is_dir() else []
+    if not found:
+        raise GraspBenchError(f"--series {run_dir}: no kept checkpoints there (steps/STEP/NAME.pt, written by "
+                              "`grasp-bench train NAME --keep-steps S1,S2,... --out DIR/NAME.pt`)")
+    return found
+
+
+def recipe_digest(training: dict[str, Any] | None) -> str | None:
+    """A short digest of what defines a training run's curve: the method and its config, the
+    trainer's settings (steps, learning-rate schedule, batch, …), the seed, the training set and
+    the shard count; not the kernels, threads or processes it ran on. None for a checkpoint that does not
+    record its training (format 1)."""
+    if training is None:
+        return None
+    kept = {k: v for k, v in training.items() if k not in _NOT_RECIPE}
+    if isinstance(kept.get("train"), dict):
+        kept["train"] = {k: v for k, v in kept["train"].items() if k not in _NOT_RECIPE_TRAIN}
+    return sha256_json(kept)[:16]
+
+
+def series_record(cls: type[GraspSampler], method: str, step: int, checkpoint: Path) -> dict[str, Any]:
+    """What a series row records of its checkpoint (plain data, into the run's `method_info`).
+
+    Keys: `series_of` (the method), `step`, `recipe` (`recipe_digest`), `total_steps` (the
+    run's `--steps`, None if unrecorded), `train_seconds` (wall time to this step, validation
+    included) and `core_seconds` (that time the trainer's threads and processes held).
+
+    Raises:
+        GraspBenchError: the method's checkpoints record no step, or this one says it was taken
+            at another step than its folder's.
+    """
+    record = cls.checkpoint_record(checkpoint)
+    if record is None:
+        raise GraspBenchError(f"--series: {method}'s checkpoints do not record their training step")
+    if record["step"] != step:
+        raise GraspBenchError(f"{checkpoint}: a checkpoint of step {record['step']} in the folder of step {step}")
+    training = record.get("training") or {}
+    settings = training.get("train", {})
+    cores = int(settings.get("threads", 1)) * int(training.get("processes", 1))
+    seconds = record.get("train_seconds")
+    return {"series_of": method, "step": step, "recipe": recipe_digest(record.get("training")),
+            "total_steps": settings.get("steps"), "train_seconds": seconds,
+            "core_seconds": None if seconds is None else seconds * cores}

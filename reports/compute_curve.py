@@ -1,0 +1,165 @@
+"""Success rate against training compute: the series rows of a store (`sweep --series`).
+
+A series row `NAME@STEP` holds the jobs of one checkpoint kept at STEP by one training run; the
+sweep recorded, per row, its method, step, recipe digest and the core-seconds spent to that step
+(`bench.runner.series.series_record`). This module turns them into
+
+- `curve_table`: one row per (method, T, split, step): SR mean across objects with its
+  percentile-bootstrap 95 % interval, and the core-hours;
+- `trend_table`: per (method, T, split), the least-squares line SR = a + b log2(step), its gain
+  per doubling b with its standard error, and the line carried to the GraspMF paper's step count,
+  an extrapolation with a 95 % prediction interval;
+- `fastest_table`: every method's SR interpolated at common core-hour budgets, ranked;
+- `compute_plot`: SR against steps and against core-hours, log x, one line per method and split.
+
+A curve runs through the checkpoints of one recipe: a store holding two recipes for one method
+is refused (`GraspBenchError`), never drawn as one line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from scipy import stats  # noqa: E402
+
+from grasp_bench.bench.core.atomic import atomic_path  # noqa: E402
+from grasp_bench.bench.core.errors import GraspBenchError  # noqa: E402
+
+__all__ = ["PAPER_STEPS", "is_series_row", "curve_table", "native_lines", "trend_table", "fastest_table",
+           "compute_plot"]
+
+PAPER_STEPS = 1_870_000
+"""The GraspMF paper's optimisation steps: ~10 K epochs of 2 objects per batch over 90 % of its
+416 ACRONYM instances (374 objects, 187 batches an epoch)."""
+
+_SPLIT_STYLE = {"id": "-", "ood": "--", "real": ":"}
+
+
+def is_series_row(info: dict[str, dict], method: str) -> bool:
+    """Whether `method` is a series row (`NAME@STEP`, recorded with `series_of`)."""
+    return bool(info.get(method, {}).get("series_of"))
+
+
+def curve_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
+    """The series rows of `budgets` (`summary.per_budget` of series jobs) by method and step.
+
+    Columns: method, T, split, step, core_hours, objects, seeds, sr, sr_low, sr_high (percent),
+    recipe. Filtered series rows (`NAME@STEP+FILTER`) are left out: a curve is of raw draws.
+
+    Raises:
+        GraspBenchError: one method's rows come from two training recipes.
+    """
+    rows = []
+    for r in budgets.itertuples(index=False):
+        record = info.get(r.method, {})
+        if not record.get("series_of") or record.get("filter"):
+            continue
+        core = record.get("core_seconds")
+        rows.append({"method": record["series_of"], "T": int(r.T), "split": r.split, "step": int(record["step"]),
+                     "core_hours": np.nan if core is None else core / 3600.0, "objects": int(r.objects),
+                     "seeds": int(r.seeds), "sr": 100 * r.sr_mean, "sr_low": 100 * r.sr_ci_low,
+                     "sr_high": 100 * r.sr_ci_high, "recipe": record.get("recipe") or "unrecorded"})
+    columns = ["method", "T", "split", "step", "core_hours", "objects", "seeds", "sr", "sr_low", "sr_high", "recipe"]
+    table = pd.DataFrame(rows, columns=columns)
+    for method, group in table.groupby("method"):
+        recipes = sorted(set(group.recipe))
+        if len(recipes) > 1:
+            raise GraspBenchError(
+                f"the store holds {len(recipes)} training recipes for {method} ({', '.join(recipes)}): a curve "
+                "runs through the checkpoints of one training run; sweep each run's --series into its own --out")
+    return table.sort_values(["method", "T", "split", "step"]).reset_index(drop=True)
+
+
+def trend_table(curve: pd.DataFrame, target_steps: int = PAPER_STEPS) -> pd.DataFrame:
+    """Per (method, T, split) with three or more steps: SR = a + b log2(step) by least squares.
+
+    Columns: points, first/last step, gain_per_doubling (b, points of SR) and its standard error,
+    fit_at_last (the line at the last step), target_steps, extrapolated (the line there) with
+    its 95 % prediction interval (t with points - 2 degrees of freedom), all clipped to
+    [0, 100] (`clipped` says where the line itself left that range).
+    """
+    rows = []
+    for (method, T, split), g in curve.groupby(["method", "T", "split"]):
+        if g.step.nunique() < 3:
+            continue
+        x, y = np.log2(g.step.to_numpy(float)), g.sr.to_numpy(float)
+        fit = stats.linregress(x, y)
+        n = len(x)
+        residual = np.sqrt(np.sum((y - (fit.intercept + fit.slope * x)) ** 2) / (n - 2))
+        x0 = np.log2(target_steps)
+        spread = residual * np.sqrt(1 + 1 / n + (x0 - x.mean()) ** 2 / np.sum((x - x.mean()) ** 2))
+        centre = fit.intercept + fit.slope * x0
+        half = stats.t.ppf(0.975, n - 2) * spread
+        rows.append({"method": method, "T": T, "split": split, "points": n, "first_step": int(g.step.min()),
+                     "last_step": int(g.step.max()), "gain_per_doubling": fit.slope, "gain_se": fit.stderr,
+                     "fit_at_last": fit.intercept + fit.slope * x.max(), "target_steps": target_steps,
+                     "extrapolated": float(np.clip(centre, 0, 100)),
+                     "extrapolated_low": float(np.clip(centre - half, 0, 100)),
+                     "extrapolated_high": float(np.clip(centre + half, 0, 100)),
+                     "clipped": bool(centre < 0 or centre > 100)})
+    return pd.DataFrame(rows, columns=["method", "T", "split", "points", "first_step", "last_step",
+                                       "gain_per_doubling", "gain_se", "fit_at_last", "target_steps", "extrapolated",
+                                       "extrapolated_low", "extrapolated_high", "clipped"])
+
+
+def native_lines(curve: pd.DataFrame, native_T: dict[str, int]) -> pd.DataFrame:
+    """`curve` kept to each method's native budget T (the line a method is compared on)."""
+    keep = [native_T.get(m) == T for m, T in zip(curve.method, curve["T"])]
+    return curve[keep].reset_index(drop=True)
+
+
+def fastest_table(curve: pd.DataFrame, levels: int = 3) -> pd.DataFrame:
+    """Which method learns fastest per core-hour: per split, every (method, T) line's SR
+    interpolated (linearly in log core-hours) at `levels` log-spaced core-hour budgets that all
+    lines of the split reach, ranked (1: highest SR at that compute).
+
+    Columns: split, core_hours, method, T, sr, rank. Empty when the lines share no range.
+    """
+    rows = []
+    for split, g in curve.dropna(subset=["core_hours"]).groupby("split"):
+        lines = {key: line.sort_values("core_hours") for key, line in g.groupby(["method", "T"]) if len(line) > 1}
+        if len(lines) < 1:
+            continue
+        low = max(line.core_hours.min() for line in lines.values())
+        high = min(line.core_hours.max() for line in lines.values())
+        if not low <= high:
+            continue
+        for budget in np.geomspace(low, high, levels) if high > low else [low]:
+            srs = {key: float(np.interp(np.log(budget), np.log(line.core_hours), line.sr))
+                   for key, line in lines.items()}
+            order = sorted(srs, key=lambda k: -srs[k])
+            rows += [{"split": split, "core_hours": budget, "method": m, "T": T, "sr": srs[(m, T)],
+                      "rank": order.index((m, T)) + 1} for m, T in srs]
+    return pd.DataFrame(rows, columns=["split", "core_hours", "method", "T", "sr", "rank"])
+
+
+def compute_plot(curve: pd.DataFrame, path: Path) -> Path:
+    """Two panels, SR (%) against steps and against core-hours, log x, one line per (method, T)
+    and split (colour: method and T; line style: split), the 95 % intervals as error bars."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), sharey=True)
+    lines = list(curve.groupby(["method", "T"]).groups)
+    colours = {key: plt.cm.tab10(i % 10) for i, key in enumerate(lines)}
+    for ax, x, label in ((axes[0], "step", "training steps"), (axes[1], "core_hours", "core-hours of training")):
+        for (method, T, split), g in curve.groupby(["method", "T", "split"]):
+            g = g.sort_values("step")
+            ax.errorbar(g[x], g.sr, yerr=[g.sr - g.sr_low, g.sr_high - g.sr], color=colours[(method, T)],
+                        ls=_SPLIT_STYLE.get(split, "-."), marker="o", ms=3, capsize=2, lw=1.3,
+                        label=f"{method} T={T} {split}")
+        ax.set_xscale("log")
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_ylabel("success rate (%)")
+    axes[0].set_ylim(0, 100)
+    axes[1].legend(fontsize=7, ncol=2, loc="upper left")
+    fig.suptitle("Success rate against training compute (one run per method; 95 % intervals over objects)")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return path
