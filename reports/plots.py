@@ -13,9 +13,51 @@ import pandas as pd  # noqa: E402
 
 __all__ = ["budget_plot", "pareto_front", "pareto_plot"]
 
+# Label offsets (points) tried in turn for a point's T label, nearest first: the first that
+# overlaps no label already drawn is kept, so a cluster of budgets at close latencies stays readable.
+_LABEL_OFFSETS = tuple((dx * r, dy * r - 3) for r in (1, 2, 3, 4)
+                       for dx, dy in ((4, 4), (4, -4), (-12, 4), (-12, -4), (4, 0), (-12, 0), (0, 7), (0, -7)))
+
+
+def _base(method: str) -> str:
+    """The method a row draws for: `graspmf+cloud` is `graspmf` through a filter."""
+    return method.split("+", 1)[0]
+
+
 def _colors(methods: list[str]) -> dict[str, tuple]:
+    """One colour per method, a filtered row (`METHOD+FILTER`) in its method's colour."""
     cmap = plt.get_cmap("tab10")
-    return {m: cmap(i % 10) for i, m in enumerate(methods)}
+    bases = list(dict.fromkeys(_base(m) for m in methods))
+    return {m: cmap(bases.index(_base(m)) % 10) for m in methods}
+
+
+def _line_style(method: str) -> str:
+    """Raw draws solid, a filtered row dashed."""
+    return "--" if "+" in method else "-"
+
+
+def _place_labels(ax, points: list[tuple[float, float, str]]) -> None:
+    """Annotate each (x, y, text) at the first of `_LABEL_OFFSETS` whose box overlaps no label
+    placed before it; where every offset does, at the one that overlaps the least."""
+    renderer = ax.figure.canvas.get_renderer()
+    placed = []
+
+    def overlap(box) -> float:
+        return sum(max(0.0, min(box.x1, o.x1) - max(box.x0, o.x0)) * max(0.0, min(box.y1, o.y1) - max(box.y0, o.y0))
+                   for o in placed)
+
+    for x, y, text in points:
+        tried = []
+        for offset in _LABEL_OFFSETS:
+            label = ax.annotate(text, (x, y), fontsize=6, xytext=offset, textcoords="offset points")
+            box = label.get_window_extent(renderer)
+            label.remove()
+            tried.append((overlap(box), offset))
+            if tried[-1][0] == 0:
+                break
+        best = min(tried, key=lambda t: t[0])[1]
+        placed.append(ax.annotate(text, (x, y), fontsize=6, xytext=best, textcoords="offset points")
+                      .get_window_extent(renderer))
 
 
 def budget_plot(budgets: pd.DataFrame, column: str, ylabel: str, path: Path, log_y: bool = False,
@@ -35,7 +77,7 @@ def budget_plot(budgets: pd.DataFrame, column: str, ylabel: str, path: Path, log
                 ax.hlines(y[0], all_T[0], all_T[-1], colors=[colors[method]], linestyles=":", alpha=0.8,
                           label=f"{method} (any T)")
                 continue
-            ax.plot(rows["T"], y, "-", marker="o", ms=3, color=colors[method], label=method)
+            ax.plot(rows["T"], y, _line_style(method), marker="o", ms=3, color=colors[method], label=method)
             if band is not None and set(band) <= set(rows.columns):
                 low, high = (scale * rows[c].to_numpy(dtype=float) for c in band)
                 ax.fill_between(rows["T"], low, high, color=colors[method], alpha=0.08)
@@ -86,13 +128,15 @@ def pareto_plot(budgets: pd.DataFrame, path: Path, grasps: int | str = 100,
     splits = sorted(budgets.split.unique())
     fig, axes = plt.subplots(1, len(splits), figsize=(5.6 * len(splits), 4.2), squeeze=False)
     colors = _colors(sorted(budgets.method.unique()))
+    labels: dict[object, list[tuple[float, float, str]]] = {}
     for ax, split in zip(axes[0], splits):
         rows = budgets[(budgets.split == split) & budgets.latency_ms.notna()]
-        for method, m in rows.groupby("method"):
-            ax.scatter(m.latency_ms, 100 * m.sr_mean, color=colors[method], label=method, zorder=3)
-            for _, r in m.iterrows():
-                ax.annotate(f"T={r['T']}", (r.latency_ms, 100 * r.sr_mean), fontsize=6,
-                            xytext=(3, 3), textcoords="offset points")
+        labels[ax] = []
+        for method, m in rows.sort_values("T").groupby("method"):
+            # Each method's budgets joined in order of T: raw draws solid, a filtered row dashed.
+            ax.plot(m.latency_ms, 100 * m.sr_mean, _line_style(method), marker="o", ms=4, color=colors[method],
+                    label=method, zorder=3, lw=1)
+            labels[ax] += [(r.latency_ms, 100 * r.sr_mean, f"T={r['T']}") for _, r in m.iterrows()]
         # The reference samplers (ground truth, prior) are bounds, not contenders for the frontier.
         contenders = rows[~rows.method.isin(references)]
         if len(contenders):
@@ -107,6 +151,8 @@ def pareto_plot(budgets: pd.DataFrame, path: Path, grasps: int | str = 100,
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
+    for ax, points in labels.items():  # once the layout is final: the boxes are measured where they are drawn
+        _place_labels(ax, sorted(points))
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
