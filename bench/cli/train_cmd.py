@@ -56,6 +56,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "as fast here; a state resumes only under the same kernels), or pinned, the numerics "
                              "pin's (the same bits on every x86-64 CPU, so a run can move to another machine; "
                              "docs/training.md) (default: native)")
+    parser.add_argument("--resume-across-kernels", action="store_true",
+                        help="resume a state made under other kernels (another CPU) under this one's; the "
+                             "state and every later checkpoint record the step where they changed (the same "
+                             "recipe, no longer the bits of one machine)")
     add_device_argument(parser)
     parser.add_argument("--data-parallel", type=int, default=1, metavar="W",
                         help="train one run in W processes on this machine, each on 1/W of every batch "
@@ -132,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
         grasps_per_object=args.grasps_per_object, threads=args.threads,
         budget_minutes=args.budget_minutes, validate_every=args.validate_every,
         observation="partial" if partial else None, device=device,  # None: the shipped full clouds
-        shards=args.shards, keep_steps=args.keep_steps,
+        shards=args.shards, keep_steps=args.keep_steps, across_kernels=args.resume_across_kernels,
     )  # fmt: skip
     if not distributed.is_main():  # a torchrun rank besides rank 0: trains, writes and says nothing
         cls.train(options)

@@ -118,6 +118,9 @@ class TrainOptions:
         keep_steps: steps at which a copy of the checkpoint is kept along the way
             (`methods.common.trainer.kept_checkpoint_path`), increasing, none beyond the run's
             steps; they change nothing of the training itself.
+        across_kernels: resume a state made under other kernels (another CPU) under this
+            process's, recording the step where they changed (`kernel_changes` in the state and
+            in every checkpoint after it); the same recipe, no longer the bits of one machine.
     """
 
     out: Path
@@ -136,6 +139,7 @@ class TrainOptions:
     device: str = "cpu"
     shards: int | None = None
     keep_steps: tuple[int, ...] = ()
+    across_kernels: bool = False
 
 
 class GraspSampler(abc.ABC):

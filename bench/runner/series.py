@@ -26,7 +26,7 @@ SERIES_SEP = "@"
 
 # Training settings that change a run's bits but not its recipe: which kernels ran, and on how
 # many threads (the same recipe trained on another CPU is the same point of the same curve).
-_NOT_RECIPE = ("kernels", "processes")
+_NOT_RECIPE = ("kernels", "kernel_changes", "processes")
 _NOT_RECIPE_TRAIN = ("threads",)
 
 

@@ -200,6 +200,8 @@ def validation_path(checkpoint: Path) -> Path:
 
 
 LR_SCHEDULES = ("constant", "cosine")
+KERNEL_CHANGES = "kernel_changes"
+"""A run identity's history of kernel changes, [step, from, to] each (`--resume-across-kernels`)."""
 _STATE_KEYS = frozenset({"identity", "weights", "optimizer", "rng", "step", "train_seconds"})
 
 
@@ -215,21 +217,33 @@ def _current_identity(identity: Any) -> Any:
     return {**identity, "train": train}
 
 
-def _load_state(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
+def _load_state(path: Path, identity: dict[str, Any], across_kernels: bool = False) -> dict[str, Any]:
+    """The state at `path` if it belongs to the run `identity` names. The run's history of kernel
+    changes (`kernel_changes`: [step, from, to] each) is taken over into `identity`; with
+    `across_kernels`, a state whose kernels alone differ resumes, that change appended."""
     state = load_torch_file(path, "training state")
     if not isinstance(state, dict) or set(state) != _STATE_KEYS:
         raise GraspBenchError(f"{path} is not a grasp-bench training state; train with --fresh to "
                               "start over, or choose another --out")  # fmt: skip
-    stored = _current_identity(state["identity"])
-    if stored != identity:
+    stored = dict(_current_identity(state["identity"]))
+    changes = stored.pop(KERNEL_CHANGES, [])
+    identity.pop(KERNEL_CHANGES, None)
+    kernels_alone_differ = stored != identity and stored == {**identity, "kernels": stored.get("kernels")}
+    if across_kernels and kernels_alone_differ:
+        changes = [*changes, [int(state["step"]), stored.get("kernels"), identity["kernels"]]]
+        stored["kernels"] = identity["kernels"]
+    if changes:
+        identity[KERNEL_CHANGES] = changes
+    settings = {k: v for k, v in identity.items() if k != KERNEL_CHANGES}
+    if stored != settings:
         # A schedule may depend on the total steps, so even a longer run of the same model is a
         # different run: never resume it silently, never overwrite it silently.
-        differ = sorted(k for k in {*stored, *identity} if stored.get(k) != identity.get(k))
+        differ = sorted(k for k in {*stored, *settings} if stored.get(k) != settings.get(k))
         hint = ""
         if differ == ["kernels"]:
             hint = (f" (made under kernels {stored.get('kernels', 'unrecorded')}, this process runs "
                     f"{identity['kernels']}: resume where those kernels run, e.g. with --kernels pinned "
-                    "if it was made so)")
+                    "if it was made so, or go on under these with --resume-across-kernels)")
         if differ == ["data_parallel"]:
             n = stored.get("data_parallel", 1)
             hint = (f" (trained in {n} shards, this run in {identity.get('data_parallel', 1)}: resume it with "
@@ -370,7 +384,6 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
                     "seed": options.seed, "manifest": dataset.manifest_hash, "kernels": numerics_key()}  # fmt: skip
         if sharding is not None:  # another run than the plain one (whose identity stays as it was)
             identity["data_parallel"] = sharding.count
-        record = {**identity, "processes": distributed.world_size()}  # what a checkpoint says of its run
         torch.manual_seed(options.seed)
         net = run.build_network().to(device)  # initial weights drawn on the CPU: the same everywhere
         optimizer = torch.optim.Adam(net.parameters(), lr=config.lr)
@@ -381,12 +394,13 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
         if distributed.is_main():
             remove_stale_files(state_file.parent)  # the partial state of a run killed mid-save
         if options.resume and state_file.is_file():
-            state = _load_state(state_file, identity)
+            state = _load_state(state_file, identity, options.across_kernels)
             net.load_state_dict(state["weights"])
             optimizer.load_state_dict(state["optimizer"])
             torch.set_rng_state(state["rng"])
             step, seconds = int(state["step"]), float(state["train_seconds"])
         validation = _ValidationLog(validation_path(out), step, fresh=not options.resume)
+        record = {**identity, "processes": distributed.world_size()}  # what a checkpoint says of its run
 
         def save_state(rng: Tensor) -> None:
             if not distributed.is_main():

@@ -91,6 +91,30 @@ def test_a_state_from_other_settings_is_refused_unless_fresh(train_data, tmp_pat
     assert not all(torch.equal(first[k], other[k]) for k in first)
 
 
+def test_a_state_from_other_kernels_resumes_only_when_asked_and_records_the_change(train_data, tmp_path,
+                                                                                  monkeypatch):
+    """A run carried to another CPU: refused with the way out named; with `across_kernels` it goes
+    on under the new kernels, its state and checkpoints say at which step they changed, and its
+    next resume on that CPU needs no flag."""
+    from grasp_bench.methods.common import trainer
+
+    out = tmp_path / "graspmf.pt"
+    options = TrainOptions(out=out, data=train_data, progress=False)
+    _interrupted(monkeypatch, 2, lambda: GraspMFSampler.train(options, config=SMALL, train_config=TRAIN))
+    made_under = torch.load(state_path(out), weights_only=True)["identity"]["kernels"]
+    monkeypatch.setattr(trainer, "numerics_key", lambda: "native:another CPU")
+    with pytest.raises(GraspBenchError, match=r"\(kernels differ\) \(made under kernels .* or go on under these "
+                                              r"with --resume-across-kernels\)"):
+        GraspMFSampler.train(options, config=SMALL, train_config=TRAIN)
+    across = dataclasses.replace(options, across_kernels=True)
+    _interrupted(monkeypatch, 4, lambda: GraspMFSampler.train(across, config=SMALL, train_config=TRAIN))
+    change = [[2, made_under, "native:another CPU"]]
+    assert torch.load(state_path(out), weights_only=True)["identity"]["kernel_changes"] == change
+    done = GraspMFSampler.train(options, config=SMALL, train_config=TRAIN)  # the same CPU again: no flag
+    training = read_checkpoint(done).training
+    assert training["kernel_changes"] == change and training["kernels"] == "native:another CPU"
+
+
 def test_a_second_training_into_the_same_out_stops_before_training(tmp_path, capsys):
     from grasp_bench.bench import cli
     from grasp_bench.bench.runner.locks import exclusive_lock
