@@ -18,6 +18,7 @@ is refused (`GraspBenchError`), never drawn as one line.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import matplotlib
@@ -31,7 +32,7 @@ from scipy import stats  # noqa: E402
 from grasp_bench.bench.core.atomic import atomic_path  # noqa: E402
 from grasp_bench.bench.core.errors import GraspBenchError  # noqa: E402
 
-__all__ = ["PAPER_STEPS", "is_series_row", "curve_table", "native_lines", "trend_table", "fastest_table",
+__all__ = ["PAPER_STEPS", "is_series_row", "curve_table", "check_one_recipe", "native_lines", "trend_table", "fastest_table",
            "compute_plot"]
 
 PAPER_STEPS = 1_870_000
@@ -52,8 +53,7 @@ def curve_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
     Columns: method, T, split, step, core_hours, objects, seeds, sr, sr_low, sr_high (percent),
     recipe. Filtered series rows (`NAME@STEP+FILTER`) are left out: a curve is of raw draws.
 
-    Raises:
-        GraspBenchError: one method's rows come from two training recipes.
+    The recipe is the latest run's record of each row; `check_one_recipe` checks the jobs.
     """
     rows = []
     for r in budgets.itertuples(index=False):
@@ -66,14 +66,31 @@ def curve_table(budgets: pd.DataFrame, info: dict[str, dict]) -> pd.DataFrame:
                      "seeds": int(r.seeds), "sr": 100 * r.sr_mean, "sr_low": 100 * r.sr_ci_low,
                      "sr_high": 100 * r.sr_ci_high, "recipe": record.get("recipe") or "unrecorded"})
     columns = ["method", "T", "split", "step", "core_hours", "objects", "seeds", "sr", "sr_low", "sr_high", "recipe"]
-    table = pd.DataFrame(rows, columns=columns)
-    for method, group in table.groupby("method"):
-        recipes = sorted(set(group.recipe))
-        if len(recipes) > 1:
+    return pd.DataFrame(rows, columns=columns).sort_values(["method", "T", "split", "step"]).reset_index(drop=True)
+
+
+def check_one_recipe(jobs: pd.DataFrame, runs: pd.DataFrame) -> None:
+    """Refuse series jobs of one method computed from checkpoints of two training recipes.
+
+    Each job's recipe is the one its own run recorded for its row (a later run of the same
+    row name with other budgets leaves the earlier jobs in place, with their recipe).
+
+    Args:
+        jobs: the current series jobs (`method`, `run_id`); runs: the store's `runs` table.
+    Raises:
+        GraspBenchError: naming the method and both digests.
+    """
+    recorded = {int(r.run_id): json.loads(r.config).get("method_info", {}) for r in runs.itertuples()}
+    recipes: dict[str, set[str]] = {}
+    for row, run_id in zip(jobs.method, jobs.run_id):
+        record = recorded.get(int(run_id), {}).get(row, {})
+        if record.get("series_of"):
+            recipes.setdefault(record["series_of"], set()).add(record.get("recipe") or "unrecorded")
+    for method, found in sorted(recipes.items()):
+        if len(found) > 1:
             raise GraspBenchError(
-                f"the store holds {len(recipes)} training recipes for {method} ({', '.join(recipes)}): a curve "
+                f"the store holds {len(found)} training recipes for {method} ({', '.join(sorted(found))}): a curve "
                 "runs through the checkpoints of one training run; sweep each run's --series into its own --out")
-    return table.sort_values(["method", "T", "split", "step"]).reset_index(drop=True)
 
 
 def trend_table(curve: pd.DataFrame, target_steps: int = PAPER_STEPS) -> pd.DataFrame:

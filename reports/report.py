@@ -130,7 +130,7 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     result.files += tables.write_table(latency, folder / "latency_table", ("md", "csv"))
     result.files += tables.write_table(budgets, folder / "budget_table", ("csv",))
     result.files += tables.write_table(objects, folder / "per_object", ("csv",))
-    failed = failed_jobs(every["jobs"])
+    failed = failed_jobs(whole["jobs"])  # the series rows' failed jobs too
     failures_out = pd.concat(
         [failures.assign(kind="reasons"),
          failed[["method", "T", "split", "object", "seed", "message"]].assign(kind="failed_job")],
@@ -163,11 +163,11 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     if recording and not frames["trials"].empty:
         result.files.append(_record_grasps(folder / "grasps.rrd", frames["trials"], config.get("data_dir")))
 
-    missing, failed_all = missing_jobs(whole["planned"], whole["jobs"]), failed_jobs(whole["jobs"])  # series too
-    result.missing_jobs, result.failed_jobs = len(missing), len(failed_all)
-    result.notes += completeness_notes(missing, failed_all)
-    modes = orientations(every["runs"], every["planned"])
-    sections = _MarkdownSections(variants, against_paper, provenance_lines(every["runs"], every["planned"], every["jobs"]),
+    missing = missing_jobs(whole["planned"], whole["jobs"])  # the series rows' too
+    result.missing_jobs, result.failed_jobs = len(missing), len(failed)
+    result.notes += completeness_notes(missing, failed)
+    modes = orientations(whole["runs"], whole["planned"])
+    sections = _MarkdownSections(variants, against_paper, provenance_lines(whole["runs"], whole["planned"], whole["jobs"]),
                                  filtered, compute_lines)
     _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial, sections,
                     numerics=numerics_line(every["runs"]))
@@ -225,6 +225,7 @@ def _split_series(every: dict[str, pd.DataFrame], info: dict[str, dict]
 def _write_compute(folder: Path, series: dict[str, pd.DataFrame], info: dict[str, dict],
                    result: ReportResult) -> list[str]:
     """The compute curve's files (full-cloud series jobs) into `folder`; its report.md section."""
+    compute_curve.check_one_recipe(series["jobs"], series["runs"])
     frames = select_observation(series, "full")
     curve = compute_curve.curve_table(per_budget(per_object(frames["trials"], frames["samples"])), info)
     if curve.empty:

@@ -93,6 +93,9 @@ class SweepConfig:
         if self.series is not None and self.checkpoints is not None:
             raise GraspBenchError("--series takes the checkpoints from its run's steps/ folders; leave out "
                                   "--checkpoints")
+        if self.series is not None and (self.filters != (NO_FILTER,) or self.observation != "full"):
+            raise GraspBenchError("--series sweeps the raw draws on full clouds that the compute curve "
+                                  "plots; leave out --filter and --observation partial")
         self._check_filters()
 
     def _check_filters(self) -> None:
@@ -150,24 +153,35 @@ def _resolve_methods(config: SweepConfig, skipped: list[str]) -> list[_Method]:
 
 
 def _series_methods(config: SweepConfig, skipped: list[str]) -> list[_Method]:
-    """One row `NAME@STEP` per method and kept step of `config.series` (methods that need no
-    checkpoint have no series). A method asked for but not kept at a step (its training has not
-    reached it yet) goes to `skipped` as that row."""
-    from grasp_bench.bench.core.errors import CheckpointMissingError
+    """One row `NAME@STEP` per method and kept step of `config.series`. A method kept at some
+    steps but not at another (its training has not reached it yet), or asked for and kept at
+    none, goes to `skipped` as the rows it lacks.
 
-    rows = []
+    Raises:
+        GraspBenchError: a method asked for needs no checkpoint (it has no training to follow),
+            or no method is kept anywhere.
+    """
+    explicit = bool(config.methods) and config.methods != (registry.ALL,)
+    asked = [(registry.get(name), registry.load_class(name)) for name in config.methods] if explicit else []
+    for entry, cls in asked:
+        if not cls.needs_checkpoint:
+            raise GraspBenchError(f"--series: {entry.name} needs no checkpoint, so no training run has a series of it")
+    found: dict[int, list[tuple]] = {}
     for step, folder in kept_step_folders(config.series):
-        for name in config.methods if config.methods and config.methods != (registry.ALL,) else [None]:
-            try:
-                found, left_out = registry.runnable(config.methods if name is None else (name,), folder)
-            except CheckpointMissingError:
-                found, left_out = [], [name]
-            skipped += [series_row(n, step) for n in left_out]
-            rows += [_Method(series_row(e.name, step), cls, e, ckpt, file_sha256(ckpt),
-                             series_record(cls, e.name, step, ckpt)) for e, cls, ckpt in found if ckpt is not None]
+        candidates = ([(e, cls, registry.find_checkpoint(cls, folder)) for e, cls in asked] if explicit
+                      else registry.runnable(config.methods, folder)[0])
+        found[step] = [(e, cls, ckpt) for e, cls, ckpt in candidates if ckpt is not None]
+    kept = {e.name for rows in found.values() for e, _, _ in rows}
+    wanted = list(config.methods) if explicit else sorted(kept)
+    rows = []
+    for step, at_step in found.items():
+        here = {e.name for e, _, _ in at_step}
+        skipped += [series_row(name, step) for name in wanted if name not in here]
+        rows += [_Method(series_row(e.name, step), cls, e, ckpt, file_sha256(ckpt), series_record(cls, e.name, step, ckpt))
+                 for e, cls, ckpt in at_step]
     if not rows:
         raise GraspBenchError(f"--series {config.series}: no kept checkpoint of "
-                              f"{', '.join(config.methods) if config.methods else 'any method'} there")
+                              f"{', '.join(config.methods) if explicit else 'any method'} there")
     return rows
 
 

@@ -18,28 +18,21 @@ from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.hashing import sha256_json
 from grasp_bench.bench.core.interface import GraspSampler
 
-__all__ = ["SERIES_SEP", "series_row", "split_series_row", "kept_step_folders", "series_record",
-           "recipe_digest"]
+__all__ = ["SERIES_SEP", "series_row", "kept_step_folders", "series_record", "recipe_digest"]
 
 SERIES_SEP = "@"
 """Joins a method and a step in a series row's name: `graspmf@2500`."""
 
-# Training settings that change a run's bits but not its recipe: which kernels ran, and on how
-# many threads (the same recipe trained on another CPU is the same point of the same curve).
+# What a run records that is not its recipe: the kernels it ran under (and where they changed),
+# its processes, threads and how often it saved its state (the same recipe trained on another CPU
+# is the same point of the same curve).
 _NOT_RECIPE = ("kernels", "kernel_changes", "processes")
-_NOT_RECIPE_TRAIN = ("threads",)
+_NOT_RECIPE_TRAIN = ("threads", "save_every")
 
 
 def series_row(method: str, step: int) -> str:
     """The row name of `method`'s checkpoint kept at `step`."""
     return f"{method}{SERIES_SEP}{int(step)}"
-
-
-def split_series_row(row: str) -> tuple[str, int] | None:
-    """(method, step) of a series row name, None for any other row."""
-    method, sep, step = row.partition(SERIES_SEP)
-    step = step.split("+", 1)[0]  # a filtered series row: `NAME@STEP+FILTER`
-    return (method, int(step)) if sep and method and step.isdigit() else None
 
 
 def kept_step_folders(run_dir: Path) -> list[tuple[int, Path]]:
@@ -75,7 +68,9 @@ def series_record(cls: type[GraspSampler], method: str, step: int, checkpoint: P
 
     Keys: `series_of` (the method), `step`, `recipe` (`recipe_digest`), `total_steps` (the
     run's `--steps`, None if unrecorded), `train_seconds` (wall time to this step, validation
-    included) and `core_seconds` (that time the trainer's threads and processes held).
+    included) and `core_seconds`: that time the trainer's CPU threads and processes held, as
+    the checkpoint records them (those of the run's last stretch, if a resume changed them;
+    None when it records no training; on a GPU, still CPU threads times wall time).
 
     Raises:
         GraspBenchError: the method's checkpoints record no step, or this one says it was taken
@@ -86,10 +81,10 @@ def series_record(cls: type[GraspSampler], method: str, step: int, checkpoint: P
         raise GraspBenchError(f"--series: {method}'s checkpoints do not record their training step")
     if record["step"] != step:
         raise GraspBenchError(f"{checkpoint}: a checkpoint of step {record['step']} in the folder of step {step}")
-    training = record.get("training") or {}
-    settings = training.get("train", {})
-    cores = int(settings.get("threads", 1)) * int(training.get("processes", 1))
+    training = record.get("training")
+    settings = (training or {}).get("train", {})
     seconds = record.get("train_seconds")
-    return {"series_of": method, "step": step, "recipe": recipe_digest(record.get("training")),
+    cores = None if training is None else int(settings.get("threads", 1)) * int(training.get("processes", 1))
+    return {"series_of": method, "step": step, "recipe": recipe_digest(training),
             "total_steps": settings.get("steps"), "train_seconds": seconds,
-            "core_seconds": None if seconds is None else seconds * cores}
+            "core_seconds": None if seconds is None or cores is None else seconds * cores}

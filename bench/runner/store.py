@@ -159,7 +159,8 @@ class JobSpec:
 
     @property
     def sampler(self) -> str:
-        """The registered method that samples this job's grasps."""
+        """The row whose sampler draws this job's grasps: the method, or `METHOD@STEP` of a
+        series (`bench.runner.series`), without the `+FILTER` of a filtered row."""
         return self.method.removesuffix(f"+{self.filter}") if self.filter else self.method
 
 

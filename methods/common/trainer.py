@@ -217,6 +217,10 @@ def _current_identity(identity: Any) -> Any:
     return {**identity, "train": train}
 
 
+def _without(mapping: dict[str, Any], key: str) -> dict[str, Any]:
+    return {k: v for k, v in mapping.items() if k != key}
+
+
 def _load_state(path: Path, identity: dict[str, Any], across_kernels: bool = False) -> dict[str, Any]:
     """The state at `path` if it belongs to the run `identity` names. The run's history of kernel
     changes (`kernel_changes`: [step, from, to] each) is taken over into `identity`; with
@@ -228,19 +232,19 @@ def _load_state(path: Path, identity: dict[str, Any], across_kernels: bool = Fal
     stored = dict(_current_identity(state["identity"]))
     changes = stored.pop(KERNEL_CHANGES, [])
     identity.pop(KERNEL_CHANGES, None)
-    kernels_alone_differ = stored != identity and stored == {**identity, "kernels": stored.get("kernels")}
+    kernels_alone_differ = stored != identity and _without(stored, "kernels") == _without(identity, "kernels")
     if across_kernels and kernels_alone_differ:
         changes = [*changes, [int(state["step"]), stored.get("kernels"), identity["kernels"]]]
         stored["kernels"] = identity["kernels"]
     if changes:
         identity[KERNEL_CHANGES] = changes
-    settings = {k: v for k, v in identity.items() if k != KERNEL_CHANGES}
+    settings = _without(identity, KERNEL_CHANGES)
     if stored != settings:
         # A schedule may depend on the total steps, so even a longer run of the same model is a
         # different run: never resume it silently, never overwrite it silently.
         differ = sorted(k for k in {*stored, *settings} if stored.get(k) != settings.get(k))
         hint = ""
-        if differ == ["kernels"]:
+        if differ == ["kernels"] and not across_kernels:
             hint = (f" (made under kernels {stored.get('kernels', 'unrecorded')}, this process runs "
                     f"{identity['kernels']}: resume where those kernels run, e.g. with --kernels pinned "
                     "if it was made so, or go on under these with --resume-across-kernels)")

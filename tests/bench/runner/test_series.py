@@ -9,19 +9,19 @@ import torch
 from grasp_bench.bench import cli
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.bench.core.interface import TrainOptions
+from grasp_bench.bench.runner import plan
 from grasp_bench.bench.runner.plan import SweepConfig, planned_jobs
 from grasp_bench.bench.runner.series import (
     kept_step_folders,
     recipe_digest,
     series_record,
     series_row,
-    split_series_row,
 )
 from grasp_bench.bench.runner.store import ResultsStore
 from grasp_bench.bench.runner.sweep import run_sweep
 from grasp_bench.methods.common.checkpoint import read_checkpoint, save_torch_file
 from grasp_bench.methods.graspmf.sampler import GraspMFSampler
-from grasp_bench.reports.compute_curve import fastest_table, trend_table
+from grasp_bench.reports.compute_curve import compute_plot, fastest_table, trend_table
 from grasp_bench.reports.report import write_report
 from grasp_bench.reports.summary import store_method_info
 from grasp_bench.methods.common import VNEncoderConfig
@@ -52,12 +52,8 @@ def _config(tiny_data, out, **kw):
     return SweepConfig(**{**base, **kw})
 
 
-def test_row_names_carry_the_method_and_the_step():
+def test_a_row_name_carries_the_method_and_the_step():
     assert series_row("graspmf", 2500) == "graspmf@2500"
-    assert split_series_row("graspmf@2500") == ("graspmf", 2500)
-    assert split_series_row("graspmf@2500+cloud") == ("graspmf", 2500)
-    for other in ("graspmf", "graspmf+cloud", "graspmf@", "@12", "graspmf@x1"):
-        assert split_series_row(other) is None, other
 
 
 def test_kept_steps_come_in_numeric_order_and_a_folder_without_them_is_refused(tmp_path):
@@ -71,8 +67,9 @@ def test_kept_steps_come_in_numeric_order_and_a_folder_without_them_is_refused(t
 
 def test_the_recipe_is_the_training_not_the_machine_it_ran_on():
     training = {"method": "graspmf", "config": {"a": 1}, "seed": 0, "manifest": "m", "kernels": "native:x",
-                "processes": 1, "train": {"steps": 40000, "lr": 1e-3, "threads": 1}}
-    same = {**training, "kernels": "pinned-1", "processes": 2, "train": {**training["train"], "threads": 2}}
+                "processes": 1, "train": {"steps": 40000, "lr": 1e-3, "threads": 1, "save_every": 100}}
+    same = {**training, "kernels": "pinned-1", "processes": 2, "kernel_changes": [[5, "native:x", "pinned-1"]],
+            "train": {**training["train"], "threads": 2, "save_every": 10}}
     assert recipe_digest(training) == recipe_digest(same)
     for change in ({"seed": 1}, {"train": {**training["train"], "steps": 10000}},
                    {"train": {**training["train"], "lr": 1e-4}}, {"manifest": "other"}):
@@ -86,7 +83,12 @@ def test_a_kept_checkpoint_records_its_run_and_a_misplaced_one_is_refused(series
     assert training["train"]["steps"] == 3 and training["processes"] == 1 and training["kernels"]
     record = series_record(GraspMFSampler, "graspmf", 2, ckpt)
     assert record["step"] == 2 and record["total_steps"] == 3 and record["recipe"] == recipe_digest(training)
-    assert record["core_seconds"] == pytest.approx(record["train_seconds"]) and record["train_seconds"] > 0
+    assert record["train_seconds"] > 0
+    wide = {**training, "processes": 3, "train": {**training["train"], "threads": 2}}
+    for recorded, cores in ((wide, 6), (None, None)):  # threads x processes; nothing made up when unrecorded
+        fake = type("Fake", (), {"checkpoint_record": classmethod(
+            lambda cls, path, t=recorded: {"step": 2, "train_seconds": 10.0, "training": t})})
+        assert series_record(fake, "fake", 2, ckpt)["core_seconds"] == (None if cores is None else 10.0 * cores)
     with pytest.raises(GraspBenchError, match="a checkpoint of step 2 in the folder of step 3"):
         series_record(GraspMFSampler, "graspmf", 3, ckpt)
     silent = type("Silent", (), {"checkpoint_record": classmethod(lambda cls, path: None)})
@@ -131,19 +133,34 @@ def test_a_series_sweeps_every_kept_step_as_its_own_row_beside_the_shipped_one(s
 
 def test_a_store_with_two_recipes_for_one_method_draws_no_curve_through_them(series_run, train_data, tiny_data,
                                                                            tmp_path):
+    """The second run replaces the first's T = 5 jobs of step 1, not its T = 1 ones: the recipe is
+    each job's own run's, not the latest run's record of the row."""
     other = tmp_path / "seed1" / "graspmf.pt"
     GraspMFSampler.train(TrainOptions(out=other, data=train_data, seed=1, progress=False, keep_steps=(1,)),
                          config=TINY, train_config=THREE_STEPS)
     out = tmp_path / "run"
-    run_sweep(_config(tiny_data, out, budgets=(5,), series=series_run), progress=False)
-    run_sweep(_config(tiny_data, out, budgets=(5,), series=other.parent), progress=False)  # supersedes step 1 only
+    run_sweep(_config(tiny_data, out, series=series_run), progress=False)  # T = 1 and the native 5
+    run_sweep(_config(tiny_data, out, budgets=(2,), series=other.parent), progress=False)  # T = 2 and 5, step 1
     with pytest.raises(GraspBenchError, match=r"holds 2 training recipes for graspmf \(.*\): a curve runs through"):
         write_report(out, recording=False)
 
 
-def test_series_input_errors_are_one_line(tmp_path, capsys, series_run):
+def test_a_series_without_methods_has_the_kept_ones_and_names_what_a_step_lacks(series_run, tiny_data, tmp_path):
+    jobs = planned_jobs(_config(tiny_data, tmp_path, methods=None, series=series_run))
+    assert {j.method for j in jobs} == {"graspmf@1", "graspmf@2", "graspmf@3"}  # no other registered method
+    skipped = []
+    plan._plan(_config(tiny_data, tmp_path, methods=("graspmf", "se3dif"), series=series_run), skipped)
+    assert skipped == ["se3dif@1", "se3dif@2", "se3dif@3"]
+
+
+def test_series_input_errors_are_one_line(tmp_path, capsys, series_run, tiny_data):
     with pytest.raises(GraspBenchError, match="leave out --checkpoints"):
         SweepConfig(series=series_run, checkpoints=tmp_path)
+    for bad in ({"filters": ("none", "cloud")}, {"observation": "partial"}):
+        with pytest.raises(GraspBenchError, match="leave out --filter and --observation partial"):
+            SweepConfig(series=series_run, **bad)
+    with pytest.raises(GraspBenchError, match="oracle needs no checkpoint, so no training run has a series"):
+        planned_jobs(_config(tiny_data, tmp_path, methods=("graspmf", "oracle"), series=series_run))
     code = cli.main(["sweep", "--series", str(tmp_path / "nowhere"), "--out", str(tmp_path / "r"), "--no-progress"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "no kept checkpoints there" in err
@@ -171,3 +188,11 @@ def test_the_fastest_method_is_the_one_with_the_higher_success_at_equal_compute(
     assert np.allclose(sorted(set(table.core_hours)), [0.5, np.sqrt(5), 10.0])
     at_ten = table[np.isclose(table.core_hours, 10.0)].set_index("method")
     assert at_ten.loc["a", "sr"] == pytest.approx(30) and at_ten.loc["b", "rank"] == 1
+
+
+def test_lines_without_core_hours_are_drawn_against_steps_and_left_out_of_equal_compute(tmp_path):
+    curve = pd.DataFrame({"method": ["a"] * 3 + ["b"] * 3, "T": 1, "split": "id", "step": [1, 2, 4] * 2,
+                          "core_hours": [0.1, 0.2, 0.4, np.nan, np.nan, np.nan], "sr": [10, 20, 30, 5, 6, 7],
+                          "sr_low": 0, "sr_high": 40})
+    assert set(fastest_table(curve).method) == {"a"}
+    assert compute_plot(curve, tmp_path / "curve.png").stat().st_size > 0
