@@ -94,15 +94,20 @@ def check_one_recipe(jobs: pd.DataFrame, runs: pd.DataFrame) -> None:
 
 
 def trend_table(curve: pd.DataFrame, target_steps: int = PAPER_STEPS) -> pd.DataFrame:
-    """Per (method, T, split) with three or more steps: SR = a + b log2(step) by least squares.
+    """Per (method, T, split): SR = a + b log2(step) by least squares over the steps after the
+    line's last zero (a line still at 0 % has not begun to learn grasps: VSIGD spends the first
+    30 % of its steps on shape inference alone), when three or more remain.
 
     Columns: points, first/last step, gain_per_doubling (b, points of SR) and its standard error,
-    fit_at_last (the line at the last step), target_steps, extrapolated (the line there) with
+    r2, fit_at_last (the line at the last step), target_steps, extrapolated (the line there) with
     its 95 % prediction interval (t with points - 2 degrees of freedom), all clipped to
     [0, 100] (`clipped` says where the line itself left that range).
     """
     rows = []
     for (method, T, split), g in curve.groupby(["method", "T", "split"]):
+        g = g.sort_values("step")
+        zeros = np.flatnonzero(g.sr.to_numpy(float) <= 0)
+        g = g.iloc[zeros[-1] + 1:] if len(zeros) else g
         if g.step.nunique() < 3:
             continue
         x, y = np.log2(g.step.to_numpy(float)), g.sr.to_numpy(float)
@@ -115,13 +120,15 @@ def trend_table(curve: pd.DataFrame, target_steps: int = PAPER_STEPS) -> pd.Data
         half = stats.t.ppf(0.975, n - 2) * spread
         rows.append({"method": method, "T": T, "split": split, "points": n, "first_step": int(g.step.min()),
                      "last_step": int(g.step.max()), "gain_per_doubling": fit.slope, "gain_se": fit.stderr,
+                     "r2": fit.rvalue**2,
                      "fit_at_last": fit.intercept + fit.slope * x.max(), "target_steps": target_steps,
                      "extrapolated": float(np.clip(centre, 0, 100)),
                      "extrapolated_low": float(np.clip(centre - half, 0, 100)),
                      "extrapolated_high": float(np.clip(centre + half, 0, 100)),
                      "clipped": bool(centre < 0 or centre > 100)})
     return pd.DataFrame(rows, columns=["method", "T", "split", "points", "first_step", "last_step",
-                                       "gain_per_doubling", "gain_se", "fit_at_last", "target_steps", "extrapolated",
+                                       "gain_per_doubling", "gain_se", "r2", "fit_at_last", "target_steps",
+                                       "extrapolated",
                                        "extrapolated_low", "extrapolated_high", "clipped"])
 
 

@@ -240,9 +240,10 @@ def _write_compute(folder: Path, series: dict[str, pd.DataFrame], info: dict[str
     lines = ["## Success rate against training compute (series rows `NAME@STEP`: one training run's kept "
              "checkpoints; SR in %, 95 % bootstrap interval over objects)", "",
              curve.round(3).to_markdown(index=False), "",
-             f"Trend: SR = a + b log2(step) per line; `extrapolated` carries it to {compute_curve.PAPER_STEPS:,} "
+             "Trend: SR = a + b log2(step) per line, over its steps after its last 0 % (three at least); "
+             f"`extrapolated` carries it to {compute_curve.PAPER_STEPS:,} "
              "steps (the GraspMF paper's), an extrapolation with its 95 % prediction interval, not a measurement.",
-             "", trend.round(3).to_markdown(index=False) if not trend.empty else "(fewer than 3 steps per line)", ""]
+             "", trend.round(3).to_markdown(index=False) if not trend.empty else "(no line has 3 such steps)", ""]
     if not fastest.empty:
         pivot = fastest.assign(line=fastest.method + " T=" + fastest["T"].astype(str)).pivot_table(
             index=["split", "core_hours"], columns="line", values="sr").round(1)

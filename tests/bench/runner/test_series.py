@@ -179,6 +179,10 @@ def test_the_trend_is_a_line_in_log_steps_carried_to_the_target_with_its_interva
     far = trend_table(curve, target_steps=2500 * 2**20).iloc[0]
     assert far.clipped and far.extrapolated == 100  # the line left [0, 100]: clipped, and said so
     assert trend_table(curve.head(2)).empty  # two points make no trend with an interval
+    staged = curve.assign(sr=[0.0, 0.0, 30.0, 36.0, 42.0])  # learning begins after a first stage
+    row = trend_table(staged).iloc[0]
+    assert (row.first_step, row.points) == (10000, 3) and row.gain_per_doubling == pytest.approx(6)
+    assert trend_table(curve.assign(sr=[0.0, 0.0, 0.0, 39.0, 50.0])).empty  # two points after the last zero
 
 
 def test_the_fastest_method_is_the_one_with_the_higher_success_at_equal_compute():
