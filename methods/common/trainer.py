@@ -37,8 +37,9 @@ from grasp_bench.bench.core.numerics import numerics_key
 from grasp_bench.bench.core.observation import OBSERVATIONS
 from grasp_bench.bench.core.threads import pinned_threads
 from grasp_bench.methods.common import distributed
-from grasp_bench.methods.common.checkpoint import load_torch_file, save_checkpoint, save_torch_file
+from grasp_bench.methods.common.checkpoint import save_checkpoint, save_torch_file
 from grasp_bench.methods.common.distributed import ShardedBatch
+from grasp_bench.methods.common.train_state import load_state, state_path
 
 __all__ = [
     "TrainConfig",
@@ -189,76 +190,12 @@ def check_keep_steps(keep_steps: tuple[int, ...], steps: int) -> None:
                               f"{','.join(map(str, keep_steps))}")
 
 
-def state_path(checkpoint: Path) -> Path:
-    """Where the resumable training state of `checkpoint` lives."""
-    return Path(checkpoint).with_suffix(".state.pt")
-
-
 def validation_path(checkpoint: Path) -> Path:
     """The validation CSV written beside `checkpoint`."""
     return Path(checkpoint).with_suffix(".validation.csv")
 
 
 LR_SCHEDULES = ("constant", "cosine")
-KERNEL_CHANGES = "kernel_changes"
-"""A run identity's history of kernel changes, [step, from, to] each (`--resume-across-kernels`)."""
-_STATE_KEYS = frozenset({"identity", "weights", "optimizer", "rng", "step", "train_seconds"})
-
-
-def _current_identity(identity: Any) -> Any:
-    """A stored run identity in today's spelling: states saved before `observation` replaced
-    the flag `partial_views` (True: single views) resume as the same run."""
-    train = identity.get("train") if isinstance(identity, dict) else None
-    if not isinstance(train, dict) or "partial_views" not in train:
-        return identity
-    train = {k: v for k, v in train.items() if k != "partial_views"}
-    if identity["train"]["partial_views"] is True:
-        train["observation"] = "partial"
-    return {**identity, "train": train}
-
-
-def _without(mapping: dict[str, Any], key: str) -> dict[str, Any]:
-    return {k: v for k, v in mapping.items() if k != key}
-
-
-def _load_state(path: Path, identity: dict[str, Any], across_kernels: bool = False) -> dict[str, Any]:
-    """The state at `path` if it belongs to the run `identity` names. The run's history of kernel
-    changes (`kernel_changes`: [step, from, to] each) is taken over into `identity`; with
-    `across_kernels`, a state whose kernels alone differ resumes, that change appended."""
-    state = load_torch_file(path, "training state")
-    if not isinstance(state, dict) or set(state) != _STATE_KEYS:
-        raise GraspBenchError(f"{path} is not a grasp-bench training state; train with --fresh to "
-                              "start over, or choose another --out")  # fmt: skip
-    stored = dict(_current_identity(state["identity"]))
-    changes = stored.pop(KERNEL_CHANGES, [])
-    identity.pop(KERNEL_CHANGES, None)
-    kernels_alone_differ = stored != identity and _without(stored, "kernels") == _without(identity, "kernels")
-    if across_kernels and kernels_alone_differ:
-        changes = [*changes, [int(state["step"]), stored.get("kernels"), identity["kernels"]]]
-        stored["kernels"] = identity["kernels"]
-    if changes:
-        identity[KERNEL_CHANGES] = changes
-    settings = _without(identity, KERNEL_CHANGES)
-    if stored != settings:
-        # A schedule may depend on the total steps, so even a longer run of the same model is a
-        # different run: never resume it silently, never overwrite it silently.
-        differ = sorted(k for k in {*stored, *settings} if stored.get(k) != settings.get(k))
-        hint = ""
-        if differ == ["kernels"] and not across_kernels:
-            hint = (f" (made under kernels {stored.get('kernels', 'unrecorded')}, this process runs "
-                    f"{identity['kernels']}: resume where those kernels run, e.g. with --kernels pinned "
-                    "if it was made so, or go on under these with --resume-across-kernels)")
-        if differ == ["data_parallel"]:
-            n = stored.get("data_parallel", 1)
-            hint = (f" (trained in {n} shards, this run in {identity.get('data_parallel', 1)}: resume it with "
-                    f"--data-parallel {n}, torchrun --nproc-per-node {n} or --shards {n})")
-        raise GraspBenchError(
-            f"{path} holds a run with other settings ({', '.join(differ)} differ){hint}; "
-            "train with --fresh to start over, or choose another --out"
-        )
-    return state
-
-
 def _total_and_log(out: Any) -> tuple[Tensor, dict[str, float]]:
     if isinstance(out, Tensor):
         return out, {"loss": float(out.detach())}
@@ -398,7 +335,7 @@ def train(run: TrainingRun, config: TrainConfig, options: TrainOptions) -> Path:
         if distributed.is_main():
             remove_stale_files(state_file.parent)  # the partial state of a run killed mid-save
         if options.resume and state_file.is_file():
-            state = _load_state(state_file, identity, options.across_kernels)
+            state = load_state(state_file, identity, options.across_kernels)
             net.load_state_dict(state["weights"])
             optimizer.load_state_dict(state["optimizer"])
             torch.set_rng_state(state["rng"])

@@ -332,13 +332,13 @@ def test_single_view_training_needs_no_stored_views(train_data, tmp_path):
 
 
 def test_a_state_saved_under_the_old_single_view_flag_keeps_its_identity():
-    from grasp_bench.methods.common.trainer import _current_identity
+    from grasp_bench.methods.common.train_state import current_identity
 
     old = {"method": "m", "train": {"steps": 3, "partial_views": True}}
-    assert _current_identity(old) == {"method": "m", "train": {"steps": 3, "observation": "partial"}}
-    assert _current_identity({"train": {"steps": 3, "partial_views": False}}) == {"train": {"steps": 3}}
+    assert current_identity(old) == {"method": "m", "train": {"steps": 3, "observation": "partial"}}
+    assert current_identity({"train": {"steps": 3, "partial_views": False}}) == {"train": {"steps": 3}}
     today = {"train": {"steps": 3}}
-    assert _current_identity(today) is today
+    assert current_identity(today) is today
 
 
 def test_train_observation_partial_writes_beside_not_over_the_shipped_checkpoints(train_data, tmp_path,

@@ -98,7 +98,7 @@ def test_checkpoint_round_trip_per_variant(cls, tmp_path):
     save_checkpoint(path, method=cls.name, config=small.config, net=small.net, manifest_hash="abc123",
                     step=17, train_seconds=1.5)  # fmt: skip
     data = torch.load(path, weights_only=True)
-    assert set(data) == {"format", "method", "weights", "config", "manifest_hash", "step", "train_seconds"}
+    assert set(data) == {"format", "method", "weights", "config", "manifest_hash", "step", "train_seconds", "training"}
     assert data["format"] == CHECKPOINT_FORMAT
     assert data["method"] == cls.name and data["step"] == 17
     loaded = cls.load(path)
