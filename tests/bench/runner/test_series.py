@@ -126,7 +126,9 @@ def test_a_series_sweeps_every_kept_step_as_its_own_row_beside_the_shipped_one(s
     assert sorted(zip(curve["T"], curve.step)) == [(1, 1), (1, 2), (1, 3), (5, 1), (5, 2), (5, 3)]
     assert (curve.core_hours.diff().dropna()[curve.step.iloc[1:] > 1] >= 0).all()
     assert curve.recipe.nunique() == 1 and (curve.sr_low <= curve.sr).all() and (curve.sr <= curve.sr_high).all()
-    assert len(pd.read_csv(report.folder / "compute_trend.csv")) == 2  # one line per T, three points each
+    trend = pd.read_csv(report.folder / "compute_trend.csv")  # a line per T with three steps past its last 0 %
+    learning = [T for T, g in curve.groupby("T") if (g.sort_values("step").sr.to_numpy() > 0)[-3:].all()]
+    assert sorted(trend["T"]) == learning and "gain_per_doubling" in trend
     assert (report.folder / "compute_curve.png").stat().st_size > 0
     assert "## Success rate against training compute" in (report.folder / "report.md").read_text()
 
