@@ -11,6 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from grasp_bench.bench.runner.filtering import split_row  # noqa: E402
+
 __all__ = ["budget_plot", "pareto_front", "pareto_plot"]
 
 # Label offsets (points) tried in turn for a point's T label, nearest first: the first that
@@ -21,7 +23,7 @@ _LABEL_OFFSETS = tuple((dx * r, dy * r - 3) for r in (1, 2, 3, 4)
 
 def _base(method: str) -> str:
     """The method a row draws for: `graspmf+cloud` is `graspmf` through a filter."""
-    return method.split("+", 1)[0]
+    return split_row(method)[0]
 
 
 def _colors(methods: list[str]) -> dict[str, tuple]:
@@ -33,7 +35,7 @@ def _colors(methods: list[str]) -> dict[str, tuple]:
 
 def _line_style(method: str) -> str:
     """Raw draws solid, a filtered row dashed."""
-    return "--" if "+" in method else "-"
+    return "-" if split_row(method)[1] is None else "--"
 
 
 def _place_labels(ax, points: list[tuple[float, float, str]]) -> None:

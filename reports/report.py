@@ -12,6 +12,7 @@ import pandas as pd
 from grasp_bench.bench.core.atomic import atomic_dir
 from grasp_bench.bench.core.errors import GraspBenchError
 from grasp_bench.reports import compute_curve, plots, tables
+from grasp_bench.reports.filter_effect import filter_effect_table
 from grasp_bench.reports.paper_results import PAPER_SOURCE, paper_table
 from grasp_bench.reports.provenance import numerics_line, provenance_lines
 from grasp_bench.reports.completeness import (
@@ -126,6 +127,9 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     filtered = tables.filter_table(every["trials"], every["samples"])
     if not filtered.empty:
         result.files += tables.write_table(filtered, folder / "filter_table", ("md", "csv"))
+    effect = filter_effect_table(budgets, frames["trials"])  # full clouds: each filtered row beside its raw row
+    if not effect.empty:
+        result.files += tables.write_table(effect, folder / "filter_effect", ("md", "csv"))
     result.files += tables.write_table(main, folder / "main_table")
     result.files += tables.write_table(latency, folder / "latency_table", ("md", "csv"))
     result.files += tables.write_table(budgets, folder / "budget_table", ("csv",))
@@ -168,7 +172,7 @@ def _write_into(folder: Path, every: dict[str, pd.DataFrame], recording: bool) -
     result.notes += completeness_notes(missing, failed)
     modes = orientations(whole["runs"], whole["planned"])
     sections = _MarkdownSections(variants, against_paper, provenance_lines(whole["runs"], whole["planned"], whole["jobs"]),
-                                 filtered, compute_lines)
+                                 filtered, compute_lines, effect)
     _write_markdown(folder, main, latency, failures, figures, result.notes, config, modes, partial, sections,
                     numerics=numerics_line(every["runs"]))
     result.files.append(folder / "report.md")
@@ -184,6 +188,7 @@ class _MarkdownSections:
     provenance: list[str]
     filtered: pd.DataFrame | None = None  # `tables.filter_table`
     compute: list[str] = field(default_factory=list)  # `_write_compute`'s section
+    effect: pd.DataFrame | None = None  # `filter_effect.filter_effect_table`
 
     def table_lines(self) -> list[str]:
         """The variants' and the paper's tables, for after the main table."""
@@ -201,6 +206,10 @@ class _MarkdownSections:
             out += ["## Cloud filter (rows `METHOD+FILTER`: K x N grasps drawn, the first N the filter kept "
                     "simulated, a shortfall counted as failures; docs/filter.md)", "",
                     self.filtered.to_markdown(index=False), ""]
+        if self.effect is not None and not self.effect.empty:
+            out += ["### What the filter changes (full clouds: each filtered row beside its raw row; failure "
+                    "shares in % of each row's failed trials, `filtered out` the grasps no survivor filled)", "",
+                    self.effect.to_markdown(index=False), ""]
         return out + self.compute
 
     def provenance_lines(self) -> list[str]:

@@ -22,7 +22,9 @@ from grasp_bench.bench.core.interface import GraspSampler, ObjectObservation
 from grasp_bench.bench.runner import metrics
 from grasp_bench.sim.cloud_filter import NO_FILTER, CloudFilter
 
-__all__ = ["FILTERED_OUT", "FilteredSample", "row_name", "filtered_sample", "filtered_latency", "row_latency"]
+__all__ = ["FILTERED_OUT", "FilteredSample", "row_name", "split_row", "filtered_sample", "filtered_latency", "row_latency"]
+
+_FILTER_SEP = "+"  # joins a method and its filter in a row name
 
 FILTERED_OUT = "filtered_out"
 """Trial reason of each of a job's N grasps that the filter's survivors could not fill."""
@@ -30,7 +32,13 @@ FILTERED_OUT = "filtered_out"
 
 def row_name(method: str, filter_name: str) -> str:
     """The name a job's rows carry: the method's own, or `METHOD+FILTER` through a filter."""
-    return method if filter_name == NO_FILTER else f"{method}+{filter_name}"
+    return method if filter_name == NO_FILTER else f"{method}{_FILTER_SEP}{filter_name}"
+
+
+def split_row(row: str) -> tuple[str, str | None]:
+    """`row_name` undone: `graspmf+cloud` -> ("graspmf", "cloud"), `graspmf` -> ("graspmf", None)."""
+    method, _, filter_name = row.partition(_FILTER_SEP)
+    return method, filter_name or None
 
 
 @dataclass(frozen=True)

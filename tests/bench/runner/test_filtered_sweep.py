@@ -53,6 +53,9 @@ def test_a_filtered_sweep_records_its_rows_k_survivors_and_nfe(tiny_data, tmp_pa
     filtered = pd.read_csv(report.folder / "filter_table.csv").set_index("method")
     assert filtered.loc["prior+cloud", "K"] == 8 and filtered.loc["prior+cloud", "short jobs"] == 1
     assert filtered.loc["prior+cloud", "filled %"] == round(100 * prior.survivors / 6, 1)
+    effect = pd.read_csv(report.folder / "filter_effect.csv").set_index("method")
+    assert set(effect.index) == {"prior", "towards-centroid"} and set(effect["filter"]) == {"cloud"}
+    assert effect.loc["prior", "filled %"] == round(100 * prior.survivors / 6, 1)
     assert "## Cloud filter" in (report.folder / "report.md").read_text()
 
 
