@@ -110,16 +110,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _cloud_filter(args: argparse.Namespace) -> CloudFilter | None:
     """The filter `--filter` asks for (None: none), its arguments checked in one line each."""
-    from grasp_bench.sim.cloud_filter import CloudFilter, parse_filter
-    from grasp_bench.sim.config import SimConfig
+    from grasp_bench.bench.cli.sweep_cmd import cloud_filter_from_args
 
-    checks = parse_filter(args.filters)
-    if isinstance(args.oversample, bool) or not isinstance(args.oversample, int) or args.oversample < 1:
-        raise GraspBenchError(f"--oversample must be an integer >= 1, got {args.oversample!r}")
-    if not checks:
-        return None
-    if args.oversample * args.grasps > MAX_PREDICT_GRASPS:
-        raise GraspBenchError(f"--oversample {args.oversample} x --grasps {args.grasps} = "
-                              f"{args.oversample * args.grasps} grasps drawn, more than the {MAX_PREDICT_GRASPS} "
-                              "--grasps allows; lower either")
-    return CloudFilter(checks, args.filter_margin / 1e3, args.filter_min_points, SimConfig().pregrasp_offset)
+    return cloud_filter_from_args(args, MAX_PREDICT_GRASPS)

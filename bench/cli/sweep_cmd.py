@@ -16,6 +16,7 @@ from grasp_bench.bench.runner.orientation import ORIENTATIONS
 
 if TYPE_CHECKING:
     from grasp_bench.bench.runner.plan import SweepConfig
+    from grasp_bench.sim.cloud_filter import CloudFilter
 
 # The main job (`grasp-bench sweep` with no options) on 2 cores: every object of `id` and `ood`,
 # every method at T = 1, 2, 5, 10 and its native budget, 594 jobs in 7 min 20 s with its report
@@ -72,6 +73,26 @@ def add_filter_arguments(parser: argparse.ArgumentParser, many: bool) -> None:
     parser.add_argument("--filter-min-points", type=int_or_text, default=DEFAULT_MIN_POINTS, metavar="M",
                         help=f"fewest cloud points between the fingers for the empty check (default: "
                              f"{DEFAULT_MIN_POINTS})")
+
+
+def cloud_filter_from_args(args: argparse.Namespace, ceiling: int, flag: str = "--grasps") -> CloudFilter | None:
+    """The filter one `--filter NAME` asks for (None: none), for a command that draws `--oversample`
+    x `args.grasps` grasps in one call, at most `ceiling` (named `flag` in the error); each
+    argument checked in one line."""
+    from grasp_bench.bench.core.filter_settings import parse_filter
+    from grasp_bench.sim.cloud_filter import CloudFilter
+    from grasp_bench.sim.config import SimConfig
+
+    checks = parse_filter(args.filters)
+    if isinstance(args.oversample, bool) or not isinstance(args.oversample, int) or args.oversample < 1:
+        raise GraspBenchError(f"--oversample must be an integer >= 1, got {args.oversample!r}")
+    if not checks:
+        return None
+    if args.oversample * args.grasps > ceiling:
+        raise GraspBenchError(f"--oversample {args.oversample} x {flag} {args.grasps} = "
+                              f"{args.oversample * args.grasps} grasps drawn, more than the {ceiling} "
+                              f"{flag} allows; lower either")
+    return CloudFilter(checks, args.filter_margin / 1e3, args.filter_min_points, SimConfig().pregrasp_offset)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -107,3 +107,42 @@ def test_against_reads_method_and_budget():
     frame = pd.DataFrame({"method": ["a", "a", "b"], "T": [1, 5, 1], "latency_ms_median": [10.0, 20.0, 40.0]})
     assert against_column(frame, "a", 5).tolist() == [0.5, 1.0, 2.0]
     assert against_column(frame, "a", 2) is None
+
+
+def test_filtered_timings_put_the_filter_beside_the_draw_it_filters(plugin_path):
+    from grasp_bench.bench.runner.filter_latency import FILTER_CSV_COLUMNS, filter_latency_frame, measure_filtered
+    from grasp_bench.sim.cloud_filter import CloudFilter
+
+    observation = contract_observation()
+    check = CloudFilter()
+    frame = filter_latency_frame(measure_filtered(["towards-centroid"], (1,), observation, check, "cloud", 3,
+                                                  grasps=4, warmup=1, repeats=2))
+    assert list(frame.columns) == FILTER_CSV_COLUMNS
+    assert frame.method.tolist() == ["towards-centroid+cloud"] * 2 and frame["T"].tolist() == [1, 4]
+    row = frame.set_index("T").loc[4]
+    assert (row.oversample, row.drawn, row.nfe) == (3, 12, 3 * 4)
+    assert row.filter_share == row.filter_ms / row.draw_ms and 0 <= row.kept <= 12
+    assert row.torch_threads == 1 and row.filter_ms > 0
+
+
+def test_cli_times_the_filtered_calls_against_the_raw_one(plugin_path, tmp_path, capsys, contract_box_as_dataset):
+    out = tmp_path / "lat.csv"
+    assert main(["bench", "latency", "--methods", "towards-centroid", "--T", "1", "--repeats", "1", "--grasps", "4",
+                 "--filter", "cloud", "--oversample", "2", "--against", "towards-centroid:4", "--out", str(out)]) == 0
+    raw, filtered = pd.read_csv(out).set_index("T"), pd.read_csv(tmp_path / "lat.filter.csv").set_index("T")
+    assert filtered.method.unique().tolist() == ["towards-centroid+cloud"] and filtered.drawn.eq(8).all()
+    assert filtered.x_against[4] == round(filtered.latency_ms_median[4] / raw.latency_ms_median[4], 3)
+    printed = capsys.readouterr().out
+    assert "through the cloud filter (K = 2: 8 grasps drawn per call" in printed
+    assert "towards-centroid+cloud T=4: drawing 8 grasps" in printed and "% of the draw" in printed
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--filter", "clod"], "unknown filter 'clod'. Did you mean 'cloud'?"),
+    (["--filter", "cloud", "--oversample", "0"], "--oversample must be an integer >= 1, got 0"),
+    (["--filter", "cloud", "--oversample", "200"], "--oversample 200 x --grasps 100 = 20000 grasps drawn"),
+    (["--filter", "cloud", "--numerics-cost"], "--numerics-cost is a run of its own"),
+])
+def test_bad_filter_timings_are_refused_before_any_timing(argv, message, capsys):
+    assert main(["bench", "latency", *argv]) == 2
+    assert message in capsys.readouterr().err
