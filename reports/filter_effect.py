@@ -3,9 +3,11 @@
 A filtered row `METHOD+FILTER` (`sweep --filter`) is the same sampler at the same T, split and
 objects as the raw row `METHOD`, drawing K times as many grasps and simulating the first N its
 filter keeps. This table puts the two side by side, so that what the filter is worth can be read
-in one line: the success rate with and without it, how the failures it targets shrink (the open
-hand colliding at the start, nothing between the fingers), what the shortfall costs (grasps the
-survivors could not fill, `filtered_out`) and what the extra draws and the filter cost in time.
+in one line: the success rate with and without it, the failures it targets (the open hand
+colliding at the start, in % of all grasps and of the failures; nothing between the fingers),
+what the shortfall costs (grasps the survivors could not fill, `filtered_out`) and what the
+extra draws and the filter cost in time. A share of the failures can grow while the failures
+it counts fall (the filter removes others too), so the collision is also given per grasp.
 """
 
 from __future__ import annotations
@@ -20,65 +22,82 @@ __all__ = ["filter_effect_table"]
 
 COLLISION, EMPTY = Reason.COLLISION_AT_START.value, Reason.NOTHING_BETWEEN_FINGERS.value
 
-_COLUMNS = ["method", "filter", "T", "split", "SR raw %", "SR filtered %", "gain (points)", "filled %",
-            "collision at start, raw %", "collision at start, filtered %", "collision + empty, raw %",
-            "collision + empty, filtered %", "filtered out %", "latency raw (ms)", "latency filtered (ms)",
-            "latency ratio"]
+_COLUMNS = ["method", "filter", "T", "split", "objects", "jobs", "SR raw %", "SR filtered %", "gain (points)",
+            "filled %", "collision at start, raw % of grasps", "collision at start, filtered % of grasps",
+            "collision at start, raw % of failures", "collision at start, filtered % of failures",
+            "collision + empty, raw % of failures", "collision + empty, filtered % of failures",
+            "filtered out % of failures", "latency raw (ms)", "latency filtered (ms)", "latency ratio"]
+_PERCENT = _COLUMNS[6:17]
+_KEYS = ["method", "T", "split"]
 
 
-def _failure_shares(trials: pd.DataFrame) -> pd.DataFrame:
-    """Per (method, T, split): the share of its failed trials (%) of each failure reason the
-    filter targets, and of the shortfall; NaN where a row has no failure."""
-    failed = trials[~trials.success.astype(bool)]
-    counts = failed.groupby(["method", "T", "split"]).reason.value_counts().unstack("reason", fill_value=0)
-    for reason in (COLLISION, EMPTY, FILTERED_OUT):
-        if reason not in counts:
-            counts[reason] = 0
-    total = counts.sum(axis=1).replace(0, np.nan)
-    return pd.DataFrame({"collision": 100 * counts[COLLISION] / total,
-                         "both": 100 * (counts[COLLISION] + counts[EMPTY]) / total,
-                         "short": 100 * counts[FILTERED_OUT] / total})
+def _percent(part: int, whole: int) -> float:
+    return 100 * part / whole if whole else np.nan
+
+
+def _sr(trials: pd.DataFrame) -> float:
+    """Mean across objects of each object's success rate over its jobs (`per_object`, `per_budget`)."""
+    return float(trials.groupby("object").success.mean().mean())
+
+
+def _compare(raw: pd.DataFrame, filtered: pd.DataFrame) -> dict[str, float]:
+    """The SR and failure columns of one line, from the two rows' trials on the same jobs."""
+    line: dict[str, float] = {"SR raw %": 100 * _sr(raw), "SR filtered %": 100 * _sr(filtered)}
+    line["gain (points)"] = line["SR filtered %"] - line["SR raw %"]
+    line["filled %"] = 100 * float((filtered.reason != FILTERED_OUT).mean())
+    for label, rows in (("raw", raw), ("filtered", filtered)):
+        failed = rows.reason[~rows.success]
+        collision, empty = int((failed == COLLISION).sum()), int((failed == EMPTY).sum())
+        line[f"collision at start, {label} % of grasps"] = _percent(collision, len(rows))
+        line[f"collision at start, {label} % of failures"] = _percent(collision, len(failed))
+        line[f"collision + empty, {label} % of failures"] = _percent(collision + empty, len(failed))
+    failed = filtered.reason[~filtered.success]
+    line["filtered out % of failures"] = _percent(int((failed == FILTERED_OUT).sum()), len(failed))
+    return line
 
 
 def filter_effect_table(budgets: pd.DataFrame, trials: pd.DataFrame) -> pd.DataFrame:
-    """One line per filtered row (method, filter, T, split) whose raw row was swept too.
+    """One line per filtered row (method, filter, T, split) whose raw row was swept too, both
+    read on the jobs (object, seed) they share, so a filtered sweep of a few objects is never
+    set beside a raw sweep of many.
 
     Args:
-        budgets: `summary.per_budget` rows (SR mean across objects, median latency), raw and
-            filtered rows of one observation.
-        trials: the trials behind them (`success`, `reason`), for the failure shares.
+        budgets: `summary.per_budget` rows of one observation, raw and filtered (their latency).
+        trials: the trials behind them (`object`, `seed`, `success`, `reason`).
 
     Returns:
-        `SR raw %` / `SR filtered %` and their difference in points; `filled %`, the share of
-        the filtered row's trials its survivors filled; each failure share in % of that row's
-        failed trials (the collision at start, it plus nothing between the fingers, and, for
-        the filtered row, `filtered out`, the grasps no survivor filled); both rows' median
-        latency and their ratio (the filtered call draws K N grasps and filters them). Empty
-        when no filtered row has its raw row beside it.
+        `objects`, `jobs`: what both rows share; `SR raw %` / `SR filtered %` (mean across those
+        objects) and their difference in points; `filled %`, the share of the filtered row's
+        trials its survivors filled; the collision at start in % of all grasps (what the filter
+        removes) and in % of each row's failures, that plus nothing between the fingers in % of
+        failures, and `filtered out` (grasps no survivor filled) in % of the filtered row's
+        failures; both rows' median latency and their ratio (the filtered call draws K N grasps
+        and filters them). Empty when no filtered row has its raw row beside it.
     """
     if budgets.empty or trials.empty:
         return pd.DataFrame(columns=_COLUMNS)
-    shares = _failure_shares(trials).reindex(budgets.set_index(["method", "T", "split"]).index)  # NaN: no failure
-    filled = 100 * trials.groupby(["method", "T", "split"]).reason.apply(lambda r: float((r != FILTERED_OUT).mean()))
-    rows = budgets.set_index(["method", "T", "split"])
+    trials = trials.assign(success=trials.success.astype(bool))
+    latency = budgets.set_index(_KEYS).latency_ms
+    by_row = dict(iter(trials.groupby(_KEYS)))
     records = []
-    for (row, T, split), filtered in rows.iterrows():
+    for (row, T, split), filtered in by_row.items():
         method, name = split_row(row)
-        if name is None or (method, T, split) not in rows.index:
+        raw = by_row.get((method, T, split))
+        if name is None or raw is None:
             continue
-        raw = rows.loc[(method, T, split)]
-        mine, theirs = shares.loc[(row, T, split)], shares.loc[(method, T, split)]
+        shared = pd.MultiIndex.from_frame(raw[["object", "seed"]]).intersection(
+            pd.MultiIndex.from_frame(filtered[["object", "seed"]]))
+        if shared.empty:
+            continue
+        raw, filtered = (t[pd.MultiIndex.from_frame(t[["object", "seed"]]).isin(shared)] for t in (raw, filtered))
+        raw_ms, filtered_ms = latency.get((method, T, split), np.nan), latency.get((row, T, split), np.nan)
         records.append({
             "method": method, "filter": name, "T": int(T), "split": split,
-            "SR raw %": 100 * raw.sr_mean, "SR filtered %": 100 * filtered.sr_mean,
-            "gain (points)": 100 * (filtered.sr_mean - raw.sr_mean), "filled %": filled.loc[(row, T, split)],
-            "collision at start, raw %": theirs.collision, "collision at start, filtered %": mine.collision,
-            "collision + empty, raw %": theirs.both,
-            "collision + empty, filtered %": mine.both, "filtered out %": mine.short,
-            "latency raw (ms)": raw.latency_ms, "latency filtered (ms)": filtered.latency_ms,
-            "latency ratio": filtered.latency_ms / raw.latency_ms if raw.latency_ms else np.nan,
+            "objects": shared.get_level_values(0).nunique(), "jobs": len(shared), **_compare(raw, filtered),
+            "latency raw (ms)": raw_ms, "latency filtered (ms)": filtered_ms,
+            "latency ratio": filtered_ms / raw_ms if raw_ms > 0 else np.nan,
         })  # fmt: skip
     if not records:
         return pd.DataFrame(columns=_COLUMNS)
     table = pd.DataFrame(records, columns=_COLUMNS).sort_values(["method", "filter", "T", "split"])
-    return table.round({c: 1 for c in _COLUMNS[4:13]} | {c: 2 for c in _COLUMNS[13:]}).reset_index(drop=True)
+    return table.round({c: 1 for c in _PERCENT} | {c: 2 for c in _COLUMNS[17:]}).reset_index(drop=True)

@@ -71,6 +71,7 @@ def _run_numerics_cost(args: argparse.Namespace) -> int:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """The options of `bench latency`."""
     parser.add_argument("--methods", default=None,
                         help="comma-separated methods, or all (default: every method with a checkpoint "
                              "except variants such as GraspMF's ablations)")
@@ -87,7 +88,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "graspmf:5; left out when the run does not time it)")
     parser.add_argument("--out", type=Path, default=None,
                         help="CSV: method,T,nfe,latency_ms_median,latency_ms_iqr,torch_threads,"
-                             "encoder_ms,sample_ms,encoder_share,other_load,busy[,x_against]")
+                             "encoder_ms,sample_ms,encoder_share,other_load,busy[,x_against]; with --breakdown "
+                             "also OUT.breakdown.csv, with --filter OUT.filter.csv")
     parser.add_argument("--kernels", choices=("native", "pinned"), default="native",
                         help="CPU kernels to time under: native, the ones torch picks on this CPU (what a "
                              "deployment waits for; the default), or pinned, the numerics pin's (what a sweep "
@@ -100,23 +102,25 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="also split one call per (method, T) into encoder, network, Lie maps and the rest, "
                              "beside the network's multiply-adds per step and a bare chain of its matmul shapes "
                              "(x_bare = step / bare matmuls); with --out, into OUT.breakdown.csv too")
-    from grasp_bench.bench.cli.sweep_cmd import add_filter_arguments
+    from grasp_bench.bench.cli.filter_options import add_filter_arguments
 
-    add_filter_arguments(parser, many=False)  # --filter NAME: also time each call through it (OUT.filter.csv)
+    add_filter_arguments(parser, many=False, purpose="also time each call through this filter, drawing K x "
+                                                     "--grasps grasps (with --out, into OUT.filter.csv)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Median latency of one batch per (method, T), native T included, with the encoder's share
     and ratios from this run, and a warning when the machine was busy while timing. Timed under
-    the kernels torch picks on this CPU: a pinned process runs the command again without the pin."""
+    the kernels torch picks on this CPU: a pinned process runs the command again without the pin.
+    With `--filter`, each call is also timed through the cloud filter (`_print_filtered`)."""
     import sys
 
     import pandas as pd
 
-    from grasp_bench.bench.cli.sweep_cmd import cloud_filter_from_args
+    from grasp_bench.bench.cli.filter_options import cloud_filter_from_args
     from grasp_bench.bench.core.limits import MAX_PREDICT_GRASPS
 
-    check = cloud_filter_from_args(args, MAX_PREDICT_GRASPS)  # before any timing
+    check = cloud_filter_from_args(args, MAX_PREDICT_GRASPS, f"one call may draw ({MAX_PREDICT_GRASPS})")  # before any timing
     if args.numerics_cost:
         if args.breakdown or check is not None:
             raise GraspBenchError("--numerics-cost is a run of its own: leave out --breakdown and --filter")
@@ -203,31 +207,34 @@ def run(args: argparse.Namespace) -> int:
 
 
 def filter_path(out: Path) -> Path:
-    """Where `bench latency --filter --out OUT` writes its filtered rows: OUT.filter.csv beside OUT."""
-    return out.with_suffix(".filter.csv")
+    """Where `bench latency --filter --out FILE.csv` writes its filtered rows: FILE.filter.csv."""
+    return out.with_name(f"{out.stem}.filter{out.suffix or '.csv'}")
 
 
 def _print_filtered(args: argparse.Namespace, methods: list[str] | None, budgets: tuple[int, ...],
                     observation: ObjectObservation, device: str, check: CloudFilter, raw: pd.DataFrame,
                     against: tuple[str, int]) -> pd.DataFrame:
-    """`--filter NAME`: time each call through the filter, print the rows and the filter's share."""
-    import pandas as pd
-
-    from grasp_bench.bench.runner.filter_latency import filter_latency_frame, format_filter_shares, measure_filtered
+    """`--filter NAME`: time each call through the filter, print the rows and what the filter
+    costs beside its draw; `x_against` divides by the raw `against` call of this run (`raw`)."""
+    from grasp_bench.bench.runner.filter_latency import filter_latency_frame, format_filter_costs, measure_filtered
     from grasp_bench.bench.runner.latency import against_column
 
     rows = measure_filtered(methods, budgets, observation, check, args.filters, args.oversample, args.checkpoints,
                             args.grasps, warmup=10, repeats=args.repeats, threads=args.threads, device=device)
     frame = filter_latency_frame(rows)
-    base = against_column(pd.concat([raw, frame]), *against)  # against the raw call, as the main table is
-    if base is not None:
-        frame["x_against"] = base.iloc[len(raw):].to_numpy().round(3)
+    ratios = against_column(raw, *against)  # each raw latency over the raw `against` call's
+    if ratios is not None:
+        reference_ms = float((raw.latency_ms_median / ratios).iloc[0])  # that call's latency
+        frame["x_against"] = (frame.latency_ms_median / reference_ms).round(3)
     print(f"\nthrough the {args.filters} filter (K = {args.oversample}: {args.oversample * args.grasps} grasps drawn "
           f"per call, the first {args.grasps} survivors kept; margin {args.filter_margin:g} mm, at least "
           f"{args.filter_min_points} point(s) between the fingers); draw_ms: the same draw unfiltered, "
-          "filter_ms: the filter alone on its poses, filter_share = filter_ms / draw_ms")
+          "filter_ms: the filter alone on its poses, x_draw = filter_ms / draw_ms, filter_share = filter_ms / the "
+          "filtered call")
     print(frame.drop(columns="torch_threads").round(3).to_string(index=False))
-    for line in format_filter_shares(frame):
+    if ratios is None:
+        print(f"x_against left out: {against[0]} T={against[1]} was not timed unfiltered in this run")
+    for line in format_filter_costs(frame):
         print(line)
     return frame
 

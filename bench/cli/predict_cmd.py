@@ -44,7 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--rrd", type=Path, default=None, help="also write a rerun recording of cloud and grasps")
     parser.add_argument("--checkpoint", type=Path, default=None,
                         help="checkpoint file (default: the method's shipped checkpoint)")
-    from grasp_bench.bench.cli.sweep_cmd import add_filter_arguments
+    from grasp_bench.bench.cli.filter_options import add_filter_arguments
 
     add_filter_arguments(parser, many=False)
     add_device_argument(parser)
@@ -110,6 +110,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _cloud_filter(args: argparse.Namespace) -> CloudFilter | None:
     """The filter `--filter` asks for (None: none), its arguments checked in one line each."""
-    from grasp_bench.bench.cli.sweep_cmd import cloud_filter_from_args
+    from grasp_bench.bench.cli.filter_options import cloud_filter_from_args
 
-    return cloud_filter_from_args(args, MAX_PREDICT_GRASPS)
+    return cloud_filter_from_args(args, MAX_PREDICT_GRASPS, f"the {MAX_PREDICT_GRASPS} --grasps allows")

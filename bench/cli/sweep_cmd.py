@@ -16,7 +16,6 @@ from grasp_bench.bench.runner.orientation import ORIENTATIONS
 
 if TYPE_CHECKING:
     from grasp_bench.bench.runner.plan import SweepConfig
-    from grasp_bench.sim.cloud_filter import CloudFilter
 
 # The main job (`grasp-bench sweep` with no options) on 2 cores: every object of `id` and `ood`,
 # every method at T = 1, 2, 5, 10 and its native budget, 594 jobs in 7 min 20 s with its report
@@ -52,47 +51,6 @@ def int_or_text(text: str) -> int | str:
         return int(text)
     except ValueError:
         return text
-
-
-def add_filter_arguments(parser: argparse.ArgumentParser, many: bool) -> None:
-    """`--filter`, `--oversample`, `--filter-margin`, `--filter-min-points` (sweep and predict)."""
-    from grasp_bench.bench.core.filter_settings import DEFAULT_MARGIN_M, DEFAULT_MIN_POINTS
-
-    parser.add_argument("--filter", dest="filters", type=_names if many else str,
-                        default=("none",) if many else "none",
-                        help="drop grasps the observed cloud rules out (docs/filter.md): collision (the "
-                             "open hand or its approach within --filter-margin of a cloud point), empty "
-                             "(fewer than --filter-min-points points between the fingers), cloud (both) "
-                             "or none" + (", comma-separated for several rows of jobs" if many else "")
-                             + " (default: none)")
-    parser.add_argument("--oversample", type=int_or_text, default=4, metavar="K",
-                        help="with a filter, the method draws K x --grasps grasps and the first "
-                             "--grasps survivors are kept (default: 4)")
-    parser.add_argument("--filter-margin", type=float, default=1e3 * DEFAULT_MARGIN_M, metavar="MM",
-                        help=f"growth of the hand for the collision check, mm (default: {1e3 * DEFAULT_MARGIN_M:g})")
-    parser.add_argument("--filter-min-points", type=int_or_text, default=DEFAULT_MIN_POINTS, metavar="M",
-                        help=f"fewest cloud points between the fingers for the empty check (default: "
-                             f"{DEFAULT_MIN_POINTS})")
-
-
-def cloud_filter_from_args(args: argparse.Namespace, ceiling: int, flag: str = "--grasps") -> CloudFilter | None:
-    """The filter one `--filter NAME` asks for (None: none), for a command that draws `--oversample`
-    x `args.grasps` grasps in one call, at most `ceiling` (named `flag` in the error); each
-    argument checked in one line."""
-    from grasp_bench.bench.core.filter_settings import parse_filter
-    from grasp_bench.sim.cloud_filter import CloudFilter
-    from grasp_bench.sim.config import SimConfig
-
-    checks = parse_filter(args.filters)
-    if isinstance(args.oversample, bool) or not isinstance(args.oversample, int) or args.oversample < 1:
-        raise GraspBenchError(f"--oversample must be an integer >= 1, got {args.oversample!r}")
-    if not checks:
-        return None
-    if args.oversample * args.grasps > ceiling:
-        raise GraspBenchError(f"--oversample {args.oversample} x {flag} {args.grasps} = "
-                              f"{args.oversample * args.grasps} grasps drawn, more than the {ceiling} "
-                              f"{flag} allows; lower either")
-    return CloudFilter(checks, args.filter_margin / 1e3, args.filter_min_points, SimConfig().pregrasp_offset)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -144,6 +102,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "(default: full)")
     parser.add_argument("--views", type=int, default=DEFAULT_VIEWS,
                         help=f"single views per object with --observation partial (default: {DEFAULT_VIEWS})")
+    from grasp_bench.bench.cli.filter_options import add_filter_arguments
+
     add_filter_arguments(parser, many=True)
     add_device_argument(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -4,8 +4,8 @@ A filtered job (`sweep --filter`, rows `METHOD+FILTER`) waits for one call that 
 object, draws K x N grasps and filters them against the observed cloud
 (`filtering.filtered_latency`, the figure the sweep stores). Beside that call this times the
 same draw without the filter and the filter alone on the poses of one draw, all in one run on
-one object with torch pinned to one thread count, so the filter's share of a filtered call is a
-ratio taken on one machine at one moment: `filter_share` = filter / draw.
+one object with torch pinned to one thread count, so what the filter adds is a ratio taken on one
+machine at one moment: `x_draw` = filter / draw, and `filter_share` = filter / filtered call.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from grasp_bench.bench.runner.filtering import filtered_latency, row_name
 from grasp_bench.sim.cloud_filter import CloudFilter
 
 __all__ = ["FilterLatencyRow", "FILTER_CSV_COLUMNS", "measure_filtered", "filter_latency_frame",
-           "format_filter_shares"]
+           "format_filter_costs"]
 
 
 @dataclass(frozen=True)
@@ -31,13 +31,16 @@ class FilterLatencyRow:
 
     Attributes:
         method: the row's name, `METHOD+FILTER`.
+        T: the sampler's budget.
         oversample, drawn: K, and the K N grasps one call draws.
         nfe: K times the sampler's network evaluations at T (each is K times as wide).
         latency_ms_median, latency_ms_iqr: the filtered call (encode, draw K N, filter).
         draw_ms: the same call without the filter (encode, draw K N).
         filter_ms: the filter alone, on the K N poses of one draw.
-        filter_share: filter_ms / draw_ms, what filtering adds to the draw.
+        x_draw: filter_ms / draw_ms, what filtering adds to the draw it filters.
+        filter_share: filter_ms / latency_ms_median, the filter's part of the filtered call.
         kept: how many of those K N poses the filter passed.
+        torch_threads: torch's thread count while timing.
         other_load, busy: as in `latency.LatencyRow`, the worst of the three timings.
     """
 
@@ -50,6 +53,7 @@ class FilterLatencyRow:
     latency_ms_iqr: float
     draw_ms: float
     filter_ms: float
+    x_draw: float
     filter_share: float
     kept: int
     torch_threads: int
@@ -83,11 +87,15 @@ def measure_filtered(methods: list[str] | None, budgets: tuple[int, ...], observ
             rows.append(FilterLatencyRow(
                 row_name(entry.name, filter_name), T, oversample, drawn, oversample * result.nfe, whole.median_ms,
                 whole.iqr_ms, draw.median_ms, alone.median_ms,
-                alone.median_ms / draw.median_ms if draw.median_ms > 0 else float("nan"),
+                _ratio(alone.median_ms, draw.median_ms), _ratio(alone.median_ms, whole.median_ms),
                 int(check.keep(poses, observation.cloud).sum()), whole.torch_threads,
                 max(loads) if loads else None, any(s.busy for s in timings),
             ))  # fmt: skip
     return rows
+
+
+def _ratio(part: float, whole: float) -> float:
+    return part / whole if whole > 0 else float("nan")
 
 
 def filter_latency_frame(rows: list[FilterLatencyRow]) -> pd.DataFrame:
@@ -95,8 +103,8 @@ def filter_latency_frame(rows: list[FilterLatencyRow]) -> pd.DataFrame:
     return pd.DataFrame([r.__dict__ for r in rows], columns=FILTER_CSV_COLUMNS)
 
 
-def format_filter_shares(frame: pd.DataFrame) -> list[str]:
+def format_filter_costs(frame: pd.DataFrame) -> list[str]:
     """Per filtered (method, T): the filter's cost beside the draw it filters."""
     return [f"{r.method} T={r.T}: drawing {r.drawn} grasps {r.draw_ms:.2f} ms, filtering them {r.filter_ms:.2f} ms "
-            f"({100 * r.filter_share:.1f}% of the draw), {r.kept} kept; the filtered call {r.latency_ms_median:.2f} ms"
+            f"({100 * r.x_draw:.1f}% of the draw), {r.kept} kept; the filtered call {r.latency_ms_median:.2f} ms"
             for r in frame.itertuples()]

@@ -121,7 +121,8 @@ def test_filtered_timings_put_the_filter_beside_the_draw_it_filters(plugin_path)
     assert frame.method.tolist() == ["towards-centroid+cloud"] * 2 and frame["T"].tolist() == [1, 4]
     row = frame.set_index("T").loc[4]
     assert (row.oversample, row.drawn, row.nfe) == (3, 12, 3 * 4)
-    assert row.filter_share == row.filter_ms / row.draw_ms and 0 <= row.kept <= 12
+    assert row.x_draw == row.filter_ms / row.draw_ms and row.filter_share == row.filter_ms / row.latency_ms_median
+    assert 0 <= row.kept <= 12
     assert row.torch_threads == 1 and row.filter_ms > 0
 
 
@@ -135,12 +136,18 @@ def test_cli_times_the_filtered_calls_against_the_raw_one(plugin_path, tmp_path,
     printed = capsys.readouterr().out
     assert "through the cloud filter (K = 2: 8 grasps drawn per call" in printed
     assert "towards-centroid+cloud T=4: drawing 8 grasps" in printed and "% of the draw" in printed
+    # Against a call this run did not time unfiltered (a filtered row's name): said, never divided by.
+    assert main(["bench", "latency", "--methods", "towards-centroid", "--T", "1", "--repeats", "1", "--grasps", "4",
+                 "--filter", "cloud", "--oversample", "2", "--against", "towards-centroid+cloud:4", "--out", str(out)]) == 0
+    assert "x_against" not in pd.read_csv(tmp_path / "lat.filter.csv").columns
+    assert "x_against left out: towards-centroid+cloud T=4 was not timed unfiltered" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, message", [
     (["--filter", "clod"], "unknown filter 'clod'. Did you mean 'cloud'?"),
     (["--filter", "cloud", "--oversample", "0"], "--oversample must be an integer >= 1, got 0"),
-    (["--filter", "cloud", "--oversample", "200"], "--oversample 200 x --grasps 100 = 20000 grasps drawn"),
+    (["--filter", "cloud", "--oversample", "200"],
+     "--oversample 200 x --grasps 100 = 20000 grasps drawn, more than one call may draw (10000)"),
     (["--filter", "cloud", "--numerics-cost"], "--numerics-cost is a run of its own"),
 ])
 def test_bad_filter_timings_are_refused_before_any_timing(argv, message, capsys):
