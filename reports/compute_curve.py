@@ -10,7 +10,8 @@ sweep recorded, per row, its method, step, recipe digest and the core-seconds sp
   per doubling b with its standard error, and the line carried to the GraspMF paper's step count,
   an extrapolation with a 95 % prediction interval;
 - `fastest_table`: every method's SR interpolated at common core-hour budgets, ranked;
-- `compute_plot`: SR against steps and against core-hours, log x, one line per method and split.
+- `compute_plot`: SR against steps and against core-hours, log x, a row of panels per split and
+  one line per method and T in each.
 
 A curve runs through the checkpoints of one recipe: a store holding two recipes for one method
 is refused (`GraspBenchError`), never drawn as one line.
@@ -163,26 +164,46 @@ def fastest_table(curve: pd.DataFrame, levels: int = 3) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["split", "core_hours", "method", "T", "sr", "rank"])
 
 
+def _step_label(step: float, _position: object = None) -> str:
+    """2500 -> "2.5k", 40000 -> "40k", 1870000 -> "1.87M"."""
+    for size, suffix in ((1e6, "M"), (1e3, "k")):
+        if step >= size:
+            return f"{step / size:.3g}{suffix}"
+    return f"{step:g}"
+
+
 def compute_plot(curve: pd.DataFrame, path: Path) -> Path:
-    """Two panels, SR (%) against steps and against core-hours, log x, one line per (method, T)
-    and split (colour: method and T; line style: split), the 95 % intervals as error bars."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), sharey=True)
+    """One row of panels per split (`id`, `ood`, `real`, then any other), SR (%) against steps
+    (left) and against core-hours (right), log x; one line per (method, T), one colour each, the
+    95 % intervals as error bars, the steps ticked where checkpoints were kept."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    splits = [s for s in _SPLIT_STYLE if s in set(curve.split)] + sorted(set(curve.split) - set(_SPLIT_STYLE))
+    fig, axes = plt.subplots(len(splits), 2, figsize=(12, 3.3 * len(splits) + 0.8), sharey=True, squeeze=False)
     lines = list(curve.groupby(["method", "T"]).groups)
     colours = {key: plt.cm.tab10(i % 10) for i, key in enumerate(lines)}
-    for ax, x, label in ((axes[0], "step", "training steps"), (axes[1], "core_hours", "core-hours of training")):
-        for (method, T, split), g in curve.groupby(["method", "T", "split"]):
-            g = g.sort_values("step")
-            ax.errorbar(g[x], g.sr, yerr=[g.sr - g.sr_low, g.sr_high - g.sr], color=colours[(method, T)],
-                        ls=_SPLIT_STYLE.get(split, "-."), marker="o", ms=3, capsize=2, lw=1.3,
-                        label=f"{method} T={T} {split}")
-        ax.set_xscale("log")
-        ax.set_xlabel(label)
-        ax.grid(alpha=0.3, which="both")
-    axes[0].set_ylabel("success rate (%)")
-    axes[0].set_ylim(0, 100)
-    axes[1].legend(fontsize=7, ncol=2, loc="upper left")
+    steps = sorted(set(curve.step))
+    for row, split in zip(axes, splits):
+        mine = curve[curve.split == split]
+        for ax, x, label in ((row[0], "step", "training steps"), (row[1], "core_hours", "core-hours of training")):
+            for (method, T), g in mine.groupby(["method", "T"]):
+                g = g.sort_values("step")
+                ax.errorbar(g[x], g.sr, yerr=[g.sr - g.sr_low, g.sr_high - g.sr], color=colours[(method, T)],
+                            marker="o", ms=3, capsize=2, lw=1.3, label=f"{method} T={T}")
+            ax.set_xscale("log")
+            ax.set_xlabel(label)
+            ax.grid(alpha=0.3, which="both")
+        row[0].set_xticks(steps)
+        row[0].xaxis.set_major_formatter(FuncFormatter(_step_label))
+        row[0].xaxis.set_minor_formatter(NullFormatter())
+        row[1].xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        row[0].set_ylabel(f"SR on {split} (%)")
+        row[0].set_ylim(0, 100)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, ncol=min(len(labels), 5), loc="upper center", bbox_to_anchor=(0.5, 0.965))
     fig.suptitle("Success rate against training compute (one run per method; 95 % intervals over objects)")
-    fig.tight_layout()
+    legend_rows = -(-len(labels) // 5)
+    fig.tight_layout(rect=(0, 0, 1, 1 - (0.35 + 0.18 * legend_rows) / fig.get_figheight()))
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
