@@ -126,7 +126,9 @@ def pareto_front(latency: np.ndarray, score: np.ndarray) -> np.ndarray:
 def pareto_plot(budgets: pd.DataFrame, path: Path, grasps: int | str = 100,
                 references: set[str] | frozenset[str] = frozenset()) -> Path:
     """Success rate against latency (log x) for every (method, T), one panel per split, with the
-    Pareto frontier of the methods not in `references` (the reference samplers) drawn."""
+    Pareto frontier of the methods not in `references` (the reference samplers, raw or
+    filtered) drawn: one over the raw draws and, when the rows include filtered ones
+    (`METHOD+FILTER`), one over those."""
     splits = sorted(budgets.split.unique())
     fig, axes = plt.subplots(1, len(splits), figsize=(5.6 * len(splits), 4.2), squeeze=False)
     colors = _colors(sorted(budgets.method.unique()))
@@ -140,12 +142,20 @@ def pareto_plot(budgets: pd.DataFrame, path: Path, grasps: int | str = 100,
                     label=method, zorder=3, lw=1)
             labels[ax] += [(r.latency_ms, 100 * r.sr_mean, f"T={r['T']}") for _, r in m.iterrows()]
         # The reference samplers (ground truth, prior) are bounds, not contenders for the frontier.
-        contenders = rows[~rows.method.isin(references)]
-        if len(contenders):
-            lat, sr = contenders.latency_ms.to_numpy(float), 100 * contenders.sr_mean.to_numpy(float)
-            front = pareto_front(lat, sr)
-            ax.step(lat[front], sr[front], where="post", color="k", lw=1, alpha=0.6, marker="_",
-                    label="Pareto frontier (methods)")
+        # With filtered rows, the raw draws and the filtered rows each have their own frontier:
+        # the second says which method is worth its latency once every method must oversample.
+        contenders = rows[~rows.method.map(lambda m: split_row(m)[0]).isin(references)]
+        filtered = contenders.method.map(lambda m: split_row(m)[1] is not None)
+        fronts = [(contenders[~filtered], "-", "Pareto frontier (methods)")]
+        if filtered.any():
+            fronts = [(contenders[~filtered], "-", "Pareto frontier (raw draws)"),
+                      (contenders[filtered], "--", "Pareto frontier (filtered rows)")]
+        for group, style, label in fronts:
+            if len(group):
+                lat, sr = group.latency_ms.to_numpy(float), 100 * group.sr_mean.to_numpy(float)
+                front = pareto_front(lat, sr)
+                ax.step(lat[front], sr[front], style, where="post", color="k", lw=1, alpha=0.6, marker="_",
+                        label=label)
         ax.set_xscale("log")
         ax.set_xlabel(f"latency for {grasps} grasps (ms)")
         ax.set_ylabel("success rate (%)")

@@ -39,3 +39,18 @@ def test_clustered_t_labels_of_the_pareto_plot_do_not_overlap(tmp_path, monkeypa
     assert not [(i, j) for i in range(14) for j in range(i) if boxes[i].overlaps(boxes[j])]
     styles = {line.get_label(): line.get_linestyle() for line in ax.get_lines()}
     assert styles["graspmf"] == "-" and styles["graspmf+cloud"] == "--"
+
+
+def test_raw_and_filtered_rows_have_a_frontier_each_and_the_bounds_none(tmp_path, monkeypatch):
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)
+    budgets = _budgets()
+    budgets = pd.concat([budgets, budgets[budgets.method == "bound0.1"].assign(method="bound0.1+cloud")])
+    plots.pareto_plot(budgets, tmp_path / "pareto.png", references={"bound0.1", "bound3000.0"})
+    (ax,) = figures[0].axes
+    fronts = {line.get_label(): line for line in ax.get_lines() if line.get_label().startswith("Pareto")}
+    assert set(fronts) == {"Pareto frontier (raw draws)", "Pareto frontier (filtered rows)"}
+    assert fronts["Pareto frontier (filtered rows)"].get_linestyle() == "--"
+    filtered_y = set(fronts["Pareto frontier (filtered rows)"].get_ydata())
+    assert 100.0 not in filtered_y  # the filtered bound is still a bound, not on the frontier
+    assert filtered_y <= {100 * v for v in budgets[budgets.method == "graspmf+cloud"].sr_mean}
